@@ -1,0 +1,213 @@
+//! `_core.Batch`: the engine's batch with NumPy in and out. Converts, releases the GIL, maps errors.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use quadshield::{Autoreset, Batch, StepReport, INPUT_DIM, STATE_DIM};
+
+use crate::convert::settings_from_dict;
+use crate::errors::to_py;
+
+fn autoreset_of(name: &str) -> PyResult<Autoreset> {
+    match name {
+        "next_step" => Ok(Autoreset::NextStep),
+        "same_step" => Ok(Autoreset::SameStep),
+        "disabled" => Ok(Autoreset::Disabled),
+        other => Err(PyValueError::new_err(format!(
+            "`autoreset_mode` must be 'next_step', 'same_step' or 'disabled', got '{other}'"
+        ))),
+    }
+}
+
+/// N vehicles stepped in parallel. See `quadshield._core.pyi` for the documented surface.
+#[pyclass(module = "quadshield._core", name = "Batch")]
+pub struct PyBatch {
+    inner: Batch,
+    reports: Vec<StepReport>,
+}
+
+/// A fresh 1-D array filled from the reports.
+fn column<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    reports: &[StepReport],
+    f: impl Fn(&StepReport) -> T,
+) -> Bound<'py, PyArray1<T>> {
+    PyArray1::from_iter(py, reports.iter().map(f))
+}
+
+impl PyBatch {
+    /// The engine batch, for other bindings (the MPC reads states, parameters and times from it).
+    pub fn inner(&self) -> &Batch {
+        &self.inner
+    }
+}
+
+#[pymethods]
+impl PyBatch {
+    #[new]
+    #[pyo3(signature = (num_envs, scenario, settings, autoreset_mode="next_step", num_threads=None))]
+    fn new(
+        num_envs: usize,
+        scenario: &str,
+        settings: &Bound<'_, PyDict>,
+        autoreset_mode: &str,
+        num_threads: Option<usize>,
+    ) -> PyResult<Self> {
+        let s = settings_from_dict(scenario, settings)?;
+        let inner =
+            Batch::new(s, num_envs, autoreset_of(autoreset_mode)?, num_threads).map_err(to_py)?;
+        let reports = vec![StepReport::default(); num_envs];
+        Ok(PyBatch { inner, reports })
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim()
+    }
+
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.settings().dt
+    }
+
+    #[getter]
+    fn max_steps(&self) -> usize {
+        self.inner.settings().max_steps
+    }
+
+    /// Resets (all, or the vehicles where `mask`), returns the observations of all vehicles.
+    #[pyo3(signature = (seeds=None, states=None, mask=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Option<PyReadonlyArray1<'py, u64>>,
+        states: Option<PyReadonlyArray2<'py, f64>>,
+        mask: Option<PyReadonlyArray1<'py, bool>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let n = self.inner.len();
+        let obs = PyArray2::<f32>::zeros(py, [n, self.inner.obs_dim()], false);
+        {
+            let mut obs_rw = obs.readwrite();
+            let obs_s = obs_rw.as_slice_mut()?;
+            let seeds_s = seeds.as_ref().map(|s| s.as_slice()).transpose()?;
+            let states_s = states.as_ref().map(|s| s.as_slice()).transpose()?;
+            let mask_s = mask.as_ref().map(|s| s.as_slice()).transpose()?;
+            let inner = &mut self.inner;
+            py.detach(|| inner.reset(seeds_s, states_s, mask_s, obs_s))
+                .map_err(to_py)?;
+        }
+        Ok(obs)
+    }
+
+    /// Steps all vehicles: returns `(obs, reward, terminated, truncated, info)` with fresh arrays.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let n = self.inner.len();
+        let d = self.inner.obs_dim();
+        let shape = actions.shape();
+        if shape != [n, INPUT_DIM] {
+            return Err(PyValueError::new_err(format!(
+                "`action` must have shape ({n}, {INPUT_DIM}), got {shape:?}"
+            )));
+        }
+        let obs = PyArray2::<f32>::zeros(py, [n, d], false);
+        let mut final_obs = vec![0.0f32; n * d];
+        {
+            let act = actions.as_slice()?;
+            let mut obs_rw = obs.readwrite();
+            let obs_s = obs_rw.as_slice_mut()?;
+            let inner = &mut self.inner;
+            let reports = &mut self.reports;
+            py.detach(|| inner.step(act, obs_s, reports, &mut final_obs))
+                .map_err(to_py)?;
+        }
+        let r = &self.reports;
+        let info = PyDict::new(py);
+        info.set_item("cost", column(py, r, |x| x.cost))?;
+        info.set_item("collision", column(py, r, |x| x.collision))?;
+        info.set_item("ground_contact", column(py, r, |x| x.ground_contact))?;
+        info.set_item("out_of_bounds", column(py, r, |x| x.out_of_bounds))?;
+        info.set_item("diverged", column(py, r, |x| x.diverged))?;
+        info.set_item("tracking_error", column(py, r, |x| x.tracking_error))?;
+        info.set_item("min_distance", column(py, r, |x| x.min_distance))?;
+        info.set_item("was_reset", column(py, r, |x| x.was_reset))?;
+        let applied = PyArray2::<f64>::zeros(py, [n, INPUT_DIM], false);
+        {
+            let mut a = applied.readwrite();
+            for (row, rep) in a.as_slice_mut()?.chunks_mut(INPUT_DIM).zip(r) {
+                row.copy_from_slice(&rep.applied_input);
+            }
+        }
+        info.set_item("applied_input", applied)?;
+        if r.iter().any(|x| x.has_final) {
+            let fo = PyArray1::from_vec(py, final_obs).reshape([n, d])?;
+            info.set_item("final_obs", fo)?;
+            info.set_item("has_final", column(py, r, |x| x.has_final))?;
+        }
+        let out = (
+            obs,
+            column(py, r, |x| x.reward),
+            column(py, r, |x| x.terminated),
+            column(py, r, |x| x.truncated),
+            info,
+        );
+        Ok(out.into_pyobject(py)?.into_any())
+    }
+
+    /// The states, shape (N, 13), a fresh copy.
+    #[getter]
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let out = PyArray2::<f64>::zeros(py, [self.inner.len(), STATE_DIM], false);
+        self.inner.write_states(out.readwrite().as_slice_mut()?);
+        Ok(out)
+    }
+
+    /// Control steps taken in the current episode, shape (N,).
+    #[getter]
+    fn episode_steps<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        PyArray1::from_iter(py, self.inner.vehicles().iter().map(|v| v.steps as u64))
+    }
+
+    /// Vehicle `index`'s obstacles this episode: a list of `(center, radius)`.
+    fn obstacles<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyList>> {
+        let v = self.inner.vehicles().get(index).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "`index` must be below {}, got {index}",
+                self.inner.len()
+            ))
+        })?;
+        PyList::new(
+            py,
+            v.obstacles
+                .iter()
+                .map(|s| ((s.center[0], s.center[1], s.center[2]), s.radius)),
+        )
+    }
+
+    /// Vehicle `index`'s physical parameters as a dict.
+    fn params<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        let v = self.inner.vehicles().get(index).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "`index` must be below {}, got {index}",
+                self.inner.len()
+            ))
+        })?;
+        crate::model::params_to_dict(py, &v.params)
+    }
+
+    /// Reference position and velocity (world frame) at time `t` (s): two tuples of 3.
+    fn reference(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        let r = &self.inner.settings().reference;
+        (r.position(t), r.velocity(t))
+    }
+}

@@ -1,0 +1,103 @@
+//! Model functions for tests and tools: one step, the derivative and the control-affine split.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use quadshield::{model, QuadParams, State, INPUT_DIM, STATE_DIM};
+
+use crate::convert::params_from_dict;
+
+fn state_of(x: &PyReadonlyArray1<'_, f64>) -> PyResult<State> {
+    let s = x.as_slice()?;
+    s.try_into().map_err(|_| {
+        PyValueError::new_err(format!("`state` must have shape (13,), got ({},)", s.len()))
+    })
+}
+
+fn input_of(u: &PyReadonlyArray1<'_, f64>) -> PyResult<[f64; INPUT_DIM]> {
+    let s = u.as_slice()?;
+    s.try_into().map_err(|_| {
+        PyValueError::new_err(format!("`input` must have shape (4,), got ({},)", s.len()))
+    })
+}
+
+pub fn params_to_dict<'py>(py: Python<'py>, p: &QuadParams) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("mass", p.mass)?;
+    d.set_item("arm_length", p.arm_length)?;
+    d.set_item("k_thrust", p.k_thrust)?;
+    d.set_item("k_moment", p.k_moment)?;
+    d.set_item("inertia", p.inertia.to_vec())?;
+    d.set_item("gravity", p.gravity)?;
+    d.set_item("motor_min", p.motor_min)?;
+    d.set_item("motor_max", p.motor_max)?;
+    Ok(d)
+}
+
+/// The parameters the engine uses for `params` (defaults filled in, limits derived).
+#[pyfunction]
+#[pyo3(signature = (params=None))]
+pub fn resolve_params<'py>(
+    py: Python<'py>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    params_to_dict(py, &params_from_dict(params)?)
+}
+
+/// One control period: `substeps` RK4 steps of `dt / substeps` with `input` held.
+#[pyfunction]
+#[pyo3(signature = (state, input, dt=0.05, substeps=1, params=None))]
+pub fn step<'py>(
+    py: Python<'py>,
+    state: PyReadonlyArray1<'py, f64>,
+    input: PyReadonlyArray1<'py, f64>,
+    dt: f64,
+    substeps: usize,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let p = params_from_dict(params)?;
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(PyValueError::new_err(format!("`dt` must be > 0, got {dt}")));
+    }
+    if substeps == 0 {
+        return Err(PyValueError::new_err("`substeps` must be >= 1, got 0"));
+    }
+    let y = model::step(&p, &state_of(&state)?, &input_of(&input)?, dt, substeps);
+    Ok(PyArray1::from_slice(py, &y))
+}
+
+/// The vector field ẋ = f(x) + g(x) u.
+#[pyfunction]
+#[pyo3(signature = (state, input, params=None))]
+pub fn derivative<'py>(
+    py: Python<'py>,
+    state: PyReadonlyArray1<'py, f64>,
+    input: PyReadonlyArray1<'py, f64>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let p = params_from_dict(params)?;
+    let y = model::derivative(&p, &state_of(&state)?, &input_of(&input)?);
+    Ok(PyArray1::from_slice(py, &y))
+}
+
+/// The control-affine split: `(f (13,), g (13, 4))`.
+#[pyfunction]
+#[pyo3(signature = (state, params=None))]
+pub fn control_affine<'py>(
+    py: Python<'py>,
+    state: PyReadonlyArray1<'py, f64>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+    let p = params_from_dict(params)?;
+    let (f, g) = model::control_affine(&p, &state_of(&state)?);
+    let ga = PyArray2::<f64>::zeros(py, [STATE_DIM, INPUT_DIM], false);
+    {
+        let mut w = ga.readwrite();
+        for (row, gr) in w.as_slice_mut()?.chunks_mut(INPUT_DIM).zip(g.iter()) {
+            row.copy_from_slice(gr);
+        }
+    }
+    Ok((PyArray1::from_slice(py, &f), ga))
+}

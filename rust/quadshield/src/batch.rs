@@ -1,0 +1,424 @@
+//! The unit of work: N vehicles in contiguous arrays, stepped in parallel with rayon.
+//!
+//! Each vehicle owns its parameters (so a batch may be domain-randomised), its obstacles and its
+//! random stream, so results never depend on the number of threads. Outputs are written into
+//! caller-provided buffers (NumPy arrays, in the bindings).
+
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::model::{self, state_at_rest, Input, State, INPUT_DIM, STATE_DIM};
+use crate::observation::{self, ObsContext};
+use crate::params::QuadParams;
+use crate::rng::Rng;
+use crate::scenario::{Obstacles, Sphere};
+use crate::settings::{Autoreset, EnvSettings};
+
+/// One vehicle of a batch.
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    /// The 13-dim state (see [`crate::model`]).
+    pub state: State,
+    /// Its own parameters (nominal, or randomised at reset).
+    pub params: QuadParams,
+    /// Its obstacles this episode.
+    pub obstacles: Vec<Sphere>,
+    /// Control steps taken this episode.
+    pub steps: usize,
+    rng: Rng,
+    needs_reset: bool,
+}
+
+/// What happened to one vehicle in one step (the bindings turn these into `info` columns).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepReport {
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+    /// Safety cost of the step (Safety-Gymnasium style): 1 when inside an obstacle or below the
+    /// ground after the step, else 0.
+    pub cost: f64,
+    /// Inside an obstacle after the step.
+    pub collision: bool,
+    /// Below the ground after the step.
+    pub ground_contact: bool,
+    /// Left the arena.
+    pub out_of_bounds: bool,
+    /// Non-finite state or body rate above `max_body_rate`.
+    pub diverged: bool,
+    /// ‖r − r_ref‖ after the step (m).
+    pub tracking_error: f64,
+    /// Smallest signed distance to an obstacle surface after the step (m; +inf without obstacles).
+    pub min_distance: f64,
+    /// The motor inputs applied (after the shield, if any).
+    pub applied_input: Input,
+    /// Whether `final_obs` holds this vehicle's last observation (SAME_STEP autoreset).
+    pub has_final: bool,
+    /// This step was the reset of a NEXT_STEP autoreset: the action was ignored.
+    pub was_reset: bool,
+}
+
+/// N vehicles sharing one set of settings.
+pub struct Batch {
+    settings: EnvSettings,
+    autoreset: Autoreset,
+    vehicles: Vec<Vehicle>,
+    pool: Option<rayon::ThreadPool>,
+}
+
+/// Vehicles per rayon task; below twice this the batch runs on the calling thread.
+const PAR_CHUNK: usize = 128;
+
+impl Batch {
+    /// A batch of `num_envs` vehicles. `num_threads`: `None` uses rayon's global pool, `Some(n)` a
+    /// pool of its own with n threads (results are the same either way).
+    pub fn new(
+        settings: EnvSettings,
+        num_envs: usize,
+        autoreset: Autoreset,
+        num_threads: Option<usize>,
+    ) -> Result<Self> {
+        settings.validate()?;
+        if num_envs == 0 {
+            return Err(Error::invalid("num_envs", "expected an integer >= 1, got 0"));
+        }
+        let pool = match num_threads {
+            None => None,
+            Some(0) => return Err(Error::invalid("num_threads", "expected >= 1, got 0")),
+            Some(n) => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|e| Error::invalid("num_threads", e.to_string()))?,
+            ),
+        };
+        let vehicles = (0..num_envs)
+            .map(|i| Vehicle {
+                state: state_at_rest(settings.start_position),
+                params: settings.params,
+                obstacles: Vec::new(),
+                steps: 0,
+                rng: Rng::new(i as u64),
+                needs_reset: true,
+            })
+            .collect();
+        Ok(Batch {
+            settings,
+            autoreset,
+            vehicles,
+            pool,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.vehicles.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.vehicles.is_empty()
+    }
+    pub fn settings(&self) -> &EnvSettings {
+        &self.settings
+    }
+    pub fn autoreset(&self) -> Autoreset {
+        self.autoreset
+    }
+    pub fn obs_dim(&self) -> usize {
+        self.settings.obs_dim()
+    }
+    pub fn vehicles(&self) -> &[Vehicle] {
+        &self.vehicles
+    }
+
+    /// Time (s) of vehicle `i`'s current step.
+    pub fn time(&self, i: usize) -> f64 {
+        self.vehicles[i].steps as f64 * self.settings.dt
+    }
+
+    /// Resets vehicles and writes the observations of all vehicles into `obs` (N × obs_dim).
+    ///
+    /// - `seeds`: one per vehicle; a vehicle's stream restarts from its seed. `None` keeps streams.
+    /// - `states`: N × 13 start states, or `None` for the scenario's start.
+    /// - `mask`: which vehicles to reset (`None`: all).
+    pub fn reset(
+        &mut self,
+        seeds: Option<&[u64]>,
+        states: Option<&[f64]>,
+        mask: Option<&[bool]>,
+        obs: &mut [f32],
+    ) -> Result<()> {
+        let n = self.len();
+        let d = self.obs_dim();
+        check_len("seed", seeds.map(<[u64]>::len), n, &format!("{n} seeds"))?;
+        check_len("mask", mask.map(<[bool]>::len), n, &format!("({n},)"))?;
+        check_len(
+            "state",
+            states.map(<[f64]>::len),
+            n * STATE_DIM,
+            &format!("({n}, {STATE_DIM})"),
+        )?;
+        check_len("obs", Some(obs.len()), n * d, &format!("{}", n * d))?;
+        if let Some(states) = states {
+            validate_states(states)?;
+        }
+        let settings = &self.settings;
+        for i in 0..n {
+            let v = &mut self.vehicles[i];
+            if mask.is_some_and(|m| !m[i]) {
+                write_obs(settings, v, &mut obs[i * d..(i + 1) * d]);
+                continue;
+            }
+            if let Some(seeds) = seeds {
+                v.rng = Rng::new(seeds[i]);
+            }
+            let start = states.map(|s| {
+                let mut x = [0.0; STATE_DIM];
+                x.copy_from_slice(&s[i * STATE_DIM..(i + 1) * STATE_DIM]);
+                x
+            });
+            reset_vehicle(settings, v, start);
+            write_obs(settings, v, &mut obs[i * d..(i + 1) * d]);
+        }
+        Ok(())
+    }
+
+    /// Steps every vehicle with normalised actions `actions` (N × 4, in [−1, 1], clipped), writing
+    /// observations (N × obs_dim), one report per vehicle and, for SAME_STEP autoreset, the final
+    /// observations of ended episodes into `final_obs` (N × obs_dim; rows where `has_final`).
+    ///
+    /// Non-finite actions are refused before any vehicle moves.
+    pub fn step(
+        &mut self,
+        actions: &[f32],
+        obs: &mut [f32],
+        reports: &mut [StepReport],
+        final_obs: &mut [f32],
+    ) -> Result<()> {
+        let n = self.len();
+        let d = self.obs_dim();
+        check_len("action", Some(actions.len()), n * INPUT_DIM, &format!("({n}, 4)"))?;
+        check_len("obs", Some(obs.len()), n * d, &format!("{}", n * d))?;
+        check_len("reports", Some(reports.len()), n, &format!("{n}"))?;
+        check_len("final_obs", Some(final_obs.len()), n * d, &format!("{}", n * d))?;
+        if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
+            return Err(Error::invalid(
+                "action",
+                format!(
+                    "must be finite; entry {} of vehicle {} is {}",
+                    k % INPUT_DIM,
+                    k / INPUT_DIM,
+                    actions[k]
+                ),
+            ));
+        }
+        let settings = &self.settings;
+        let autoreset = self.autoreset;
+        let work = |(((v, a), o), (r, f)): (
+            ((&mut Vehicle, &[f32]), &mut [f32]),
+            (&mut StepReport, &mut [f32]),
+        )| {
+            let mut act = [0.0f64; INPUT_DIM];
+            for k in 0..INPUT_DIM {
+                act[k] = a[k] as f64;
+            }
+            step_vehicle(settings, autoreset, v, &act, o, r, f);
+        };
+        let vehicles = &mut self.vehicles;
+        if n < 2 * PAR_CHUNK {
+            vehicles
+                .iter_mut()
+                .zip(actions.chunks(INPUT_DIM))
+                .zip(obs.chunks_mut(d))
+                .zip(reports.iter_mut().zip(final_obs.chunks_mut(d)))
+                .for_each(work);
+        } else {
+            let mut run = || {
+                vehicles
+                    .par_iter_mut()
+                    .zip(actions.par_chunks(INPUT_DIM))
+                    .zip(obs.par_chunks_mut(d))
+                    .zip(reports.par_iter_mut().zip(final_obs.par_chunks_mut(d)))
+                    .with_min_len(PAR_CHUNK)
+                    .for_each(work)
+            };
+            match &self.pool {
+                Some(pool) => pool.install(run),
+                None => run(),
+            }
+        }
+        Ok(())
+    }
+
+    /// The states, N × 13, row-major.
+    pub fn write_states(&self, out: &mut [f64]) {
+        for (v, o) in self.vehicles.iter().zip(out.chunks_mut(STATE_DIM)) {
+            o.copy_from_slice(&v.state);
+        }
+    }
+}
+
+fn check_len(name: &str, got: Option<usize>, want: usize, expected: &str) -> Result<()> {
+    match got {
+        Some(g) if g != want => Err(Error::shape(name, expected, format!("{g} entries"))),
+        _ => Ok(()),
+    }
+}
+
+/// Start states must be finite with a non-zero quaternion (it is normalised).
+fn validate_states(states: &[f64]) -> Result<()> {
+    for (i, x) in states.chunks(STATE_DIM).enumerate() {
+        if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "state",
+                format!("must be finite; entry {k} of state {i} is {}", x[k]),
+            ));
+        }
+        let qn: f64 = x[3..7].iter().map(|v| v * v).sum();
+        if qn < 1e-12 {
+            return Err(Error::invalid(
+                "state",
+                format!("the quaternion (entries 3..7) of state {i} is zero"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) {
+    v.params = settings.params;
+    let dr = settings.domain_randomization;
+    if dr > 0.0 {
+        v.params.mass *= v.rng.range(1.0 - dr, 1.0 + dr);
+        for j in &mut v.params.inertia {
+            *j *= v.rng.range(1.0 - dr, 1.0 + dr);
+        }
+    }
+    v.state = match start {
+        Some(mut x) => {
+            model::normalize_quaternion(&mut x);
+            x
+        }
+        None => {
+            let mut p = settings.start_position;
+            if settings.start_noise > 0.0 {
+                for c in &mut p {
+                    *c += settings.start_noise * v.rng.normal();
+                }
+                p[2] = p[2].max(settings.ground_height);
+            }
+            state_at_rest(p)
+        }
+    };
+    match &settings.obstacles {
+        Obstacles::Fixed(spheres) => {
+            v.obstacles.clear();
+            v.obstacles.extend_from_slice(spheres);
+        }
+        Obstacles::Random(field) => {
+            let start = [v.state[0], v.state[1], v.state[2]];
+            field.sample(&mut v.rng, &settings.reference, &start, &mut v.obstacles);
+        }
+    }
+    v.steps = 0;
+    v.needs_reset = false;
+}
+
+fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) {
+    let t = v.steps as f64 * settings.dt;
+    let ctx = ObsContext {
+        ref_pos: settings.reference.position(t),
+        ref_vel: settings.reference.velocity(t),
+        ground_height: settings.ground_height,
+        obstacles: &v.obstacles,
+        vehicle_radius: settings.vehicle_radius,
+    };
+    observation::write(&v.state, &ctx, out);
+}
+
+fn min_distance(settings: &EnvSettings, v: &Vehicle) -> f64 {
+    let p = [v.state[0], v.state[1], v.state[2]];
+    v.obstacles
+        .iter()
+        .map(|s| s.signed_distance(&p) - settings.vehicle_radius)
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn step_vehicle(
+    settings: &EnvSettings,
+    autoreset: Autoreset,
+    v: &mut Vehicle,
+    action: &[f64; INPUT_DIM],
+    obs: &mut [f32],
+    report: &mut StepReport,
+    final_obs: &mut [f32],
+) {
+    *report = StepReport::default();
+    if v.needs_reset && autoreset == Autoreset::NextStep {
+        reset_vehicle(settings, v, None);
+        write_obs(settings, v, obs);
+        report.was_reset = true;
+        report.tracking_error = tracking_error(settings, v);
+        report.min_distance = min_distance(settings, v);
+        return;
+    }
+    let p = &v.params;
+    let mut u = [0.0; INPUT_DIM];
+    for k in 0..INPUT_DIM {
+        u[k] = p.action_to_input(action[k]);
+    }
+    v.state = model::step(p, &v.state, &u, settings.dt, settings.substeps);
+    v.steps += 1;
+    report.applied_input = u;
+
+    let x = &v.state;
+    let rate2 = x[10] * x[10] + x[11] * x[11] + x[12] * x[12];
+    report.diverged =
+        !model::is_finite(x) || rate2 > settings.max_body_rate * settings.max_body_rate;
+    report.min_distance = min_distance(settings, v);
+    report.collision = report.min_distance < 0.0;
+    report.ground_contact = x[2] < settings.ground_height;
+    report.out_of_bounds = x[0].abs() > settings.arena_half_width
+        || x[1].abs() > settings.arena_half_width
+        || x[2] > settings.ceiling;
+    report.cost = if report.collision || report.ground_contact {
+        1.0
+    } else {
+        0.0
+    };
+    report.terminated = report.diverged
+        || report.ground_contact
+        || report.out_of_bounds
+        || (report.collision && settings.terminate_on_collision);
+    report.truncated = !report.terminated && v.steps >= settings.max_steps;
+    report.tracking_error = tracking_error(settings, v);
+
+    let rw = &settings.reward;
+    let effort: f64 = action.iter().map(|a| a.clamp(-1.0, 1.0).powi(2)).sum::<f64>() / 4.0;
+    report.reward = if report.diverged {
+        0.0
+    } else {
+        (-report.tracking_error / rw.tracking_scale).exp() - rw.effort_weight * effort
+    };
+    if report.terminated {
+        report.reward -= rw.crash_penalty;
+    }
+    write_obs(settings, v, obs);
+    if report.terminated || report.truncated {
+        v.needs_reset = true;
+        if autoreset == Autoreset::SameStep {
+            final_obs.copy_from_slice(obs);
+            report.has_final = true;
+            reset_vehicle(settings, v, None);
+            write_obs(settings, v, obs);
+        }
+    }
+}
+
+fn tracking_error(settings: &EnvSettings, v: &Vehicle) -> f64 {
+    let r = settings.reference.position(v.steps as f64 * settings.dt);
+    let e: f64 = (0..3).map(|i| (v.state[i] - r[i]).powi(2)).sum();
+    if e.is_finite() {
+        e.sqrt()
+    } else {
+        f64::INFINITY
+    }
+}
