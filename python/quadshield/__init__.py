@@ -1,10 +1,20 @@
-"""quadshield: vectorized quadrotor environments with an MPC baseline and an ECBF safety shield."""
+"""quadshield: vectorized quadrotor environments with an MPC baseline and an ECBF safety shield.
+
+`import quadshield` registers `quadshield/CircleTrack-v0` and `quadshield/ObstacleField-v0`.
+"""
 
 from quadshield import _core
-from quadshield.registration import register_envs
+from quadshield.envs import QuadEnv, QuadVectorEnv
+from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD, register_envs
 
 __version__ = "0.1.0"
 
 register_envs()
 
-__all__ = ["_core", "__version__"]
+__all__ = [
+    "CIRCLE_TRACK",
+    "OBSTACLE_FIELD",
+    "QuadEnv",
+    "QuadVectorEnv",
+    "__version__",
+]

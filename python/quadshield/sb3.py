@@ -1,0 +1,129 @@
+"""`SB3VecEnv`: the Rust batch as a stable-baselines3 `VecEnv`.
+
+Autoreset follows SB3 (Gymnasium's SAME_STEP): on the step that ends an episode the returned
+observation is the first of the next episode, and `infos[i]` holds `terminal_observation` and
+`TimeLimit.truncated`. Seeds set with `seed()` and options set with `set_options()` apply at the
+next `reset()`; vehicle i gets `seed + i`, the same rule as `QuadVectorEnv`.
+
+Every info dict carries the step's safety `cost`; episodes that end carry the reason too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+
+from quadshield.envs import INPUT_DIM, _spaces, as_actions, as_seeds, as_states, make_core
+from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD
+
+_SCENARIOS = {CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field"}
+_END_KEYS = ("collision", "ground_contact", "out_of_bounds", "diverged", "tracking_error")
+
+
+class SB3VecEnv(VecEnv):
+    """N vehicles of `env_id` (a registered quadshield id, or a scenario name) as an SB3 VecEnv."""
+
+    def __init__(self, env_id: str = CIRCLE_TRACK, num_envs: int = 1, **kwargs: Any):
+        scenario = _SCENARIOS.get(env_id, env_id)
+        self.render_mode = None  # read by VecEnv.__init__ through get_attr
+        self.core, self._env_options = make_core(env_id, scenario, num_envs, "same_step", kwargs)
+        self.env_id = env_id
+        self.scenario = scenario
+        obs_space, act_space = _spaces(self.core.obs_dim)
+        self._actions: np.ndarray | None = None
+        self._seeded = False
+        super().__init__(int(num_envs), obs_space, act_space)
+
+    # -- the engine's view -------------------------------------------------------------------
+    @property
+    def states(self) -> np.ndarray:
+        """The states, shape (N, 13) (a copy)."""
+        return self.core.states
+
+    @property
+    def times(self) -> np.ndarray:
+        return self.core.episode_steps * self.core.dt
+
+    # -- VecEnv --------------------------------------------------------------------------------
+    def reset(self) -> np.ndarray:
+        n = self.num_envs
+        if any(s is not None for s in self._seeds):
+            if any(s is None for s in self._seeds):
+                raise ValueError("seed all vehicles or none")
+            seeds = as_seeds(list(self._seeds), n)
+        elif not self._seeded:
+            seeds = np.random.default_rng().integers(2**63, size=n).astype(np.uint64)
+        else:
+            seeds = None
+        self._seeded = True
+        states = None
+        opts = [dict(o) for o in self._options]
+        if any(opts):
+            given = [o.pop("state", None) for o in opts]
+            if any(o for o in opts):
+                raise ValueError(f"unknown reset option(s) {sorted(opts[0])}; expected 'state'")
+            if any(g is None for g in given) and any(g is not None for g in given):
+                raise ValueError("give a start `state` for all vehicles or none")
+            if given[0] is not None:
+                states = as_states(np.stack([np.asarray(g) for g in given]), n)
+        obs = self.core.reset(seeds=seeds, states=states)
+        self.reset_infos = [{} for _ in range(n)]
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = as_actions(actions, (self.num_envs, INPUT_DIM))
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        obs, reward, terminated, truncated, raw = self.core.step(self._actions)
+        self._actions = None
+        dones = terminated | truncated
+        infos: list[dict[str, Any]] = [{"cost": c} for c in raw["cost"].tolist()]
+        if dones.any():
+            final = raw["final_obs"]
+            for i in np.flatnonzero(dones):
+                info = infos[i]
+                info["terminal_observation"] = final[i]
+                info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                for key in _END_KEYS:
+                    info[key] = raw[key][i].item()
+        return obs, reward.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        pass
+
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, (int, np.integer)):
+            return [int(indices)]
+        return list(indices if isinstance(indices, Iterable) else [indices])
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        value = getattr(self, attr_name)
+        return [value for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **kwargs: Any
+    ) -> list[Any]:
+        method = getattr(self, method_name)
+        return [method(*method_args, **kwargs) for _ in self._indices(indices)]
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        # The vehicles are not Gymnasium envs, so no Gymnasium wrapper sits on any of them.
+        return [False for _ in self._indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]
