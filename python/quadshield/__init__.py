@@ -3,7 +3,6 @@
 `import quadshield` registers `quadshield/CircleTrack-v0` and `quadshield/ObstacleField-v0`.
 """
 
-from quadshield import _core
 from quadshield.envs import QuadEnv, QuadVectorEnv
 from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD, register_envs
 

@@ -1,4 +1,10 @@
-"""The `quadshield` command: `paper`, `bench`, `train`."""
+"""The `quadshield` command.
+
+quadshield paper --out DIR        the paper scenario: MPC without and with the shield, figures, table
+quadshield bench [--mode matrix]  policies × shield off/on × scenarios × seeds on the Rust batch
+quadshield bench --mode throughput  environment steps per second against a NumPy SyncVectorEnv
+quadshield train --out DIR        SB3 PPO or SAC, shield on or off, with the safety cost of learning
+"""
 
 from __future__ import annotations
 
@@ -8,36 +14,103 @@ import sys
 from pathlib import Path
 
 
-def _bench_throughput(args: argparse.Namespace) -> int:
-    from quadshield import throughput
+def _paper(args: argparse.Namespace) -> int:
+    from quadshield import paper
 
-    sizes = tuple(int(s) for s in args.sizes.split(","))
-    rows = throughput.measure(
-        sizes=sizes,
-        vehicle_steps=args.vehicle_steps,
-        baseline_vehicle_steps=args.baseline_vehicle_steps,
-        num_threads=args.threads,
+    paper.run(Path(args.out), steps=args.steps, mode=args.mpc_mode)
+    print(f"figures and tables written to {args.out}")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    if args.mode == "throughput":
+        from quadshield import throughput
+
+        sizes = tuple(int(s) for s in args.sizes.split(","))
+        rows = throughput.measure(
+            sizes=sizes,
+            vehicle_steps=args.vehicle_steps,
+            baseline_vehicle_steps=args.baseline_vehicle_steps,
+            num_threads=args.threads,
+        )
+        print(throughput.format_table(rows))
+        if args.out:
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "throughput.json").write_text(json.dumps(rows, indent=2))
+        return 0
+    from quadshield import bench
+
+    shields = {"off": [False], "on": [True], "both": [False, True]}[args.shield]
+    rows = bench.run_matrix(
+        policies=args.policies.split(","),
+        shields=shields,
+        scenarios=args.scenarios.split(","),
+        seeds=[int(s) for s in args.seeds.split(",")],
+        num_envs=args.num_envs,
+        steps=args.steps,
+        out=Path(args.out) if args.out else None,
+        show_progress=not args.no_progress,
     )
-    print(throughput.format_table(rows))
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "throughput.json").write_text(json.dumps(rows, indent=2))
+    print(bench.format_table(rows))
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from quadshield import train
+
+    summary = train.train(
+        Path(args.out),
+        algo=args.algo,
+        shield=args.shield == "on",
+        scenario=args.scenario,
+        timesteps=args.timesteps,
+        num_envs=args.num_envs,
+        seed=args.seed,
+        progress_bar=not args.no_progress,
+    )
+    print(json.dumps(summary, indent=2))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadshield", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="quadshield", description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    bench = sub.add_parser("bench", help="benchmarks (throughput, ...)")
-    bench.add_argument("--mode", choices=["throughput"], default="throughput")
-    bench.add_argument("--sizes", default="1,64,1024,4096", help="comma-separated batch sizes")
-    bench.add_argument("--vehicle-steps", type=int, default=2_000_000)
-    bench.add_argument("--baseline-vehicle-steps", type=int, default=20_000)
-    bench.add_argument("--threads", type=int, default=None, help="rayon threads (default: all)")
-    bench.add_argument("--out", default=None, help="folder for JSON results")
-    bench.set_defaults(func=_bench_throughput)
+    p = sub.add_parser("paper", help="the paper scenario: figures and table")
+    p.add_argument("--out", default="out/paper", help="output folder")
+    p.add_argument("--steps", type=int, default=1000, help="control steps (1000 = 50 s)")
+    p.add_argument("--mpc-mode", choices=["preview", "paper"], default="preview")
+    p.set_defaults(func=_paper)
+
+    b = sub.add_parser("bench", help="benchmarks")
+    b.add_argument("--mode", choices=["matrix", "throughput"], default="matrix")
+    b.add_argument("--policies", default="random,hover,mpc", help="random,hover,mpc,sb3:<path>")
+    b.add_argument("--shield", choices=["off", "on", "both"], default="both")
+    b.add_argument("--scenarios", default="paper,obstacle_field")
+    b.add_argument("--seeds", default="0")
+    b.add_argument("--num-envs", type=int, default=64)
+    b.add_argument("--steps", type=int, default=1000)
+    b.add_argument("--sizes", default="1,64,1024,4096", help="throughput: batch sizes")
+    b.add_argument("--vehicle-steps", type=int, default=2_000_000, help="throughput")
+    b.add_argument("--baseline-vehicle-steps", type=int, default=20_000, help="throughput")
+    b.add_argument("--threads", type=int, default=None, help="throughput: rayon threads")
+    b.add_argument("--out", default=None, help="output folder (CSV, JSON, PNG)")
+    b.add_argument("--no-progress", action="store_true")
+    b.set_defaults(func=_bench)
+
+    t = sub.add_parser("train", help="train PPO or SAC with stable-baselines3")
+    t.add_argument("--out", default="runs/ppo", help="output folder")
+    t.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
+    t.add_argument("--shield", choices=["off", "on"], default="off")
+    t.add_argument("--scenario", choices=["paper", "obstacle_field"], default="paper")
+    t.add_argument("--timesteps", type=int, default=100_000)
+    t.add_argument("--num-envs", type=int, default=16)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--no-progress", action="store_true")
+    t.set_defaults(func=_train)
     return parser
 
 

@@ -31,8 +31,9 @@ def _f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
     s, qv = q[0], q[1:]
     dq = np.concatenate(([-0.5 * qv @ w], 0.5 * (s * w + np.cross(qv, w))))
     dv = rot.T @ np.array([0, 0, -G]) + np.array([0, 0, KT * u.sum() / M]) - np.cross(w, v)
-    tau = np.array([ARM * KT * (u[1] - u[3]), ARM * KT * (u[2] - u[0]),
-                    KM * (u[0] - u[1] + u[2] - u[3])])
+    tau = np.array(
+        [ARM * KT * (u[1] - u[3]), ARM * KT * (u[2] - u[0]), KM * (u[0] - u[1] + u[2] - u[3])]
+    )
     dw = (tau - np.cross(w, J * w)) / J
     return np.concatenate((rot @ v, dq, dv, dw))
 
@@ -53,9 +54,19 @@ class NumpyQuadEnv(gymnasium.Env):
         vref = 2 * np.pi / 50.0 * np.array([-np.sin(a), np.cos(a), 0.0])
         rot = _rotation(self.x[3:7])
         d = SPHERE_C - self.x[:3]
-        obs = np.concatenate((self.x[:3] - ref, vref, rot.ravel(), rot @ self.x[7:10],
-                              self.x[10:13], [self.x[2]], d, [np.linalg.norm(d) - SPHERE_R],
-                              [0, 0, 0, 10.0]))
+        obs = np.concatenate(
+            (
+                self.x[:3] - ref,
+                vref,
+                rot.ravel(),
+                rot @ self.x[7:10],
+                self.x[10:13],
+                [self.x[2]],
+                d,
+                [np.linalg.norm(d) - SPHERE_R],
+                [0, 0, 0, 10.0],
+            )
+        )
         return obs.astype(np.float32)
 
     def reset(self, *, seed=None, options=None):

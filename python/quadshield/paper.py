@@ -1,0 +1,163 @@
+"""`quadshield paper`: the paper's experiment, flown by the MPC without and with the shield.
+
+Writes into the output folder:
+- `fig1_nominal.png`: the unshielded MPC trajectory (through the sphere), paper Fig. 1;
+- `fig2_safe.png`, `fig3_safe_side.png`: the shielded trajectory from two angles, Figs. 2 and 3;
+- `summary.md`, `summary.csv`, `summary.json`: one row per run with the columns of `COLUMNS`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode
+
+from quadshield.envs import QuadVectorEnv
+
+#: Columns of the summary table, in order, with their meaning.
+COLUMNS = {
+    "run": "nominal (unshielded MPC) or shielded (MPC through the ECBF shield)",
+    "steps": "control steps flown",
+    "min_distance_to_center": "smallest distance from the vehicle to the sphere's centre (m)",
+    "deepest_penetration": "largest depth inside the sphere (m); 0 if it never entered",
+    "steps_inside": "control steps ended inside the sphere",
+    "min_barrier": "smallest h = |r - c|^2 - rho^2 over the run",
+    "tracking_rmse": "position RMSE against the reference after the first 10 s (m)",
+    "final_phase_turns": "revolutions completed around the circle's centre",
+    "shield_interventions": "steps where the shield changed the nominal action",
+    "shield_infeasible": "steps where the shield QP needed slack or its fallback",
+    "mpc_not_solved": "MPC solves that did not reach Solved",
+}
+
+
+@dataclass
+class Run:
+    name: str
+    positions: np.ndarray
+    reference: np.ndarray
+    info: dict[str, np.ndarray] = field(default_factory=dict)
+    row: dict[str, Any] = field(default_factory=dict)
+
+
+def fly(shield: bool, mode: str = "preview", steps: int = 1000, **mpc_settings: Any) -> Run:
+    """One vehicle, paper scenario, `terminate_on_collision=False`, for `steps` control steps."""
+    from quadshield.mpc import MPCPolicy
+
+    env = QuadVectorEnv(
+        num_envs=1,
+        scenario="paper",
+        autoreset_mode=AutoresetMode.DISABLED,
+        terminate_on_collision=False,
+        max_steps=max(steps, 1),
+        shield=shield,
+    )
+    policy = MPCPolicy(env, mode=mode, **mpc_settings)
+    obs, _ = env.reset(seed=0)
+    sphere_c, sphere_r = env.core.obstacles(0)[0]
+    c = np.array(sphere_c)
+    pos = [env.states[0, :3]]
+    ref = [np.array(env.core.reference(0.0)[0])]
+    cols: dict[str, list[float]] = {}
+    mpc_bad = 0
+    for k in range(steps):
+        action, _ = policy.predict(obs)
+        mpc_bad += int(np.count_nonzero(policy.last_status != 0))
+        obs, _, term, trunc, info = env.step(action)
+        for key in ("tracking_error", "shield_intervened", "shield_status", "barrier_min"):
+            if key in info:
+                cols.setdefault(key, []).append(float(info[key][0]))
+        pos.append(env.states[0, :3])
+        ref.append(np.array(env.core.reference((k + 1) * env.core.dt)[0]))
+        if term[0] or trunc[0]:
+            break
+    p = np.array(pos)
+    r = np.array(ref)
+    d = np.linalg.norm(p - c, axis=1)
+    h = d**2 - sphere_r**2
+    err = np.linalg.norm(p - r, axis=1)
+    skip = int(round(10.0 / env.core.dt))
+    angle = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))
+    info_arr = {k: np.array(v) for k, v in cols.items()}
+    status = info_arr.get("shield_status", np.zeros(0))
+    row = {
+        "run": "shielded" if shield else "nominal",
+        "steps": len(p) - 1,
+        "min_distance_to_center": float(d.min()),
+        "deepest_penetration": float(max(0.0, sphere_r - d.min())),
+        "steps_inside": int(np.count_nonzero(d[1:] < sphere_r)),
+        "min_barrier": float(h.min()),
+        "tracking_rmse": float(np.sqrt(np.mean(err[skip:] ** 2)))
+        if len(err) > skip
+        else float("nan"),
+        "final_phase_turns": float((angle[-1] - angle[0]) / (2 * np.pi)),
+        "shield_interventions": int(np.count_nonzero(info_arr.get("shield_intervened", []))),
+        "shield_infeasible": int(np.count_nonzero(status >= 3)) if shield else 0,
+        "mpc_not_solved": mpc_bad,
+    }
+    return Run(row["run"], p, r, info_arr, row)
+
+
+def _sphere_mesh(c, r, n=24):
+    u, v = np.mgrid[0 : 2 * np.pi : complex(0, n), 0 : np.pi : complex(0, n // 2)]
+    return c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v), c[2] + r * np.cos(v)
+
+
+def figure(run: Run, path: Path, title: str, elev: float, azim: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(6.4, 4.8), dpi=100)
+    ax = fig.add_subplot(projection="3d")
+    ax.plot_wireframe(*_sphere_mesh(np.array([0.0, 1.0, 2.0]), 0.5), color="0.6", lw=0.5)
+    ax.plot(*run.reference.T, "b--", lw=1, label="reference")
+    ax.plot(*run.positions.T, "r-", lw=1.5, label=run.name)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(title)
+    ax.view_init(elev=elev, azim=azim)
+    ax.set_box_aspect((1, 1, 0.8))
+    ax.legend(loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def write_table(rows: list[dict[str, Any]], out: Path, stem: str = "summary") -> str:
+    cols = list(COLUMNS)
+    md = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        md.append(
+            "| "
+            + " | ".join(f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c]) for c in cols)
+            + " |"
+        )
+    text = "\n".join(md)
+    (out / f"{stem}.md").write_text(text + "\n")
+    with open(out / f"{stem}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        w.writerows(rows)
+    (out / f"{stem}.json").write_text(
+        json.dumps({"columns": COLUMNS, "rows": rows}, indent=2, allow_nan=True)
+    )
+    return text
+
+
+def run(out: Path, steps: int = 1000, mode: str = "preview") -> list[dict[str, Any]]:
+    out.mkdir(parents=True, exist_ok=True)
+    nominal = fly(False, mode=mode, steps=steps)
+    safe = fly(True, mode=mode, steps=steps)
+    figure(nominal, out / "fig1_nominal.png", "Nominal MPC (no shield)", elev=25, azim=-60)
+    figure(safe, out / "fig2_safe.png", "MPC with the ECBF shield", elev=25, azim=-60)
+    figure(safe, out / "fig3_safe_side.png", "MPC with the ECBF shield, side", elev=5, azim=0)
+    rows = [nominal.row, safe.row]
+    print(write_table(rows, out))
+    return rows
