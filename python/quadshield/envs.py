@@ -75,6 +75,13 @@ def make_core(
     return core, options
 
 
+def _asarray(name: str, value: Any) -> np.ndarray:
+    try:
+        return np.asarray(value)
+    except (ValueError, TypeError) as e:
+        raise ValueError(f"`{name}` must be a rectangular array of numbers: {e}") from None
+
+
 def as_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
     """Actions as a C-contiguous float32 array of `shape`, or a TypeError/ValueError.
 
@@ -88,7 +95,7 @@ def as_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
         and actions.flags.c_contiguous
     ):
         return actions
-    a = np.asarray(actions)
+    a = _asarray("action", actions)
     if a.dtype.kind not in "fiu":
         raise TypeError(f"`action` must hold real numbers, got dtype {a.dtype}")
     if a.shape != shape:
@@ -102,7 +109,7 @@ def as_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
 
 def as_states(state: Any, num_envs: int) -> np.ndarray:
     """Start states of shape (13,) (broadcast) or (N, 13) as a float64 (N, 13) array."""
-    x = np.asarray(state)
+    x = _asarray("state", state)
     if x.dtype.kind not in "fiu":
         raise TypeError(f"`state` must hold real numbers, got dtype {x.dtype}")
     if x.shape == (STATE_DIM,):
@@ -200,17 +207,14 @@ class QuadEnv(gymnasium.Env):
         return float(self.core.episode_steps[0]) * self.core.dt
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+        seeds = None if seed is None else as_seeds(seed, 1)
+        super().reset(seed=None if seed is None else int(seed))
         options = dict(options or {})
         states = options.pop("state", None)
         if options:
             raise ValueError(f"unknown reset option(s) {sorted(options)}; expected 'state'")
-        if seed is not None:
-            seeds = as_seeds(seed, 1)
-        elif not getattr(self, "_seeded", False):
+        if seeds is None and not getattr(self, "_seeded", False):
             seeds = np.array([self.np_random.integers(2**63)], dtype=np.uint64)
-        else:
-            seeds = None
         self._seeded = True
         x = None if states is None else as_states(states, 1)
         obs = self.core.reset(seeds=seeds, states=x)
@@ -292,7 +296,9 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         return _render(self.core, self.core.states, None)
 
     def reset(self, *, seed: Any = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
+        given = None if seed is None else as_seeds(seed, self.num_envs)
+        single = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
+        super().reset(seed=int(seed) if single else None)
         options = dict(options or {})
         states = options.pop("state", None)
         mask = options.pop("reset_mask", None)
@@ -300,8 +306,8 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError(
                 f"unknown reset option(s) {sorted(options)}; expected 'state', 'reset_mask'"
             )
-        if seed is not None:
-            seeds = as_seeds(seed, self.num_envs)
+        if given is not None:
+            seeds = given
         elif not self._seeded:
             seeds = self.np_random.integers(2**63, size=self.num_envs).astype(np.uint64)
         else:
@@ -344,6 +350,12 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
             infos[f"_{key}"] = ones
         if "final_obs" in raw:
             has = raw["has_final"]
+            # As in Gymnasium, a vehicle reset in this step reports its (empty) reset info at
+            # the top level: its values are under `final_info`, and its top-level masks are False.
+            live = ~has
+            for key in list(infos):
+                if key.startswith("_"):
+                    infos[key] = live
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(has):
                 final_obs[i] = raw["final_obs"][i]

@@ -29,6 +29,8 @@ class SB3VecEnv(VecEnv):
 
     def __init__(self, env_id: str = CIRCLE_TRACK, num_envs: int = 1, **kwargs: Any):
         scenario = _SCENARIOS.get(env_id, env_id)
+        if kwargs.pop("render_mode", None) is not None:
+            raise ValueError("`render_mode`: SB3VecEnv does not render; use QuadVectorEnv")
         self.render_mode = None  # read by VecEnv.__init__ through get_attr
         self.core, self._env_options = make_core(env_id, scenario, num_envs, "same_step", kwargs)
         self.env_id = env_id
@@ -116,8 +118,9 @@ class SB3VecEnv(VecEnv):
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **kwargs: Any
     ) -> list[Any]:
-        method = getattr(self, method_name)
-        return [method(*method_args, **kwargs) for _ in self._indices(indices)]
+        # The vehicles share one engine batch: the method runs once, its result is given to each.
+        result = getattr(self, method_name)(*method_args, **kwargs)
+        return [result for _ in self._indices(indices)]
 
     def env_is_wrapped(
         self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None

@@ -36,6 +36,12 @@ fn usize_of(key: &str, v: &Bound<'_, PyAny>) -> PyResult<usize> {
     }
 }
 
+/// A dict key as a string, or a TypeError naming the dict.
+fn key_of(dict_name: &str, k: &Bound<'_, PyAny>) -> PyResult<String> {
+    k.extract::<String>()
+        .map_err(|_| type_err(dict_name, "a dict with string keys", k))
+}
+
 fn bool_of(key: &str, v: &Bound<'_, PyAny>) -> PyResult<bool> {
     v.extract::<bool>().map_err(|_| type_err(key, "a bool", v))
 }
@@ -61,7 +67,7 @@ fn sphere_of(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Sphere> {
         let mut center = None;
         let mut radius = None;
         for (k, val) in d.iter() {
-            let k: String = k.extract()?;
+            let k = key_of(key, &k)?;
             match k.as_str() {
                 "center" => center = Some(vec_of::<3>(&format!("{key}.center"), &val)?),
                 "radius" => radius = Some(f64_of(&format!("{key}.radius"), &val)?),
@@ -126,7 +132,7 @@ pub fn params_from_dict(d: Option<&Bound<'_, PyDict>>) -> PyResult<QuadParams> {
     let mut limits_given = false;
     if let Some(d) = d {
         for (k, v) in d.iter() {
-            let key: String = k.extract()?;
+            let key = key_of("params", &k)?;
             if !PARAM_KEYS.contains(&key.as_str()) {
                 return Err(PyValueError::new_err(format!(
                     "unknown parameter `{key}`; expected one of {}",
@@ -181,7 +187,7 @@ fn reference_of(v: &Bound<'_, PyAny>) -> PyResult<CircleReference> {
         .map_err(|_| type_err("reference", "a dict", v))?;
     let mut r = CircleReference::default();
     for (k, val) in d.iter() {
-        let key: String = k.extract()?;
+        let key = key_of("reference", &k)?;
         let name = format!("reference.{key}");
         match key.as_str() {
             "center" => r.center = vec_of::<2>(&name, &val)?,
@@ -205,7 +211,7 @@ fn field_of(v: &Bound<'_, PyAny>) -> PyResult<ObstacleField> {
         .map_err(|_| type_err("obstacle_field", "a dict", v))?;
     let mut f = ObstacleField::default();
     for (k, val) in d.iter() {
-        let key: String = k.extract()?;
+        let key = key_of("obstacle_field", &k)?;
         let name = format!("obstacle_field.{key}");
         match key.as_str() {
             "count_min" => f.count_min = usize_of(&name, &val)?,

@@ -54,17 +54,25 @@ pub fn step<'py>(
     state: PyReadonlyArray1<'py, f64>,
     input: PyReadonlyArray1<'py, f64>,
     dt: f64,
-    substeps: usize,
+    substeps: i64,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let p = params_from_dict(params)?;
     if !(dt.is_finite() && dt > 0.0) {
         return Err(PyValueError::new_err(format!("`dt` must be > 0, got {dt}")));
     }
-    if substeps == 0 {
-        return Err(PyValueError::new_err("`substeps` must be >= 1, got 0"));
+    if !(1..=1000).contains(&substeps) {
+        return Err(PyValueError::new_err(format!(
+            "`substeps` must be an integer in 1..=1000, got {substeps}"
+        )));
     }
-    let y = model::step(&p, &state_of(&state)?, &input_of(&input)?, dt, substeps);
+    let y = model::step(
+        &p,
+        &state_of(&state)?,
+        &input_of(&input)?,
+        dt,
+        substeps as usize,
+    );
     Ok(PyArray1::from_slice(py, &y))
 }
 
