@@ -90,6 +90,9 @@ pub fn derivative<'py>(
     Ok(PyArray1::from_slice(py, &y))
 }
 
+/// `(f (13,), g (13, 4))`.
+type DriftAndInput<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+
 /// The control-affine split: `(f (13,), g (13, 4))`.
 #[pyfunction]
 #[pyo3(signature = (state, params=None))]
@@ -97,7 +100,7 @@ pub fn control_affine<'py>(
     py: Python<'py>,
     state: PyReadonlyArray1<'py, f64>,
     params: Option<&Bound<'py, PyDict>>,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<DriftAndInput<'py>> {
     let p = params_from_dict(params)?;
     let (f, g) = model::control_affine(&p, &state_of(&state)?);
     let ga = PyArray2::<f64>::zeros(py, [STATE_DIM, INPUT_DIM], false);

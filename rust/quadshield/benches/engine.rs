@@ -30,7 +30,44 @@ fn main() {
         std::hint::black_box(x);
         t.elapsed().as_secs_f64() / reps as f64
     };
-    println!("one RK4 control step: {:.1} ns", rk4 * 1e9);
+    println!(
+        "one RK4 control step (latency, one chain): {:.1} ns",
+        rk4 * 1e9
+    );
+    {
+        let p = quadshield::QuadParams::default();
+        let n = 4096;
+        let mut xs = vec![quadshield::model::state_at_rest([0.0, 0.0, 1.0]); n];
+        let u = [1.3, 1.2, 1.25, 1.22];
+        let reps = 300;
+        let t = Instant::now();
+        for _ in 0..reps {
+            for x in xs.iter_mut() {
+                *x = quadshield::model::step(&p, std::hint::black_box(x), &u, 0.05, 1);
+            }
+        }
+        let scalar = t.elapsed().as_secs_f64() / (reps * n) as f64;
+        let us = [u; 4];
+        let t = Instant::now();
+        for _ in 0..reps {
+            for c in xs.chunks_exact_mut(4) {
+                let out = quadshield::model::step_lanes(
+                    [&p; 4],
+                    [&c[0], &c[1], &c[2], &c[3]],
+                    std::hint::black_box(&us),
+                    0.05,
+                    1,
+                );
+                c.copy_from_slice(&out);
+            }
+        }
+        let lanes = t.elapsed().as_secs_f64() / (reps * n) as f64;
+        println!(
+            "RK4 over 4096 vehicles: scalar {:.1} ns, 4 lanes {:.1} ns per vehicle",
+            scalar * 1e9,
+            lanes * 1e9
+        );
+    }
     for (threads, n) in [(Some(1), 4096), (None, 4096), (None, 1024), (Some(1), 1)] {
         let settings = EnvSettings {
             obstacles: Obstacles::paper(),

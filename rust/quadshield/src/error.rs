@@ -45,7 +45,10 @@ pub(crate) fn positive(name: &str, value: f64) -> Result<()> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(Error::invalid(name, format!("expected a finite number > 0, got {value}")))
+        Err(Error::invalid(
+            name,
+            format!("expected a finite number > 0, got {value}"),
+        ))
     }
 }
 
@@ -54,7 +57,10 @@ pub(crate) fn non_negative(name: &str, value: f64) -> Result<()> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(Error::invalid(name, format!("expected a finite number >= 0, got {value}")))
+        Err(Error::invalid(
+            name,
+            format!("expected a finite number >= 0, got {value}"),
+        ))
     }
 }
 
@@ -63,6 +69,9 @@ pub(crate) fn finite(name: &str, value: f64) -> Result<()> {
     if value.is_finite() {
         Ok(())
     } else {
-        Err(Error::invalid(name, format!("expected a finite number, got {value}")))
+        Err(Error::invalid(
+            name,
+            format!("expected a finite number, got {value}"),
+        ))
     }
 }

@@ -79,28 +79,85 @@ pub fn torque(p: &QuadParams, u: &Input) -> Vector3<f64> {
 }
 
 /// Time derivative `ẋ = f(x) + g(x) u` of the full model.
+///
+/// Written out in scalars (this is the hot path of every batch step); `rotation` documents Q.
 #[inline]
 pub fn derivative(p: &QuadParams, x: &State, u: &Input) -> State {
-    let rot = rotation(x);
-    let v = vel_body(x);
-    let w = rate_body(x);
-    let (s, qa, qb, qc) = (x[3], x[4], x[5], x[6]);
-    let r_dot = rot * v;
-    // q̇ = ½ L(q) H ω = ½ [−q_vᵀ ω ; s ω + q_v × ω]
-    let qv = Vector3::new(qa, qb, qc);
-    let qv_dot = 0.5 * (s * w + qv.cross(&w));
-    let s_dot = -0.5 * qv.dot(&w);
-    let thrust = p.k_thrust * (u[0] + u[1] + u[2] + u[3]) / p.mass;
-    let g_body = rot.transpose() * Vector3::new(0.0, 0.0, -p.gravity);
-    let v_dot = g_body + Vector3::new(0.0, 0.0, thrust) - w.cross(&v);
-    let j = Vector3::new(p.inertia[0], p.inertia[1], p.inertia[2]);
-    let jw = j.component_mul(&w);
-    let tau = torque(p, u);
-    let w_dot = (tau - w.cross(&jw)).component_div(&j);
-    [
-        r_dot[0], r_dot[1], r_dot[2], s_dot, qv_dot[0], qv_dot[1], qv_dot[2], v_dot[0], v_dot[1],
-        v_dot[2], w_dot[0], w_dot[1], w_dot[2],
-    ]
+    Coeffs::new(p).derivative(x, u)
+}
+
+/// The parameters in the form the vector field uses them (reciprocals precomputed once per step).
+#[derive(Clone, Copy)]
+struct Coeffs {
+    gravity: f64,
+    thrust_per_mass: f64,
+    arm_thrust: f64,
+    k_moment: f64,
+    j: [f64; 3],
+    inv_j: [f64; 3],
+}
+
+impl Coeffs {
+    #[inline]
+    fn new(p: &QuadParams) -> Self {
+        Coeffs {
+            gravity: p.gravity,
+            thrust_per_mass: p.k_thrust / p.mass,
+            arm_thrust: p.arm_length * p.k_thrust,
+            k_moment: p.k_moment,
+            j: p.inertia,
+            inv_j: [1.0 / p.inertia[0], 1.0 / p.inertia[1], 1.0 / p.inertia[2]],
+        }
+    }
+
+    #[inline]
+    fn derivative(&self, x: &State, u: &Input) -> State {
+        let (s, a, b, c) = (x[3], x[4], x[5], x[6]);
+        let (vx, vy, vz) = (x[7], x[8], x[9]);
+        let (wx, wy, wz) = (x[10], x[11], x[12]);
+        // Q = (s² − |q_v|²) I + 2 q_v q_vᵀ + 2 s [q_v]×
+        let d = s * s - (a * a + b * b + c * c);
+        let (q00, q01, q02) = (
+            d + 2.0 * a * a,
+            2.0 * (a * b - s * c),
+            2.0 * (a * c + s * b),
+        );
+        let (q10, q11, q12) = (
+            2.0 * (a * b + s * c),
+            d + 2.0 * b * b,
+            2.0 * (b * c - s * a),
+        );
+        let (q20, q21, q22) = (
+            2.0 * (a * c - s * b),
+            2.0 * (b * c + s * a),
+            d + 2.0 * c * c,
+        );
+        // ṙ = Q v
+        let rx = q00 * vx + q01 * vy + q02 * vz;
+        let ry = q10 * vx + q11 * vy + q12 * vz;
+        let rz = q20 * vx + q21 * vy + q22 * vz;
+        // q̇ = ½ L(q) H ω = ½ [−q_vᵀ ω ; s ω + q_v × ω]
+        let ds = -0.5 * (a * wx + b * wy + c * wz);
+        let da = 0.5 * (s * wx + b * wz - c * wy);
+        let db = 0.5 * (s * wy + c * wx - a * wz);
+        let dc = 0.5 * (s * wz + a * wy - b * wx);
+        // v̇ = Qᵀ [0, 0, −g] + [0, 0, kT Σu / m] − ω × v
+        let g = self.gravity;
+        let thrust = self.thrust_per_mass * (u[0] + u[1] + u[2] + u[3]);
+        let dvx = -g * q20 - (wy * vz - wz * vy);
+        let dvy = -g * q21 - (wz * vx - wx * vz);
+        let dvz = -g * q22 + thrust - (wx * vy - wy * vx);
+        // ω̇ = J⁻¹ (τ − ω × J ω), J diagonal
+        let [jx, jy, jz] = self.j;
+        let lk = self.arm_thrust;
+        let tx = lk * (u[1] - u[3]);
+        let ty = lk * (u[2] - u[0]);
+        let tz = self.k_moment * (u[0] - u[1] + u[2] - u[3]);
+        let dwx = (tx - (jz - jy) * wy * wz) * self.inv_j[0];
+        let dwy = (ty - (jx - jz) * wz * wx) * self.inv_j[1];
+        let dwz = (tz - (jy - jx) * wx * wy) * self.inv_j[2];
+        [rx, ry, rz, ds, da, db, dc, dvx, dvy, dvz, dwx, dwy, dwz]
+    }
 }
 
 /// The control-affine split: `f(x)` (drift, 13) and `g(x)` (13×4, row-major `g[row][motor]`).
@@ -146,8 +203,9 @@ fn axpy(x: &State, k: &State, h: f64) -> State {
 pub fn normalize_quaternion(x: &mut State) {
     let n = (x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]).sqrt();
     if n > 0.0 && n.is_finite() {
+        let inv = 1.0 / n;
         for v in &mut x[3..7] {
-            *v /= n;
+            *v *= inv;
         }
     }
 }
@@ -155,10 +213,15 @@ pub fn normalize_quaternion(x: &mut State) {
 /// One classical RK4 step of length `h` with `u` held, then the quaternion renormalised.
 #[inline]
 pub fn rk4_step(p: &QuadParams, x: &State, u: &Input, h: f64) -> State {
-    let k1 = derivative(p, x, u);
-    let k2 = derivative(p, &axpy(x, &k1, 0.5 * h), u);
-    let k3 = derivative(p, &axpy(x, &k2, 0.5 * h), u);
-    let k4 = derivative(p, &axpy(x, &k3, h), u);
+    rk4_with(&Coeffs::new(p), x, u, h)
+}
+
+#[inline]
+fn rk4_with(c: &Coeffs, x: &State, u: &Input, h: f64) -> State {
+    let k1 = c.derivative(x, u);
+    let k2 = c.derivative(&axpy(x, &k1, 0.5 * h), u);
+    let k3 = c.derivative(&axpy(x, &k2, 0.5 * h), u);
+    let k4 = c.derivative(&axpy(x, &k3, h), u);
     let mut out = *x;
     for i in 0..STATE_DIM {
         out[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
@@ -171,11 +234,181 @@ pub fn rk4_step(p: &QuadParams, x: &State, u: &Input, h: f64) -> State {
 #[inline]
 pub fn step(p: &QuadParams, x: &State, u: &Input, dt: f64, substeps: usize) -> State {
     let h = dt / substeps as f64;
+    let c = Coeffs::new(p);
     let mut out = *x;
     for _ in 0..substeps {
-        out = rk4_step(p, &out, u, h);
+        out = rk4_with(&c, &out, u, h);
     }
     out
+}
+
+/// Advances `L` vehicles at once: the same arithmetic as [`step`], laid out across lanes so that
+/// the compiler vectorises it (structure of arrays). Every lane's result is bit-identical to
+/// `step` on that vehicle alone: each lane performs the same IEEE operations in the same order
+/// (no fused multiply-add is ever formed: Rust does not contract floating-point expressions).
+/// On x86-64 processors with AVX2 the wider registers are used, detected at run time.
+pub fn step_lanes<const L: usize>(
+    params: [&QuadParams; L],
+    xs: [&State; L],
+    us: &[Input; L],
+    dt: f64,
+    substeps: usize,
+) -> [State; L] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2, checked just above.
+            return unsafe { step_lanes_avx2(params, xs, us, dt, substeps) };
+        }
+    }
+    step_lanes_portable(params, xs, us, dt, substeps)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn step_lanes_avx2<const L: usize>(
+    params: [&QuadParams; L],
+    xs: [&State; L],
+    us: &[Input; L],
+    dt: f64,
+    substeps: usize,
+) -> [State; L] {
+    step_lanes_portable(params, xs, us, dt, substeps)
+}
+
+#[inline(always)]
+fn step_lanes_portable<const L: usize>(
+    params: [&QuadParams; L],
+    xs: [&State; L],
+    us: &[Input; L],
+    dt: f64,
+    substeps: usize,
+) -> [State; L] {
+    let c: [Coeffs; L] = std::array::from_fn(|l| Coeffs::new(params[l]));
+    let mut x = [[0.0; L]; STATE_DIM];
+    for l in 0..L {
+        for i in 0..STATE_DIM {
+            x[i][l] = xs[l][i];
+        }
+    }
+    let lanes = LaneCoeffs::new(&c, us);
+    let h = dt / substeps as f64;
+    for _ in 0..substeps {
+        x = lanes.rk4(&x, h);
+    }
+    std::array::from_fn(|l| std::array::from_fn(|i| x[i][l]))
+}
+
+/// [`Coeffs`] and the held input's thrust and torque, one entry per lane.
+struct LaneCoeffs<const L: usize> {
+    gravity: [f64; L],
+    thrust: [f64; L],
+    torque: [[f64; L]; 3],
+    j: [[f64; L]; 3],
+    inv_j: [[f64; L]; 3],
+}
+
+type Lanes<const L: usize> = [[f64; L]; STATE_DIM];
+
+// Lane loops index several arrays by the same lane on purpose: that is the layout that vectorises.
+#[allow(clippy::needless_range_loop)]
+impl<const L: usize> LaneCoeffs<L> {
+    fn new(c: &[Coeffs; L], u: &[Input; L]) -> Self {
+        // Same expressions as `Coeffs::derivative` uses for the input terms.
+        let thrust =
+            std::array::from_fn(|l| c[l].thrust_per_mass * (u[l][0] + u[l][1] + u[l][2] + u[l][3]));
+        let torque = [
+            std::array::from_fn(|l| c[l].arm_thrust * (u[l][1] - u[l][3])),
+            std::array::from_fn(|l| c[l].arm_thrust * (u[l][2] - u[l][0])),
+            std::array::from_fn(|l| c[l].k_moment * (u[l][0] - u[l][1] + u[l][2] - u[l][3])),
+        ];
+        LaneCoeffs {
+            gravity: std::array::from_fn(|l| c[l].gravity),
+            thrust,
+            torque,
+            j: std::array::from_fn(|a| std::array::from_fn(|l| c[l].j[a])),
+            inv_j: std::array::from_fn(|a| std::array::from_fn(|l| c[l].inv_j[a])),
+        }
+    }
+
+    #[inline(always)]
+    fn derivative(&self, x: &Lanes<L>) -> Lanes<L> {
+        let mut out = [[0.0; L]; STATE_DIM];
+        for l in 0..L {
+            let (s, a, b, c) = (x[3][l], x[4][l], x[5][l], x[6][l]);
+            let (vx, vy, vz) = (x[7][l], x[8][l], x[9][l]);
+            let (wx, wy, wz) = (x[10][l], x[11][l], x[12][l]);
+            let d = s * s - (a * a + b * b + c * c);
+            let (q00, q01, q02) = (
+                d + 2.0 * a * a,
+                2.0 * (a * b - s * c),
+                2.0 * (a * c + s * b),
+            );
+            let (q10, q11, q12) = (
+                2.0 * (a * b + s * c),
+                d + 2.0 * b * b,
+                2.0 * (b * c - s * a),
+            );
+            let (q20, q21, q22) = (
+                2.0 * (a * c - s * b),
+                2.0 * (b * c + s * a),
+                d + 2.0 * c * c,
+            );
+            out[0][l] = q00 * vx + q01 * vy + q02 * vz;
+            out[1][l] = q10 * vx + q11 * vy + q12 * vz;
+            out[2][l] = q20 * vx + q21 * vy + q22 * vz;
+            out[3][l] = -0.5 * (a * wx + b * wy + c * wz);
+            out[4][l] = 0.5 * (s * wx + b * wz - c * wy);
+            out[5][l] = 0.5 * (s * wy + c * wx - a * wz);
+            out[6][l] = 0.5 * (s * wz + a * wy - b * wx);
+            let g = self.gravity[l];
+            out[7][l] = -g * q20 - (wy * vz - wz * vy);
+            out[8][l] = -g * q21 - (wz * vx - wx * vz);
+            out[9][l] = -g * q22 + self.thrust[l] - (wx * vy - wy * vx);
+            let (jx, jy, jz) = (self.j[0][l], self.j[1][l], self.j[2][l]);
+            out[10][l] = (self.torque[0][l] - (jz - jy) * wy * wz) * self.inv_j[0][l];
+            out[11][l] = (self.torque[1][l] - (jx - jz) * wz * wx) * self.inv_j[1][l];
+            out[12][l] = (self.torque[2][l] - (jy - jx) * wx * wy) * self.inv_j[2][l];
+        }
+        out
+    }
+
+    #[inline(always)]
+    fn rk4(&self, x: &Lanes<L>, h: f64) -> Lanes<L> {
+        let axpy = |k: &Lanes<L>, f: f64| -> Lanes<L> {
+            let mut o = *x;
+            for i in 0..STATE_DIM {
+                for l in 0..L {
+                    o[i][l] += f * k[i][l];
+                }
+            }
+            o
+        };
+        let k1 = self.derivative(x);
+        let k2 = self.derivative(&axpy(&k1, 0.5 * h));
+        let k3 = self.derivative(&axpy(&k2, 0.5 * h));
+        let k4 = self.derivative(&axpy(&k3, h));
+        let mut out = *x;
+        for i in 0..STATE_DIM {
+            for l in 0..L {
+                out[i][l] += h / 6.0 * (k1[i][l] + 2.0 * k2[i][l] + 2.0 * k3[i][l] + k4[i][l]);
+            }
+        }
+        for l in 0..L {
+            let n = (out[3][l] * out[3][l]
+                + out[4][l] * out[4][l]
+                + out[5][l] * out[5][l]
+                + out[6][l] * out[6][l])
+                .sqrt();
+            if n > 0.0 && n.is_finite() {
+                let inv = 1.0 / n;
+                for i in 3..7 {
+                    out[i][l] *= inv;
+                }
+            }
+        }
+        out
+    }
 }
 
 /// True when every entry is finite.
@@ -201,6 +434,31 @@ mod tests {
         }
     }
 
+    /// The scalar `derivative` against the same equations in nalgebra form.
+    #[test]
+    fn scalar_derivative_matches_matrix_form() {
+        let p = QuadParams::default();
+        let mut x = state_at_rest([0.2, 0.1, 1.0]);
+        x[3..7].copy_from_slice(&[0.8, 0.3, -0.4, 0.2]);
+        normalize_quaternion(&mut x);
+        x[7..13].copy_from_slice(&[0.4, -0.2, 0.1, 1.0, -2.0, 0.5]);
+        let u = [1.0, 1.5, 2.0, 0.7];
+        let rot = rotation(&x);
+        let (v, w) = (vel_body(&x), rate_body(&x));
+        let r_dot = rot * v;
+        let v_dot = rot.transpose() * Vector3::new(0.0, 0.0, -p.gravity)
+            + Vector3::new(0.0, 0.0, (u[0] + u[1] + u[2] + u[3]) * p.k_thrust / p.mass)
+            - w.cross(&v);
+        let j = Vector3::from(p.inertia);
+        let w_dot = (torque(&p, &u) - w.cross(&j.component_mul(&w))).component_div(&j);
+        let d = derivative(&p, &x, &u);
+        for i in 0..3 {
+            assert!((d[i] - r_dot[i]).abs() < 1e-12);
+            assert!((d[7 + i] - v_dot[i]).abs() < 1e-12);
+            assert!((d[10 + i] - w_dot[i]).abs() < 1e-12);
+        }
+    }
+
     #[test]
     fn control_affine_split_reproduces_derivative() {
         let p = QuadParams::default();
@@ -214,6 +472,41 @@ mod tests {
         for i in 0..STATE_DIM {
             let gu: f64 = (0..4).map(|k| g[i][k] * u[k]).sum();
             assert!((f[i] + gu - d[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn lanes_are_bit_identical_to_single_steps() {
+        let p2 = QuadParams {
+            mass: 0.61,
+            inertia: [0.002, 0.0031, 0.005],
+            ..QuadParams::default()
+        };
+        let params = [&QuadParams::default(), &p2, &QuadParams::default(), &p2];
+        let mut xs = [state_at_rest([0.0; 3]); 4];
+        for (l, x) in xs.iter_mut().enumerate() {
+            let f = l as f64 + 1.0;
+            x[3..7].copy_from_slice(&[0.9, 0.1 * f, -0.2, 0.05 * f]);
+            normalize_quaternion(x);
+            x[7..13].copy_from_slice(&[0.3 * f, -0.1, 0.2, 1.5 / f, -0.7, 0.4 * f]);
+        }
+        let us = [
+            [1.0, 1.4, 2.1, 0.9],
+            [2.0, 1.0, 1.2, 1.3],
+            [0.0; 4],
+            [2.9, 2.9, 1.0, 1.0],
+        ];
+        for substeps in [1, 3] {
+            let out = step_lanes(
+                params,
+                [&xs[0], &xs[1], &xs[2], &xs[3]],
+                &us,
+                0.05,
+                substeps,
+            );
+            for l in 0..4 {
+                assert_eq!(out[l], step(params[l], &xs[l], &us[l], 0.05, substeps));
+            }
         }
     }
 

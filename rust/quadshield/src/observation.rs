@@ -94,8 +94,8 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) {
             }
         }
     }
-    for v in out.iter_mut() {
-        if !v.is_finite() {
+    if !out.iter().all(|v| v.is_finite()) {
+        for v in out.iter_mut().filter(|v| !v.is_finite()) {
             *v = 0.0;
         }
     }

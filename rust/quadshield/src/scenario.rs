@@ -75,6 +75,21 @@ impl CircleReference {
         self.phase + std::f64::consts::TAU * t / self.period
     }
 
+    /// Reference position and velocity in N at time `t` (one `sin_cos`).
+    #[inline]
+    pub fn position_velocity(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        let (sa, ca) = self.angle(t).sin_cos();
+        let w = std::f64::consts::TAU / self.period;
+        (
+            [
+                self.center[0] + self.radius * ca,
+                self.center[1] + self.radius * sa,
+                self.altitude,
+            ],
+            [-self.radius * w * sa, self.radius * w * ca, 0.0],
+        )
+    }
+
     /// Reference position in N at time `t` (s).
     #[inline]
     pub fn position(&self, t: f64) -> [f64; 3] {
@@ -91,11 +106,7 @@ impl CircleReference {
     pub fn velocity(&self, t: f64) -> [f64; 3] {
         let a = self.angle(t);
         let w = std::f64::consts::TAU / self.period;
-        [
-            -self.radius * w * a.sin(),
-            self.radius * w * a.cos(),
-            0.0,
-        ]
+        [-self.radius * w * a.sin(), self.radius * w * a.cos(), 0.0]
     }
 }
 
@@ -146,7 +157,10 @@ impl ObstacleField {
         if self.count_min > self.count_max {
             return Err(Error::invalid(
                 "obstacle_field.count_min",
-                format!("must be <= count_max ({} > {})", self.count_min, self.count_max),
+                format!(
+                    "must be <= count_max ({} > {})",
+                    self.count_min, self.count_max
+                ),
             ));
         }
         positive("obstacle_field.radius_min", self.radius_min)?;

@@ -111,14 +111,20 @@ impl EnvSettings {
             ));
         }
         if self.max_steps == 0 {
-            return Err(Error::invalid("max_steps", "expected an integer >= 1, got 0"));
+            return Err(Error::invalid(
+                "max_steps",
+                "expected an integer >= 1, got 0",
+            ));
         }
         self.params.validate()?;
         non_negative("domain_randomization", self.domain_randomization)?;
         if self.domain_randomization >= 1.0 {
             return Err(Error::invalid(
                 "domain_randomization",
-                format!("expected a value in [0, 1), got {}", self.domain_randomization),
+                format!(
+                    "expected a value in [0, 1), got {}",
+                    self.domain_randomization
+                ),
             ));
         }
         self.reference.validate()?;
