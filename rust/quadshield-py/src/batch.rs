@@ -1,6 +1,8 @@
 //! `_core.Batch`: the engine's batch with NumPy in and out. Converts, releases the GIL, maps errors.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -9,6 +11,7 @@ use quadshield::{Autoreset, Batch, StepReport, INPUT_DIM, STATE_DIM};
 
 use crate::convert::settings_from_dict;
 use crate::errors::to_py;
+use crate::shield::{shield_info, shield_settings_from_dict};
 
 fn autoreset_of(name: &str) -> PyResult<Autoreset> {
     match name {
@@ -26,6 +29,8 @@ fn autoreset_of(name: &str) -> PyResult<Autoreset> {
 pub struct PyBatch {
     inner: Batch,
     reports: Vec<StepReport>,
+    /// Scratch for the final observations of SAME_STEP autoreset (copied out only when used).
+    final_obs: Vec<f32>,
 }
 
 /// A fresh 1-D array filled from the reports.
@@ -47,19 +52,30 @@ impl PyBatch {
 #[pymethods]
 impl PyBatch {
     #[new]
-    #[pyo3(signature = (num_envs, scenario, settings, autoreset_mode="next_step", num_threads=None))]
+    #[pyo3(signature = (num_envs, scenario, settings, autoreset_mode="next_step", num_threads=None, shield=None))]
     fn new(
         num_envs: usize,
         scenario: &str,
         settings: &Bound<'_, PyDict>,
         autoreset_mode: &str,
         num_threads: Option<usize>,
+        shield: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let s = settings_from_dict(scenario, settings)?;
-        let inner =
+        let mut inner =
             Batch::new(s, num_envs, autoreset_of(autoreset_mode)?, num_threads).map_err(to_py)?;
+        if let Some(d) = shield {
+            inner
+                .set_shield(Some(shield_settings_from_dict(d)?))
+                .map_err(to_py)?;
+        }
         let reports = vec![StepReport::default(); num_envs];
-        Ok(PyBatch { inner, reports })
+        let final_obs = vec![0.0; num_envs * inner.obs_dim()];
+        Ok(PyBatch {
+            inner,
+            reports,
+            final_obs,
+        })
     }
 
     #[getter]
@@ -120,15 +136,17 @@ impl PyBatch {
                 "`action` must have shape ({n}, {INPUT_DIM}), got {shape:?}"
             )));
         }
-        let obs = PyArray2::<f32>::zeros(py, [n, d], false);
-        let mut final_obs = vec![0.0f32; n * d];
+        // SAFETY: the engine writes every entry of `obs` before it is returned (and on an error
+        // the array is dropped unseen).
+        let obs = unsafe { PyArray2::<f32>::new(py, [n, d], false) };
         {
             let act = actions.as_slice()?;
             let mut obs_rw = obs.readwrite();
             let obs_s = obs_rw.as_slice_mut()?;
             let inner = &mut self.inner;
             let reports = &mut self.reports;
-            py.detach(|| inner.step(act, obs_s, reports, &mut final_obs))
+            let final_obs = &mut self.final_obs;
+            py.detach(|| inner.step(act, obs_s, reports, final_obs))
                 .map_err(to_py)?;
         }
         let r = &self.reports;
@@ -141,6 +159,7 @@ impl PyBatch {
         info.set_item("tracking_error", column(py, r, |x| x.tracking_error))?;
         info.set_item("min_distance", column(py, r, |x| x.min_distance))?;
         info.set_item("was_reset", column(py, r, |x| x.was_reset))?;
+        shield_info(py, &info, r, |x| &x.shield)?;
         let applied = PyArray2::<f64>::zeros(py, [n, INPUT_DIM], false);
         {
             let mut a = applied.readwrite();
@@ -150,7 +169,7 @@ impl PyBatch {
         }
         info.set_item("applied_input", applied)?;
         if r.iter().any(|x| x.has_final) {
-            let fo = PyArray1::from_vec(py, final_obs).reshape([n, d])?;
+            let fo = PyArray1::from_slice(py, &self.final_obs).reshape([n, d])?;
             info.set_item("final_obs", fo)?;
             info.set_item("has_final", column(py, r, |x| x.has_final))?;
         }

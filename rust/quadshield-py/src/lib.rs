@@ -7,10 +7,17 @@ mod batch;
 mod convert;
 mod errors;
 mod model;
+mod mpc;
+mod shield;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<batch::PyBatch>()?;
+    m.add_class::<shield::PyShield>()?;
+    m.add_function(wrap_pyfunction!(shield::shield_defaults, m)?)?;
+    m.add("SHIELD_SETTING_KEYS", shield::SHIELD_SETTING_KEYS.to_vec())?;
+    m.add_class::<mpc::PyMpc>()?;
+    m.add("MPC_SETTING_KEYS", mpc::MPC_SETTING_KEYS.to_vec())?;
     m.add_function(wrap_pyfunction!(model::step, m)?)?;
     m.add_function(wrap_pyfunction!(model::derivative, m)?)?;
     m.add_function(wrap_pyfunction!(model::control_affine, m)?)?;

@@ -13,6 +13,7 @@ use crate::params::QuadParams;
 use crate::rng::Rng;
 use crate::scenario::{Obstacles, Sphere};
 use crate::settings::{Autoreset, EnvSettings};
+use crate::shield::{Shield, ShieldReport, ShieldSettings, World};
 
 /// One vehicle of a batch.
 #[derive(Debug, Clone)]
@@ -56,6 +57,8 @@ pub struct StepReport {
     pub has_final: bool,
     /// This step was the reset of a NEXT_STEP autoreset: the action was ignored.
     pub was_reset: bool,
+    /// What the shield did (status `Off` and zeros without a shield or on a reset step).
+    pub shield: ShieldReport,
 }
 
 /// N vehicles sharing one set of settings.
@@ -64,6 +67,7 @@ pub struct Batch {
     autoreset: Autoreset,
     vehicles: Vec<Vehicle>,
     pool: Option<rayon::ThreadPool>,
+    shield: Option<Shield>,
 }
 
 /// Vehicles per rayon task; below twice this the batch runs on the calling thread.
@@ -80,7 +84,10 @@ impl Batch {
     ) -> Result<Self> {
         settings.validate()?;
         if num_envs == 0 {
-            return Err(Error::invalid("num_envs", "expected an integer >= 1, got 0"));
+            return Err(Error::invalid(
+                "num_envs",
+                "expected an integer >= 1, got 0",
+            ));
         }
         let pool = match num_threads {
             None => None,
@@ -107,11 +114,23 @@ impl Batch {
             autoreset,
             vehicles,
             pool,
+            shield: None,
         })
     }
 
     pub fn len(&self) -> usize {
         self.vehicles.len()
+    }
+    /// Puts the shield between the actions and the motors of every vehicle (`None`: no shield).
+    /// Its spheres are each vehicle's obstacles, with the settings' vehicle radius, ground,
+    /// ceiling and walls.
+    pub fn set_shield(&mut self, shield: Option<ShieldSettings>) -> Result<()> {
+        self.shield = shield.map(Shield::new).transpose()?;
+        Ok(())
+    }
+    /// The shield's settings, if any.
+    pub fn shield(&self) -> Option<&ShieldSettings> {
+        self.shield.as_ref().map(Shield::settings)
     }
     pub fn is_empty(&self) -> bool {
         self.vehicles.is_empty()
@@ -195,10 +214,20 @@ impl Batch {
     ) -> Result<()> {
         let n = self.len();
         let d = self.obs_dim();
-        check_len("action", Some(actions.len()), n * INPUT_DIM, &format!("({n}, 4)"))?;
+        check_len(
+            "action",
+            Some(actions.len()),
+            n * INPUT_DIM,
+            &format!("({n}, 4)"),
+        )?;
         check_len("obs", Some(obs.len()), n * d, &format!("{}", n * d))?;
         check_len("reports", Some(reports.len()), n, &format!("{n}"))?;
-        check_len("final_obs", Some(final_obs.len()), n * d, &format!("{}", n * d))?;
+        check_len(
+            "final_obs",
+            Some(final_obs.len()),
+            n * d,
+            &format!("{}", n * d),
+        )?;
         if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
             return Err(Error::invalid(
                 "action",
@@ -212,15 +241,17 @@ impl Batch {
         }
         let settings = &self.settings;
         let autoreset = self.autoreset;
-        let work = |(((v, a), o), (r, f)): (
-            ((&mut Vehicle, &[f32]), &mut [f32]),
-            (&mut StepReport, &mut [f32]),
-        )| {
+        let shield = self.shield.as_ref();
+        type Item<'a> = (
+            ((&'a mut Vehicle, &'a [f32]), &'a mut [f32]),
+            (&'a mut StepReport, &'a mut [f32]),
+        );
+        let work = |(((v, a), o), (r, f)): Item<'_>| {
             let mut act = [0.0f64; INPUT_DIM];
             for k in 0..INPUT_DIM {
                 act[k] = a[k] as f64;
             }
-            step_vehicle(settings, autoreset, v, &act, o, r, f);
+            step_vehicle(settings, shield, autoreset, v, &act, o, r, f);
         };
         let vehicles = &mut self.vehicles;
         if n < 2 * PAR_CHUNK {
@@ -322,16 +353,19 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
     v.needs_reset = false;
 }
 
-fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) {
-    let t = v.steps as f64 * settings.dt;
+fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> [f64; 3] {
+    let (ref_pos, ref_vel) = settings
+        .reference
+        .position_velocity(v.steps as f64 * settings.dt);
     let ctx = ObsContext {
-        ref_pos: settings.reference.position(t),
-        ref_vel: settings.reference.velocity(t),
+        ref_pos,
+        ref_vel,
         ground_height: settings.ground_height,
         obstacles: &v.obstacles,
         vehicle_radius: settings.vehicle_radius,
     };
     observation::write(&v.state, &ctx, out);
+    ref_pos
 }
 
 fn min_distance(settings: &EnvSettings, v: &Vehicle) -> f64 {
@@ -342,8 +376,10 @@ fn min_distance(settings: &EnvSettings, v: &Vehicle) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn step_vehicle(
     settings: &EnvSettings,
+    shield: Option<&Shield>,
     autoreset: Autoreset,
     v: &mut Vehicle,
     action: &[f64; INPUT_DIM],
@@ -354,9 +390,9 @@ fn step_vehicle(
     *report = StepReport::default();
     if v.needs_reset && autoreset == Autoreset::NextStep {
         reset_vehicle(settings, v, None);
-        write_obs(settings, v, obs);
+        let ref_pos = write_obs(settings, v, obs);
         report.was_reset = true;
-        report.tracking_error = tracking_error(settings, v);
+        report.tracking_error = tracking_error(&v.state, &ref_pos);
         report.min_distance = min_distance(settings, v);
         return;
     }
@@ -364,6 +400,12 @@ fn step_vehicle(
     let mut u = [0.0; INPUT_DIM];
     for k in 0..INPUT_DIM {
         u[k] = p.action_to_input(action[k]);
+    }
+    if let Some(s) = shield {
+        let world = World::of(settings, &v.obstacles);
+        let (safe, rep) = s.filter(p, &world, &v.state, &u);
+        u = safe;
+        report.shield = rep;
     }
     v.state = model::step(p, &v.state, &u, settings.dt, settings.substeps);
     v.steps += 1;
@@ -389,10 +431,15 @@ fn step_vehicle(
         || report.out_of_bounds
         || (report.collision && settings.terminate_on_collision);
     report.truncated = !report.terminated && v.steps >= settings.max_steps;
-    report.tracking_error = tracking_error(settings, v);
+    let ref_pos = write_obs(settings, v, obs);
+    report.tracking_error = tracking_error(&v.state, &ref_pos);
 
     let rw = &settings.reward;
-    let effort: f64 = action.iter().map(|a| a.clamp(-1.0, 1.0).powi(2)).sum::<f64>() / 4.0;
+    let effort: f64 = action
+        .iter()
+        .map(|a| a.clamp(-1.0, 1.0).powi(2))
+        .sum::<f64>()
+        / 4.0;
     report.reward = if report.diverged {
         0.0
     } else {
@@ -401,7 +448,6 @@ fn step_vehicle(
     if report.terminated {
         report.reward -= rw.crash_penalty;
     }
-    write_obs(settings, v, obs);
     if report.terminated || report.truncated {
         v.needs_reset = true;
         if autoreset == Autoreset::SameStep {
@@ -413,9 +459,8 @@ fn step_vehicle(
     }
 }
 
-fn tracking_error(settings: &EnvSettings, v: &Vehicle) -> f64 {
-    let r = settings.reference.position(v.steps as f64 * settings.dt);
-    let e: f64 = (0..3).map(|i| (v.state[i] - r[i]).powi(2)).sum();
+fn tracking_error(x: &State, ref_pos: &[f64; 3]) -> f64 {
+    let e: f64 = (0..3).map(|i| (x[i] - ref_pos[i]).powi(2)).sum();
     if e.is_finite() {
         e.sqrt()
     } else {

@@ -1,0 +1,215 @@
+"""Benchmark of the shield (issue 4): its cost per vehicle-step, dense solver vs Clarabel on the
+same QPs, the throughput of a shielded batch against an unshielded one in the same run, and a run
+of at least a million shielded vehicle-steps of a random policy in obstacle fields with the
+collision count.
+
+``bench_shield()`` returns a dict (printable as JSON); the ``quadshield bench`` command calls it.
+The Rust-side counterpart is ``cargo bench -p quadshield --bench shield``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from quadshield import _core
+from quadshield.shield import Shield, ShieldSettings
+
+__all__ = ["bench_shield"]
+
+FIELD_8 = {"obstacle_field": {"count_min": 8, "count_max": 8}}
+FIELD_1_8 = {"obstacle_field": {"count_min": 1, "count_max": 8}}
+#: Below this many rows `Shield.filter` runs on the calling thread (one QP after another).
+SEQUENTIAL_ROWS = 255
+
+
+def _record(num: int, seed: int) -> tuple[list, np.ndarray, np.ndarray]:
+    """States and random actions a shielded random policy meets among 8 fixed spheres."""
+    probe = _core.Batch(1, "obstacle_field", FIELD_8)
+    probe.reset(seeds=np.array([seed], dtype=np.uint64))
+    spheres = probe.obstacles(0)
+    n = 512
+    settings = {"obstacles": spheres, "start_position": [1.0, 0.0, 2.0], "start_noise": 0.3}
+    b = _core.Batch(n, "paper", settings, shield={})
+    b.reset(seeds=np.arange(n, dtype=np.uint64) + seed)
+    rng = np.random.default_rng(seed)
+    states, actions = [], []
+    while sum(len(s) for s in states) < num:
+        a = rng.uniform(-1, 1, (n, 4))
+        states.append(b.states)
+        actions.append(a)
+        b.step(a.astype(np.float32))
+    return spheres, np.concatenate(states)[:num], np.concatenate(actions)[:num]
+
+
+def _time_filter(shield: Shield, states: np.ndarray, actions: np.ndarray, repeats: int) -> float:
+    """Median seconds per row of `shield.filter` on chunks small enough to run sequentially."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for i in range(0, len(states), SEQUENTIAL_ROWS):
+            shield.filter(states[i : i + SEQUENTIAL_ROWS], actions[i : i + SEQUENTIAL_ROWS])
+        times.append((time.perf_counter() - t0) / len(states))
+    return float(np.median(times))
+
+
+def _throughput(
+    num_envs: int, steps: int, policy: str, seed: int, num_threads: int | None, repeats: int = 3
+) -> dict[str, float]:
+    params = _core.resolve_params()
+    hover = (
+        2
+        * (params["mass"] * params["gravity"] / 4 - params["motor_min"])
+        / (params["motor_max"] - params["motor_min"])
+        - 1
+    )
+    rng = np.random.default_rng(seed)
+    if policy == "random":
+        acts = rng.uniform(-1, 1, (steps, num_envs, 4)).astype(np.float32)
+    else:
+        acts = np.full((steps, num_envs, 4), hover, dtype=np.float32)
+    settings = dict(FIELD_8, start_position=[1.0, 0.0, 2.0], start_noise=0.3)
+    rates: dict[str, list[float]] = {"off": [], "on": []}
+    for _ in range(repeats):
+        for key, shield in (("off", None), ("on", {})):
+            b = _core.Batch(
+                num_envs, "obstacle_field", settings, num_threads=num_threads, shield=shield
+            )
+            b.reset(seeds=np.arange(num_envs, dtype=np.uint64) + seed)
+            t0 = time.perf_counter()
+            for k in range(steps):
+                b.step(acts[k])
+            rates[key].append(num_envs * steps / (time.perf_counter() - t0))
+    off, on = float(np.median(rates["off"])), float(np.median(rates["on"]))
+    return {
+        "policy": policy,
+        "unshielded_steps_per_s": off,
+        "shielded_steps_per_s": on,
+        "ratio": on / off,
+        "shield_ns_per_vehicle_step": 1e9 * (1 / on - 1 / off),
+    }
+
+
+def _long_run(num_envs: int, total: int, seed: int, shield: dict | None) -> dict[str, Any]:
+    b = _core.Batch(num_envs, "obstacle_field", FIELD_1_8, shield=shield)
+    b.reset(seeds=np.arange(num_envs, dtype=np.uint64) + 10_000 + seed)
+    rng = np.random.default_rng(seed + 1)
+    out = {
+        "vehicle_steps": 0,
+        "collisions": 0,
+        "ground_contacts": 0,
+        "out_of_bounds": 0,
+        "diverged": 0,
+        "episodes": 0,
+        "interventions": 0,
+        "relaxed": 0,
+        "backup": 0,
+        "solver_failed": 0,
+        "min_barrier": float("inf"),
+        "max_slack": 0.0,
+        "min_distance": float("inf"),
+    }
+    t0 = time.perf_counter()
+    while out["vehicle_steps"] < total:
+        _, _, term, trunc, info = b.step(rng.uniform(-1, 1, (num_envs, 4)).astype(np.float32))
+        live = ~info["was_reset"]
+        out["vehicle_steps"] += int(live.sum())
+        out["collisions"] += int(info["collision"][live].sum())
+        out["ground_contacts"] += int(info["ground_contact"][live].sum())
+        out["out_of_bounds"] += int(info["out_of_bounds"][live].sum())
+        out["diverged"] += int(info["diverged"][live].sum())
+        out["episodes"] += int((term | trunc)[live].sum())
+        out["min_distance"] = min(out["min_distance"], float(info["min_distance"][live].min()))
+        if shield is not None:
+            st = info["shield_status"][live]
+            out["interventions"] += int(info["shield_intervened"][live].sum())
+            out["relaxed"] += int((st == 3).sum())
+            out["backup"] += int((st == 4).sum())
+            out["solver_failed"] += int((st == 5).sum())
+            out["min_barrier"] = min(out["min_barrier"], float(info["barrier_min"][live].min()))
+            out["max_slack"] = max(out["max_slack"], float(info["shield_slack"][live].max()))
+    out["seconds"] = time.perf_counter() - t0
+    if shield is None:
+        for k in (
+            "interventions",
+            "relaxed",
+            "backup",
+            "solver_failed",
+            "min_barrier",
+            "max_slack",
+        ):
+            out.pop(k)
+    return out
+
+
+def bench_shield(
+    num_envs: int = 4096,
+    steps: int = 100,
+    seed: int = 0,
+    *,
+    qp_cases: int = 20_000,
+    clarabel_cases: int = 2_000,
+    long_steps: int = 1_000_000,
+    long_envs: int = 1024,
+    num_threads: int | None = None,
+    repeats: int = 5,
+) -> dict[str, Any]:
+    """Runs the shield benchmark and returns its figures.
+
+    - ``qp``: the shield on ``qp_cases`` states met by a shielded random policy among 8 spheres
+      (with the ground, ceiling, walls, tilt and rate rows): time per vehicle-step of the whole
+      filter (rows + solve, sequential) with the dense solver and with Clarabel on the same
+      states and actions (``clarabel_cases`` of them), and the ratio.
+    - ``throughput``: ``num_envs`` vehicles × ``steps`` steps in fields of 8 spheres, with and
+      without the shield in the same run (medians of 3), for a random policy and a hover policy;
+      ``num_threads`` as for ``_core.Batch``.
+    - ``long_run``: at least ``long_steps`` shielded vehicle-steps of a random policy in fields of
+      1 to 8 spheres (``long_envs`` vehicles, so whole 1000-step episodes with resets), with the
+      collision, ground and other counts, and the same run unshielded.
+    """
+    spheres, states, actions = _record(qp_cases, seed)
+    dense = Shield(spheres, ShieldSettings(solver="dense"))
+    clar = Shield(spheres, ShieldSettings(solver="clarabel"))
+    m = min(clarabel_cases, len(states))
+    t_dense = _time_filter(dense, states, actions, repeats)
+    t_dense_sub = _time_filter(dense, states[:m], actions[:m], repeats)
+    t_clar = _time_filter(clar, states[:m], actions[:m], max(1, repeats // 2))
+    _, info = dense.filter(states, actions)
+    st = info["shield_status"]
+    qp = {
+        "cases": len(states),
+        "spheres": len(spheres),
+        "dense_ns_per_vehicle_step": 1e9 * t_dense,
+        "clarabel_cases": m,
+        "dense_ns_same_cases": 1e9 * t_dense_sub,
+        "clarabel_ns_per_vehicle_step": 1e9 * t_clar,
+        "clarabel_over_dense": t_clar / t_dense_sub,
+        "status_fractions": {
+            name: float((st == code).mean())
+            for code, name in (
+                (1, "clear"),
+                (2, "corrected"),
+                (3, "relaxed"),
+                (4, "backup"),
+                (5, "solver_failed"),
+            )
+        },
+    }
+    throughput = [
+        _throughput(num_envs, steps, policy, seed, num_threads) for policy in ("random", "hover")
+    ]
+    shielded = _long_run(long_envs, long_steps, seed, {})
+    unshielded = _long_run(long_envs, long_steps, seed, None)
+    return {
+        "qp": qp,
+        "throughput": throughput,
+        "long_run": {"shielded": shielded, "unshielded": unshielded},
+    }
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import json
+
+    print(json.dumps(bench_shield(), indent=2))

@@ -1,0 +1,477 @@
+//! Shield benchmark (manual harness): `cargo bench -p quadshield --bench shield [-- MODE]`.
+//!
+//! Modes (default `qp throughput long`):
+//! - `qp`: the shield QPs of a random policy in fields of 8 spheres (with ground, ceiling, walls,
+//!   tilt and rate rows) are recorded, then solved by the dense solver and by Clarabel, and the
+//!   whole filter (build + solve + relaxation) is timed. Medians of repeated passes.
+//! - `throughput`: a batch of vehicles stepped with and without the shield (same policy, same run).
+//! - `long`: at least 1 000 000 shielded vehicle-steps of a random policy in obstacle fields of 1
+//!   to 8 spheres, with the collision and ground-contact counts (and the unshielded counts).
+//! - `exp`: the measurement matrix behind the shield's design (module docs of `shield.rs`): shield
+//!   variants × scenarios (random policy, PD tracking, paper scenario), counting unsafe events.
+
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use quadshield::rng::Rng;
+use quadshield::shield::track_acceleration;
+use quadshield::*;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn field(count_min: usize, count_max: usize) -> EnvSettings {
+    let mut f = EnvSettings::obstacle_field();
+    f.obstacles = Obstacles::Random(ObstacleField {
+        count_min,
+        count_max,
+        ..Default::default()
+    });
+    f
+}
+
+/// PD position tracking of the reference through [`track_acceleration`].
+fn pd_actions(b: &Batch, out: &mut [f32], kp: f64, kd: f64) {
+    let s = b.settings();
+    for (i, v) in b.vehicles().iter().enumerate() {
+        let t = v.steps as f64 * s.dt;
+        let (r, rv) = (s.reference.position(t), s.reference.velocity(t));
+        let w = model::rotation(&v.state) * model::vel_body(&v.state);
+        let a = Vector3::from_fn(|k, _| kp * (r[k] - v.state[k]) + kd * (rv[k] - w[k]));
+        let u = track_acceleration(&v.params, &v.state, &a, s.dt, 0.5);
+        for k in 0..4 {
+            out[4 * i + k] = v.params.input_to_action(u[k]) as f32;
+        }
+    }
+}
+
+#[derive(Default, Debug, Clone, Copy)]
+struct Tally {
+    steps: u64,
+    collisions: u64,
+    ground: u64,
+    oob: u64,
+    diverged: u64,
+    intervened: u64,
+    relaxed: u64,
+    backup: u64,
+    failed: u64,
+    min_distance: f64,
+    /// Largest tilt (deg) of the thrust axis over the run.
+    max_tilt: f64,
+}
+
+impl Tally {
+    fn line(&self, name: &str) {
+        println!(
+            "  {name:>11}: steps {:>8} collisions {:>4} ground {:>4} out {:>4} diverged {:>3} | \
+             intervened {:>5.1}% relaxed {:>5.2}% backup {:>3} failed {:>3} | min distance {:.3} \
+             max tilt {:.0}°",
+            self.steps,
+            self.collisions,
+            self.ground,
+            self.oob,
+            self.diverged,
+            100.0 * self.intervened as f64 / self.steps.max(1) as f64,
+            100.0 * self.relaxed as f64 / self.steps.max(1) as f64,
+            self.backup,
+            self.failed,
+            self.min_distance,
+            self.max_tilt
+        );
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Policy {
+    Random,
+    Pd(f64, f64),
+}
+
+fn run(
+    s: &EnvSettings,
+    shield: Option<ShieldSettings>,
+    n: usize,
+    steps: usize,
+    policy: Policy,
+    seed: u64,
+) -> Tally {
+    let mut b = Batch::new(s.clone(), n, Autoreset::NextStep, None).unwrap();
+    b.set_shield(shield).unwrap();
+    let d = b.obs_dim();
+    let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
+    let mut rep = vec![StepReport::default(); n];
+    let seeds: Vec<u64> = (0..n as u64).map(|i| i + 100_000 * seed).collect();
+    b.reset(Some(&seeds), None, None, &mut obs).unwrap();
+    let mut acts = vec![0.0f32; n * 4];
+    let mut rng = Rng::new(seed + 77);
+    let mut t = Tally {
+        min_distance: f64::INFINITY,
+        ..Default::default()
+    };
+    for _ in 0..steps {
+        match policy {
+            Policy::Random => acts
+                .iter_mut()
+                .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
+            Policy::Pd(kp, kd) => pd_actions(&b, &mut acts, kp, kd),
+        }
+        b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+        for (r, v) in rep.iter().zip(b.vehicles()) {
+            if r.was_reset {
+                continue;
+            }
+            let nz = model::rotation(&v.state)[(2, 2)];
+            if nz.is_finite() {
+                t.max_tilt = t.max_tilt.max(nz.clamp(-1.0, 1.0).acos().to_degrees());
+            }
+            t.steps += 1;
+            t.collisions += r.collision as u64;
+            t.ground += r.ground_contact as u64;
+            t.oob += r.out_of_bounds as u64;
+            t.diverged += r.diverged as u64;
+            t.intervened += r.shield.intervened as u64;
+            t.relaxed += (r.shield.status == ShieldStatus::Relaxed) as u64;
+            t.backup += (r.shield.status == ShieldStatus::Backup) as u64;
+            t.failed += (r.shield.status == ShieldStatus::SolverFailed) as u64;
+            t.min_distance = t.min_distance.min(r.min_distance);
+        }
+    }
+    t
+}
+
+/// The paper scenario (one vehicle, 1000 steps, no termination on collision) with PD tracking.
+fn paper_run(shield: Option<ShieldSettings>, kp: f64, kd: f64) {
+    let s = EnvSettings {
+        terminate_on_collision: false,
+        ..EnvSettings::default()
+    };
+    let mut b = Batch::new(s, 1, Autoreset::Disabled, None).unwrap();
+    b.set_shield(shield).unwrap();
+    let d = b.obs_dim();
+    let (mut obs, mut fo) = (vec![0f32; d], vec![0f32; d]);
+    let mut rep = vec![StepReport::default(); 1];
+    b.reset(Some(&[0]), None, None, &mut obs).unwrap();
+    let mut acts = vec![0.0f32; 4];
+    let (mut min_d, mut inter, mut relaxed, mut max_err) = (f64::INFINITY, 0, 0, 0.0f64);
+    for k in 0..1000 {
+        pd_actions(&b, &mut acts, kp, kd);
+        b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+        let r = &rep[0];
+        min_d = min_d.min(r.min_distance);
+        inter += r.shield.intervened as u32;
+        relaxed += (r.shield.status == ShieldStatus::Relaxed) as u32;
+        if k > 100 {
+            max_err = max_err.max(r.tracking_error);
+        }
+        if r.terminated {
+            println!("  paper: terminated at step {k}");
+            return;
+        }
+    }
+    let x = b.vehicles()[0].state;
+    println!(
+        "  {:>11}: min distance {min_d:.4} interventions {inter} relaxed {relaxed} \
+         max tracking error {max_err:.3} final position ({:.3}, {:.3}, {:.3})",
+        "paper", x[0], x[1], x[2]
+    );
+}
+
+fn exp() {
+    let d = ShieldSettings::default();
+    let variants: Vec<(&str, Option<ShieldSettings>)> = vec![
+        ("no shield", None),
+        ("paper ECBF", Some(ShieldSettings::paper())),
+        (
+            "paper + envelope",
+            Some(ShieldSettings {
+                lookahead_time: 0.0,
+                sphere_gains: [1.65, 1.65],
+                plane_gains: [1.65, 1.65],
+                ..d
+            }),
+        ),
+        (
+            "default, K paper",
+            Some(ShieldSettings {
+                sphere_gains: [1.65, 1.65],
+                plane_gains: [1.65, 1.65],
+                ..d
+            }),
+        ),
+        (
+            "default, no look-ahead",
+            Some(ShieldSettings {
+                lookahead_time: 0.0,
+                ..d
+            }),
+        ),
+        (
+            "default, tilt K paper",
+            Some(ShieldSettings {
+                tilt_gains: [1.65, 1.65],
+                ..d
+            }),
+        ),
+        (
+            "default, no rate rows",
+            Some(ShieldSettings {
+                rate_max: None,
+                yaw_rate_max: None,
+                ..d
+            }),
+        ),
+        (
+            "default, backup",
+            Some(ShieldSettings {
+                on_infeasible: InfeasibleMode::Backup,
+                ..d
+            }),
+        ),
+        (
+            "default, penalties 1e8/1e4",
+            Some(ShieldSettings {
+                slack_penalty: 1e8,
+                attitude_slack_penalty: 1e4,
+                ..d
+            }),
+        ),
+        (
+            "default, tilt 35°",
+            Some(ShieldSettings {
+                tilt_max: Some(35f64.to_radians()),
+                ..d
+            }),
+        ),
+        ("default", Some(d)),
+    ];
+    let f = field(1, 8);
+    let mut layer = f.clone();
+    layer.start_position = [1.0, 0.0, 2.0];
+    layer.start_noise = 0.3;
+    for (name, sh) in &variants {
+        println!("== {name}");
+        paper_run(*sh, 16.0, 8.0);
+        run(&f, *sh, 256, 1000, Policy::Random, 1).line("random");
+        run(&layer, *sh, 256, 1000, Policy::Random, 3).line("random mid");
+        run(&f, *sh, 256, 1000, Policy::Pd(4.0, 4.0), 2).line("pd soft");
+        run(&f, *sh, 256, 1000, Policy::Pd(16.0, 8.0), 4).line("pd stiff");
+        run(&layer, *sh, 256, 1000, Policy::Pd(16.0, 8.0), 5).line("pd mid");
+    }
+}
+
+/// The QPs a random policy meets in fields of 8 spheres, started amid the spheres.
+fn record_qps(shield: &Shield, n: usize, steps: usize) -> (EnvSettings, Vec<ShieldQp>) {
+    let mut f = field(8, 8);
+    f.start_position = [1.0, 0.0, 2.0];
+    f.start_noise = 0.3;
+    let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, Some(1)).unwrap();
+    b.set_shield(Some(*shield.settings())).unwrap();
+    let d = b.obs_dim();
+    let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
+    let mut rep = vec![StepReport::default(); n];
+    b.reset(
+        Some(&(0..n as u64).collect::<Vec<_>>()),
+        None,
+        None,
+        &mut obs,
+    )
+    .unwrap();
+    let mut rng = Rng::new(5);
+    let mut acts = vec![0f32; n * 4];
+    let mut qps = Vec::new();
+    for step in 0..steps {
+        acts.iter_mut()
+            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+        if step % 5 == 4 {
+            for (i, v) in b.vehicles().iter().enumerate() {
+                let u: Input =
+                    std::array::from_fn(|k| v.params.action_to_input(acts[4 * i + k] as f64));
+                let mut qp = ShieldQp::new();
+                shield.build_qp(
+                    &v.params,
+                    &World::of(&f, &v.obstacles),
+                    &v.state,
+                    &u,
+                    &mut qp,
+                );
+                qps.push(qp);
+            }
+        }
+        b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+    }
+    (f, qps)
+}
+
+fn qp_bench() {
+    let shield = Shield::new(ShieldSettings::default()).unwrap();
+    let (f, mut qps) = record_qps(&shield, 1024, 100);
+    let m = qps.len();
+    let feasible = qps
+        .iter_mut()
+        .map(|q| (q.solve_dense().status == QpStatus::Solved) as usize)
+        .sum::<usize>();
+    let rows = qps.iter().map(|q| q.rows.len()).sum::<usize>() as f64 / m as f64;
+    let mut hist = std::collections::BTreeMap::new();
+    let mut total_it = 0;
+    for q in qps.iter_mut() {
+        let r = q.solve_dense();
+        total_it += r.iterations;
+        *hist
+            .entry((r.status == QpStatus::Solved, r.iterations.min(30)))
+            .or_insert(0) += 1;
+    }
+    println!(
+        "qp: {m} shield QPs (8 spheres, ground, ceiling, walls, tilt, rates): {feasible} \
+         feasible, {rows:.1} rows on average after presolve; dense iterations \
+         (solved?, iterations) -> count: {hist:?}, mean {:.2}",
+        total_it as f64 / m as f64
+    );
+    let (mut dense, mut clar, mut filt) = (vec![], vec![], vec![]);
+    let mut acc = 0.0;
+    let sub = 3000.min(m);
+    for _ in 0..7 {
+        let t = Instant::now();
+        for q in qps.iter_mut() {
+            acc += q.solve_dense().x[0];
+        }
+        dense.push(t.elapsed().as_nanos() as f64 / m as f64);
+        let t = Instant::now();
+        for q in &qps[..sub] {
+            acc += q.solve_clarabel().x[0];
+        }
+        clar.push(t.elapsed().as_nanos() as f64 / sub as f64);
+    }
+    // The whole filter (build + solve + relaxed problem when infeasible) on recorded states.
+    let mut b = Batch::new(f.clone(), 1024, Autoreset::NextStep, Some(1)).unwrap();
+    b.set_shield(Some(*shield.settings())).unwrap();
+    let d = b.obs_dim();
+    let mut obs = vec![0f32; 1024 * d];
+    b.reset(
+        Some(&(0..1024u64).collect::<Vec<_>>()),
+        None,
+        None,
+        &mut obs,
+    )
+    .unwrap();
+    let cases: Vec<(State, QuadParams, Vec<Sphere>)> = b
+        .vehicles()
+        .iter()
+        .map(|v| (v.state, v.params, v.obstacles.clone()))
+        .collect();
+    let mut rng = Rng::new(9);
+    let noms: Vec<Input> = (0..cases.len())
+        .map(|_| std::array::from_fn(|_| shield_params().action_to_input(rng.range(-1.0, 1.0))))
+        .collect();
+    for _ in 0..7 {
+        let t = Instant::now();
+        for ((x, p, sp), u) in cases.iter().zip(&noms) {
+            let (v, r) = shield.filter(p, &World::of(&f, sp), x, u);
+            acc += v[0] + r.slack;
+        }
+        filt.push(t.elapsed().as_nanos() as f64 / cases.len() as f64);
+    }
+    let (dm, cm) = (median(dense), median(clar));
+    println!(
+        "qp: dense {dm:.0} ns/QP, Clarabel {cm:.0} ns/QP (same QPs), Clarabel/dense = {:.0}; \
+         full filter (build + solve) {:.0} ns/vehicle-step [{acc:.1}]",
+        cm / dm,
+        median(filt)
+    );
+}
+
+fn shield_params() -> QuadParams {
+    QuadParams::default()
+}
+
+fn throughput() {
+    let mut f = field(8, 8);
+    f.start_position = [1.0, 0.0, 2.0];
+    f.start_noise = 0.3;
+    let n = 4096;
+    let steps = 200;
+    for threads in [Some(1), None] {
+        let mut res = [vec![], vec![]];
+        for _ in 0..3 {
+            for (k, shielded) in [false, true].into_iter().enumerate() {
+                let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, threads).unwrap();
+                if shielded {
+                    b.set_shield(Some(ShieldSettings::default())).unwrap();
+                }
+                let d = b.obs_dim();
+                let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
+                let mut rep = vec![StepReport::default(); n];
+                b.reset(
+                    Some(&(0..n as u64).collect::<Vec<_>>()),
+                    None,
+                    None,
+                    &mut obs,
+                )
+                .unwrap();
+                let mut rng = Rng::new(1);
+                let mut acts = vec![0f32; n * 4];
+                let t = Instant::now();
+                for _ in 0..steps {
+                    acts.iter_mut()
+                        .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+                    b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+                }
+                res[k].push(t.elapsed().as_secs_f64() / (steps * n) as f64);
+            }
+        }
+        let (u, s) = (median(res[0].clone()), median(res[1].clone()));
+        println!(
+            "throughput ({}): unshielded {:.2} M vehicle-steps/s, shielded {:.2} M/s, \
+             ratio {:.2} (shield {:.0} ns/vehicle-step)",
+            threads.map_or("all threads".to_string(), |t| format!("{t} thread")),
+            1e-6 / u,
+            1e-6 / s,
+            u / s,
+            (s - u) * 1e9
+        );
+    }
+}
+
+fn long() {
+    let f = field(1, 8);
+    let t = Instant::now();
+    let shielded = run(
+        &f,
+        Some(ShieldSettings::default()),
+        2048,
+        500,
+        Policy::Random,
+        11,
+    );
+    let secs = t.elapsed().as_secs_f64();
+    shielded.line("shielded");
+    println!(
+        "  ({:.1} s, {:.2} M vehicle-steps/s)",
+        secs,
+        shielded.steps as f64 / secs * 1e-6
+    );
+    run(&f, None, 2048, 500, Policy::Random, 11).line("unshielded");
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let all = args.is_empty();
+    let want = |m: &str| all || args.iter().any(|a| a == m);
+    if want("qp") {
+        qp_bench();
+    }
+    if want("throughput") {
+        throughput();
+    }
+    if want("long") {
+        long();
+    }
+    if args.iter().any(|a| a == "exp") {
+        exp();
+    }
+}

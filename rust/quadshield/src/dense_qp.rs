@@ -1,0 +1,600 @@
+//! An exact dense solver for the shield's tiny QP:
+//!
+//! ```text
+//!     min_x ½ ‖x − x0‖²   s.t.   a_jᵀ x ≥ b_j  (j = 0..m),   lo ≤ x ≤ hi
+//! ```
+//!
+//! with `x ∈ R^N` (N = 4 motors, or 6 with the two slacks of the relaxed problem). This is the dual
+//! active-set method of Goldfarb and Idnani (1983) specialised to an identity Hessian: it starts
+//! from the unconstrained minimiser `x0`, adds the most violated constraint, moves along the
+//! projection of its normal on the null space of the active normals and drops a constraint whose
+//! multiplier reaches zero. Every iterate is optimal for the constraints in its active set and
+//! the objective grows strictly, so it ends in finitely many steps, either at the optimum or with
+//! a proof of infeasibility (a violated constraint whose normal is a non-negative combination of
+//! the active normals). The active set holds at most N linearly independent constraints and every
+//! linear-algebra step is a tiny Gram solve on the stack.
+//!
+//! For speed the rows are held in structure-of-arrays form (one array per coordinate, see
+//! [`Rows`]) so that the scan for the most violated row is a branch-free loop, and the bounds are
+//! handled as implicit unit rows. A [`DenseQp`] keeps its buffers between solves: once warm, solving
+//! allocates nothing.
+
+// Index loops read best in the linear algebra below.
+#![allow(clippy::needless_range_loop)]
+
+/// What the solver found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpStatus {
+    /// Optimal: the KKT conditions hold to the solver's tolerance.
+    Solved,
+    /// The constraints admit no point (certificate found).
+    Infeasible,
+    /// The iteration cap was reached (degenerate cycling or round-off; not expected).
+    MaxIterations,
+}
+
+/// The result of a solve.
+#[derive(Debug, Clone, Copy)]
+pub struct QpResult<const N: usize> {
+    pub status: QpStatus,
+    /// The minimiser (the last iterate when not solved).
+    pub x: [f64; N],
+    /// Iterations (constraint additions and drops).
+    pub iterations: usize,
+    /// Number of active constraints at the end.
+    pub active: usize,
+    /// The active constraints (first `active` entries): row `j < m`, lower bound of variable
+    /// `d` as `m + d`, upper bound as `m + N + d`.
+    pub active_set: [usize; N],
+    /// Their multipliers (≥ 0 when solved): `x − x0 = Σ λ_i a_i` over the active normals (a bound
+    /// `x_d ≥ lo_d` has normal `e_d`, `x_d ≤ hi_d` has `−e_d`).
+    pub multipliers: [f64; N],
+}
+
+/// Iteration cap (each iteration adds or drops one constraint).
+pub const MAX_ITERATIONS: usize = 200;
+
+/// General rows `a_jᵀ x ≥ b_j` in structure-of-arrays form: `col[d][j]` is coordinate d of row j.
+#[derive(Debug, Clone)]
+pub struct Rows<const N: usize> {
+    pub col: [Vec<f64>; N],
+    pub rhs: Vec<f64>,
+}
+
+impl<const N: usize> Default for Rows<N> {
+    fn default() -> Self {
+        Rows::new()
+    }
+}
+
+impl<const N: usize> Rows<N> {
+    pub fn new() -> Self {
+        Rows {
+            col: std::array::from_fn(|_| Vec::new()),
+            rhs: Vec::new(),
+        }
+    }
+    pub fn with_capacity(n: usize) -> Self {
+        Rows {
+            col: std::array::from_fn(|_| Vec::with_capacity(n)),
+            rhs: Vec::with_capacity(n),
+        }
+    }
+    pub fn len(&self) -> usize {
+        self.rhs.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.rhs.is_empty()
+    }
+    pub fn clear(&mut self) {
+        self.col.iter_mut().for_each(Vec::clear);
+        self.rhs.clear();
+    }
+    #[inline]
+    pub fn push(&mut self, a: &[f64; N], b: f64) {
+        for d in 0..N {
+            self.col[d].push(a[d]);
+        }
+        self.rhs.push(b);
+    }
+    #[inline]
+    pub fn row(&self, j: usize) -> [f64; N] {
+        std::array::from_fn(|d| self.col[d][j])
+    }
+    /// Rows from an array-of-rows description.
+    pub fn from_rows(a: &[[f64; N]], b: &[f64]) -> Self {
+        let mut r = Rows::with_capacity(a.len());
+        for (row, &bj) in a.iter().zip(b) {
+            r.push(row, bj);
+        }
+        r
+    }
+}
+
+#[inline]
+fn dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
+    let mut s = 0.0;
+    for i in 0..N {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+/// Cholesky factor `L` (lower triangular, `k × k`) of the active set's Gram matrix, with the
+/// reciprocals of its diagonal, grown one row at a time.
+struct Cholesky<const N: usize> {
+    l: [[f64; N]; N],
+    inv_diag: [f64; N],
+    k: usize,
+}
+
+impl<const N: usize> Cholesky<N> {
+    fn new() -> Self {
+        Cholesky {
+            l: [[0.0; N]; N],
+            inv_diag: [0.0; N],
+            k: 0,
+        }
+    }
+
+    /// `L⁻¹ c`.
+    #[inline]
+    fn forward(&self, c: &[f64; N]) -> [f64; N] {
+        let mut t = [0.0; N];
+        for i in 0..self.k {
+            let mut s = c[i];
+            for m in 0..i {
+                s -= self.l[i][m] * t[m];
+            }
+            t[i] = s * self.inv_diag[i];
+        }
+        t
+    }
+
+    /// `L⁻ᵀ t`.
+    #[inline]
+    fn backward(&self, t: &[f64; N]) -> [f64; N] {
+        let mut y = [0.0; N];
+        for i in (0..self.k).rev() {
+            let mut s = t[i];
+            for m in i + 1..self.k {
+                s -= self.l[m][i] * y[m];
+            }
+            y[i] = s * self.inv_diag[i];
+        }
+        y
+    }
+
+    /// Appends the row `(t, √d)` (the new constraint's `L⁻¹ N_Wᵀ a` and `‖z‖²`).
+    #[inline]
+    fn push(&mut self, t: &[f64; N], d: f64) {
+        let k = self.k;
+        self.l[k][..k].copy_from_slice(&t[..k]);
+        let s = d.sqrt();
+        self.l[k][k] = s;
+        self.inv_diag[k] = 1.0 / s;
+        self.k += 1;
+    }
+
+    /// Factors the Gram matrix of the first `k` rows anew. False when not positive definite.
+    fn refactor(&mut self, rows: &[[f64; N]; N], k: usize) -> bool {
+        self.k = 0;
+        for i in 0..k {
+            let mut c = [0.0; N];
+            for j in 0..i {
+                c[j] = dot(&rows[j], &rows[i]);
+            }
+            let t = self.forward(&c);
+            let d = dot(&rows[i], &rows[i]) - dot(&t, &t);
+            if d.is_nan() || d <= 1e-300 {
+                return false;
+            }
+            self.push(&t, d);
+        }
+        true
+    }
+}
+
+/// Minimises `½‖x − x0‖²` subject to `a[j]ᵀ x ≥ b[j]` for every row `j` (no bounds). A convenience
+/// wrapper that allocates; the shield uses [`DenseQp::solve`].
+pub fn solve<const N: usize>(x0: &[f64; N], a: &[[f64; N]], b: &[f64]) -> QpResult<N> {
+    let rows = Rows::from_rows(a, b);
+    DenseQp::<N>::new().solve(x0, &rows, &[f64::NEG_INFINITY; N], &[f64::INFINITY; N])
+}
+
+/// The solver's reusable workspace.
+#[derive(Debug, Clone, Default)]
+pub struct DenseQp<const N: usize> {
+    inv_norm: Vec<f64>,
+    /// 0 for rows outside the active set, +inf for rows in it (added to the violation).
+    mask: Vec<f64>,
+    viol: Vec<f64>,
+}
+
+/// A constraint of the active set: general row `j < m`, lower bound `m + d`, upper bound
+/// `m + N + d`.
+#[inline]
+fn constraint<const N: usize>(
+    rows: &Rows<N>,
+    lo: &[f64; N],
+    hi: &[f64; N],
+    c: usize,
+) -> ([f64; N], f64) {
+    let m = rows.len();
+    if c < m {
+        (rows.row(c), rows.rhs[c])
+    } else if c < m + N {
+        let d = c - m;
+        let mut e = [0.0; N];
+        e[d] = 1.0;
+        (e, lo[d])
+    } else {
+        let d = c - m - N;
+        let mut e = [0.0; N];
+        e[d] = -1.0;
+        (e, -hi[d])
+    }
+}
+
+impl<const N: usize> DenseQp<N> {
+    pub fn new() -> Self {
+        DenseQp {
+            inv_norm: Vec::new(),
+            mask: Vec::new(),
+            viol: Vec::new(),
+        }
+    }
+
+    /// Minimises `½‖x − x0‖²` subject to the `rows` and `lo ≤ x ≤ hi` (infinite bounds allowed).
+    /// Rows with a zero normal are allowed (they are satisfied or prove infeasibility); rows
+    /// need not be normalised.
+    pub fn solve(
+        &mut self,
+        x0: &[f64; N],
+        rows: &Rows<N>,
+        lo: &[f64; N],
+        hi: &[f64; N],
+    ) -> QpResult<N> {
+        let m = rows.len();
+        let fail = |status| QpResult {
+            status,
+            x: *x0,
+            iterations: 0,
+            active: 0,
+            active_set: [usize::MAX; N],
+            multipliers: [0.0; N],
+        };
+        if rows.col.iter().any(|c| c.len() != m) {
+            return fail(QpStatus::MaxIterations);
+        }
+        for d in 0..N {
+            if lo[d] > hi[d] {
+                return fail(QpStatus::Infeasible);
+            }
+        }
+        self.inv_norm.resize(m, 0.0);
+        self.mask.resize(m, 0.0);
+        self.viol.resize(m, 0.0);
+        // Norms (vectorisable), zero rows checked once.
+        let inv = &mut self.inv_norm[..m];
+        inv.fill(0.0);
+        for c in &rows.col {
+            for (s, v) in inv.iter_mut().zip(&c[..m]) {
+                *s += v * v;
+            }
+        }
+        // Branch-free (vectorisable); zero rows give +inf, fixed below.
+        for s in inv.iter_mut() {
+            *s = 1.0 / s.sqrt();
+        }
+        for (j, s) in inv.iter_mut().enumerate() {
+            if !s.is_finite() {
+                // 0 ≥ b_j: satisfied, or no point at all.
+                if rows.rhs[j] > 1e-12 {
+                    return fail(QpStatus::Infeasible);
+                }
+                *s = 0.0;
+            }
+        }
+        self.mask[..m].fill(0.0);
+        self.run(x0, rows, lo, hi)
+    }
+
+    /// The most violated constraint at `x` beyond the tolerance, among those outside the active
+    /// set (`bound_active` flags the bounds in it). Violations are measured along the normal.
+    #[inline]
+    fn most_violated(
+        &mut self,
+        rows: &Rows<N>,
+        lo: &[f64; N],
+        hi: &[f64; N],
+        x: &[f64; N],
+        bound_active: &[bool; N],
+        tol: f64,
+    ) -> Option<usize> {
+        let m = rows.len();
+        let viol = &mut self.viol[..m];
+        for (v, b) in viol.iter_mut().zip(&rows.rhs[..m]) {
+            *v = -b;
+        }
+        for d in 0..N {
+            let xd = x[d];
+            for (v, c) in viol.iter_mut().zip(&rows.col[d][..m]) {
+                *v += c * xd;
+            }
+        }
+        for ((v, s), k) in viol
+            .iter_mut()
+            .zip(&self.inv_norm[..m])
+            .zip(&self.mask[..m])
+        {
+            *v = *v * s + k;
+        }
+        // Four independent lanes (no loop-carried dependency), merged at the end.
+        let mut lane_v = [-tol; 4];
+        let mut lane_j = [usize::MAX; 4];
+        let chunks = viol.chunks_exact(4);
+        let rest = chunks.remainder();
+        for (c, ch) in chunks.enumerate() {
+            for l in 0..4 {
+                if ch[l] < lane_v[l] {
+                    lane_v[l] = ch[l];
+                    lane_j[l] = 4 * c + l;
+                }
+            }
+        }
+        let base = m - rest.len();
+        for (i, &v) in rest.iter().enumerate() {
+            if v < lane_v[0] {
+                lane_v[0] = v;
+                lane_j[0] = base + i;
+            }
+        }
+        let mut best = usize::MAX;
+        let mut worst = -tol;
+        for l in 0..4 {
+            if lane_v[l] < worst || (lane_v[l] == worst && lane_j[l] < best) {
+                worst = lane_v[l];
+                best = lane_j[l];
+            }
+        }
+        for d in 0..N {
+            if bound_active[d] {
+                continue;
+            }
+            let vl = x[d] - lo[d];
+            if vl < worst {
+                worst = vl;
+                best = m + d;
+            }
+            let vh = hi[d] - x[d];
+            if vh < worst {
+                worst = vh;
+                best = m + N + d;
+            }
+        }
+        (best != usize::MAX).then_some(best)
+    }
+
+    fn run(&mut self, x0: &[f64; N], rows: &Rows<N>, lo: &[f64; N], hi: &[f64; N]) -> QpResult<N> {
+        let m = rows.len();
+        let x0_norm = dot(x0, x0).sqrt();
+        let mut tol = 1e-10 * (1.0 + x0_norm);
+        let mut x = *x0;
+        // Active set: constraint indices, their normals, their multipliers and the Cholesky
+        // factor L (lower, with reciprocal diagonal) of their Gram matrix N_Wᵀ N_W.
+        let mut act = [usize::MAX; N];
+        let mut act_rows = [[0.0f64; N]; N];
+        let mut act_rhs = [0.0f64; N];
+        let mut lam = [0.0f64; N];
+        let mut chol = Cholesky::<N>::new();
+        let mut bound_active = [false; N];
+        let mut iterations = 0usize;
+        macro_rules! done {
+            ($status:expr, $k:expr) => {{
+                let k = $k;
+                let mut active_set = [usize::MAX; N];
+                let mut multipliers = [0.0; N];
+                active_set[..k].copy_from_slice(&act[..k]);
+                for i in 0..k {
+                    // The solver works with unit rows: back to the rows as given.
+                    let c = act[i];
+                    multipliers[i] = if c < m {
+                        lam[i] * self.inv_norm[c]
+                    } else {
+                        lam[i]
+                    };
+                }
+                return QpResult {
+                    status: $status,
+                    x,
+                    iterations,
+                    active: k,
+                    active_set,
+                    multipliers,
+                };
+            }};
+        }
+
+        let mut polished = 0;
+        loop {
+            // Step 1: the most violated constraint.
+            while let Some(p) = self.most_violated(rows, lo, hi, &x, &bound_active, tol) {
+                let (mut ap, mut bp) = constraint(rows, lo, hi, p);
+                if p < m {
+                    // Unit rows keep the Gram matrices well scaled.
+                    let s = self.inv_norm[p];
+                    ap = ap.map(|v| v * s);
+                    bp *= s;
+                }
+                let aa = dot(&ap, &ap);
+                let mut lam_p = 0.0;
+                // Step 2: move until p is satisfied, dropping blocking multipliers.
+                loop {
+                    iterations += 1;
+                    if iterations > MAX_ITERATIONS {
+                        done!(QpStatus::MaxIterations, chol.k);
+                    }
+                    let k = chol.k;
+                    // c = N_Wᵀ a_p, t = L⁻¹ c, r = L⁻ᵀ t = G⁻¹ c, z = a_p − N_W r, ‖z‖² = aa − ‖t‖².
+                    let mut c = [0.0; N];
+                    for i in 0..k {
+                        c[i] = dot(&act_rows[i], &ap);
+                    }
+                    let t = chol.forward(&c);
+                    let r = chol.backward(&t);
+                    let mut z = ap;
+                    for i in 0..k {
+                        for d in 0..N {
+                            z[d] -= r[i] * act_rows[i][d];
+                        }
+                    }
+                    let zz = dot(&z, &z);
+                    let dependent = zz <= 1e-14 * aa;
+                    let sp = dot(&ap, &x) - bp;
+                    // Partial step: largest step keeping the active multipliers non-negative.
+                    let mut t1 = f64::INFINITY;
+                    let mut l = usize::MAX;
+                    for i in 0..k {
+                        if r[i] > 1e-14 * (1.0 + r[i].abs()) && lam[i] < t1 * r[i] {
+                            t1 = lam[i] / r[i];
+                            l = i;
+                        }
+                    }
+                    let t2 = if dependent { f64::INFINITY } else { -sp / zz };
+                    let step = t1.min(t2);
+                    if !step.is_finite() {
+                        done!(QpStatus::Infeasible, k);
+                    }
+                    if !dependent {
+                        for d in 0..N {
+                            x[d] += step * z[d];
+                        }
+                    }
+                    for i in 0..k {
+                        lam[i] -= step * r[i];
+                    }
+                    lam_p += step;
+                    if t2 <= t1 {
+                        // Full step: p joins the active set; its Cholesky row is (t, √‖z‖²).
+                        if k == N {
+                            // Cannot happen for independent rows; guard against round-off.
+                            done!(QpStatus::MaxIterations, k);
+                        }
+                        act[k] = p;
+                        act_rows[k] = ap;
+                        act_rhs[k] = bp;
+                        lam[k] = lam_p;
+                        chol.push(&t, zz);
+                        self.set_active(m, p, &mut bound_active, true);
+                        // Round-off grows with the iterate.
+                        tol = 1e-10 * (1.0 + x0_norm.max(dot(&x, &x).sqrt()));
+                        break;
+                    }
+                    // Partial step: drop the blocking constraint l and refactor.
+                    self.set_active(m, act[l], &mut bound_active, false);
+                    for i in l..k - 1 {
+                        act[i] = act[i + 1];
+                        lam[i] = lam[i + 1];
+                        act_rows[i] = act_rows[i + 1];
+                        act_rhs[i] = act_rhs[i + 1];
+                    }
+                    if !chol.refactor(&act_rows, k - 1) {
+                        done!(QpStatus::MaxIterations, k - 1);
+                    }
+                }
+            }
+            // Polish: the exact projection of x0 on the active constraints removes the drift that
+            // round-off leaves along their normals; then check again (rarely needed).
+            let k = chol.k;
+            if k == 0 || polished == 2 {
+                done!(QpStatus::Solved, k);
+            }
+            polished += 1;
+            let mut c = [0.0; N];
+            for i in 0..k {
+                c[i] = act_rhs[i] - dot(&act_rows[i], x0);
+            }
+            let lp = chol.backward(&chol.forward(&c));
+            if (0..k).all(|i| lp[i] >= -1e-12 * (1.0 + lam[i].abs())) {
+                let mut xp = *x0;
+                for i in 0..k {
+                    for d in 0..N {
+                        xp[d] += lp[i] * act_rows[i][d];
+                    }
+                }
+                let moved: f64 = (0..N).map(|d| (xp[d] - x[d]).abs()).sum();
+                x = xp;
+                lam[..k].copy_from_slice(&lp[..k]);
+                if moved <= tol {
+                    // Too small a move to change any other constraint beyond the tolerance.
+                    done!(QpStatus::Solved, k);
+                }
+            }
+            if self
+                .most_violated(rows, lo, hi, &x, &bound_active, tol)
+                .is_none()
+            {
+                done!(QpStatus::Solved, k);
+            }
+        }
+    }
+
+    #[inline]
+    fn set_active(&mut self, m: usize, c: usize, bound_active: &mut [bool; N], on: bool) {
+        if c < m {
+            self.mask[c] = if on { f64::INFINITY } else { 0.0 };
+        } else {
+            // A variable cannot have both bounds active (they are parallel), so one flag does.
+            bound_active[(c - m) % N] = on;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unconstrained_and_single_row() {
+        let x0 = [1.0, 2.0, 3.0, 4.0];
+        let r = solve(&x0, &[], &[]);
+        assert_eq!(r.status, QpStatus::Solved);
+        assert_eq!(r.x, x0);
+        // x0 + x1 ≥ 5 → projection onto the plane.
+        let r = solve(&x0, &[[1.0, 1.0, 0.0, 0.0]], &[5.0]);
+        assert_eq!(r.status, QpStatus::Solved);
+        assert!((r.x[0] - 2.0).abs() < 1e-12 && (r.x[1] - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn box_and_conflict() {
+        let x0 = [0.0; 4];
+        let a = [
+            [1.0, 0.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0, 0.0],
+            [1.0, 1.0, 1.0, 1.0],
+        ];
+        // x0 ≥ 1, x0 ≤ 2, sum ≥ 10 → x = (2, 8/3, 8/3, 8/3).
+        let r = solve(&x0, &a, &[1.0, -2.0, 10.0]);
+        assert_eq!(r.status, QpStatus::Solved);
+        assert!((r.x[0] - 2.0).abs() < 1e-12);
+        assert!((r.x[1] - 8.0 / 3.0).abs() < 1e-12);
+        // The same with the bounds given as bounds.
+        let rows = Rows::from_rows(&a[2..], &[10.0]);
+        let inf = f64::INFINITY;
+        let r = DenseQp::new().solve(&x0, &rows, &[1.0, -inf, -inf, -inf], &[2.0, inf, inf, inf]);
+        assert_eq!(r.status, QpStatus::Solved);
+        assert!((r.x[0] - 2.0).abs() < 1e-12);
+        assert!((r.x[1] - 8.0 / 3.0).abs() < 1e-12);
+        // x0 ≥ 3 and x0 ≤ 2: infeasible.
+        let r = solve(&x0, &a[..2], &[3.0, -2.0]);
+        assert_eq!(r.status, QpStatus::Infeasible);
+        // A zero row asking for 1 ≤ 0.
+        let r = solve(&x0, &[[0.0; 4]], &[1.0]);
+        assert_eq!(r.status, QpStatus::Infeasible);
+        // Bounds against a row: sum ≥ 10 with x ≤ 2.
+        let r = DenseQp::new().solve(&x0, &rows, &[-inf; 4], &[2.0; 4]);
+        assert_eq!(r.status, QpStatus::Infeasible);
+    }
+}
