@@ -16,6 +16,7 @@ from conftest import CIRCLE, FIELD, hover_actions, rest_state
 from gymnasium.vector import AutoresetMode
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+
 from quadshield import _core
 from quadshield.sb3 import SB3VecEnv
 

@@ -8,6 +8,7 @@ import pytest
 import reference_model as ref
 from conftest import CIRCLE, ENV_IDS, FIELD, HOVER_ACTION, hover_actions, quiet, rest_state
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
 from quadshield import QuadEnv, QuadVectorEnv
 
 #: Start in the air so that random actions fly a while before the ground ends the episode.

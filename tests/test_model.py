@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import reference_model as ref
+
 from quadshield import _core
 
 PAPER = ref.Params()

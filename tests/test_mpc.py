@@ -8,9 +8,10 @@ import gymnasium
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from stable_baselines3.common.evaluation import evaluate_policy
+
 from quadshield import _core
 from quadshield.mpc import MPCPolicy
-from stable_baselines3.common.evaluation import evaluate_policy
 
 NO_OBSTACLES = {"obstacles": [], "terminate_on_collision": False}
 

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import CIRCLE, FIELD, HOVER_ACTION, hover_actions
-from quadshield.sb3 import SB3VecEnv
 from stable_baselines3 import PPO
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+
+from quadshield.sb3 import SB3VecEnv
 
 AIR = {"start_position": (1.0, 0.0, 2.0)}
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from quadshield import _core
 from quadshield.shield import STATUS_NAMES, Shield, ShieldSettings, shield_settings_dict
 
@@ -103,9 +104,9 @@ def run_field(policy: str, n: int, steps: int, shield, seed: int, start=None) ->
         out["steps"] += int(live.sum())
         out["collisions"] += int(info["collision"][live].sum())
         out["ground"] += int(info["ground_contact"][live].sum())
-        out["intervened"] += int(info["shield_intervened"][live].sum())
-        out["relaxed"] += int((info["shield_status"][live] >= 3).sum())
         if shield is not None:
+            out["intervened"] += int(info["shield_intervened"][live].sum())
+            out["relaxed"] += int((info["shield_status"][live] >= 3).sum())
             u = info["applied_input"][live]
             assert np.all((u >= lo - 1e-12) & (u <= hi + 1e-12))
             out["min_barrier"] = min(out["min_barrier"], float(info["barrier_min"][live].min()))
@@ -173,20 +174,19 @@ def test_info_columns_with_and_without_shield():
             "shield_status",
             "barrier_min",
         ]
+        if shield is None:
+            # Without a shield the batch reports no shield columns at all.
+            assert not any(c in info for c in cols)
+            continue
         for c in cols:
             assert info[c].shape == (8,)
         assert info["shield_intervened"].dtype == np.bool_
         assert info["shield_status"].dtype == np.uint8
-        if shield is None:
-            assert not info["shield_intervened"].any()
-            assert np.all(info["shield_status"] == 0)
-            assert np.all(info["shield_correction"] == 0) and np.all(info["barrier_min"] == 0)
-        else:
-            assert np.all(np.isin(info["shield_status"], [1, 2, 3, 4, 5]))
-            assert set(STATUS_NAMES) == {0, 1, 2, 3, 4, 5}
-            # The applied input is what the shield chose, within the motor limits.
-            assert np.all(info["applied_input"] >= PARAMS["motor_min"])
-            assert np.all(info["applied_input"] <= PARAMS["motor_max"])
+        assert np.all(np.isin(info["shield_status"], [1, 2, 3, 4, 5]))
+        assert set(STATUS_NAMES) == {0, 1, 2, 3, 4, 5}
+        # The applied input is what the shield chose, within the motor limits.
+        assert np.all(info["applied_input"] >= PARAMS["motor_min"])
+        assert np.all(info["applied_input"] <= PARAMS["motor_max"])
 
 
 def test_standalone_shield_matches_the_batch_shield():

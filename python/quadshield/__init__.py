@@ -4,7 +4,10 @@
 """
 
 from quadshield.envs import QuadEnv, QuadVectorEnv
+from quadshield.mpc import MPCPolicy
+from quadshield.policies import HoverPolicy, RandomPolicy
 from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD, register_envs
+from quadshield.shield import Shield, ShieldSettings
 
 __version__ = "0.1.0"
 
@@ -13,6 +16,11 @@ register_envs()
 __all__ = [
     "CIRCLE_TRACK",
     "OBSTACLE_FIELD",
+    "HoverPolicy",
+    "MPCPolicy",
+    "RandomPolicy",
+    "Shield",
+    "ShieldSettings",
     "QuadEnv",
     "QuadVectorEnv",
     "__version__",

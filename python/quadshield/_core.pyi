@@ -58,7 +58,11 @@ class Batch:
         npt.NDArray[np.bool_],
         dict[str, npt.NDArray[Any]],
     ]:
-        """actions (N, 4) in [-1, 1] → (obs, reward, terminated, truncated, info columns)."""
+        """actions (N, 4) in [-1, 1] → (obs, reward, terminated, truncated, info columns).
+
+        With a shield, info also has `shield_intervened`, `shield_correction`, `shield_slack`,
+        `shield_attitude_slack`, `shield_status` and `barrier_min`.
+        """
     def obstacles(self, index: int) -> list[Sphere]: ...
     def params(self, index: int) -> dict[str, Any]: ...
     def reference(
@@ -81,3 +85,73 @@ def control_affine(
     state: npt.NDArray[np.float64], params: dict[str, Any] | None = None
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def resolve_params(params: dict[str, Any] | None = None) -> dict[str, Any]: ...
+
+MPC_SETTING_KEYS: list[str]
+
+class Mpc:
+    """Linear MPC on the hover linearisation (Clarabel), batched over a `Batch`'s vehicles.
+
+    It reads the true states, per-vehicle parameters, episode times and the reference from the
+    batch. Status codes: 0 Solved, 1 AlmostSolved, 2 MaxIterations, 3 MaxTime, 4 NumericalError,
+    5 InsufficientProgress, 6 Infeasible, 7 InvalidState, 8 Other.
+    """
+
+    def __init__(
+        self, settings: dict[str, Any] | None = None, num_threads: int | None = None
+    ) -> None: ...
+    def compute(
+        self, batch: Batch
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float32], npt.NDArray[np.uint8]]:
+        """→ (motor inputs (N, 4), normalised actions (N, 4), status (N,))."""
+    def export_qp(
+        self,
+        batch: Batch,
+        index: int = 0,
+        state: npt.NDArray[np.float64] | None = None,
+        time: float | None = None,
+    ) -> dict[str, Any]: ...
+    @property
+    def settings(self) -> dict[str, Any]: ...
+    @property
+    def solves(self) -> int: ...
+    @property
+    def not_solved(self) -> int: ...
+    @property
+    def clarabel_solves(self) -> int: ...
+    @property
+    def last_iterations(self) -> npt.NDArray[np.uint32]: ...
+    @property
+    def num_threads(self) -> int: ...
+    def reset_stats(self) -> None: ...
+
+SHIELD_SETTING_KEYS: list[str]
+
+def shield_defaults(preset: str = "default") -> dict[str, Any]:
+    """The engine's shield settings: "default" (quadshield's safe design) or "paper"."""
+
+class Shield:
+    """The ECBF shield for given states and actions, outside any environment.
+
+    `filter` returns the safe actions (same shape and float dtype) and info columns
+    (`shield_intervened`, `shield_correction`, `shield_slack`, `shield_attitude_slack`,
+    `shield_status`, `barrier_min`, `applied_input`).
+    """
+
+    def __init__(
+        self,
+        obstacles: list[Sphere] | None = None,
+        settings: dict[str, Any] | None = None,
+        params: dict[str, Any] | None = None,
+        dt: float = 0.05,
+        ground_height: float = 0.0,
+        ceiling: float = 6.0,
+        arena_half_width: float = 5.0,
+        vehicle_radius: float = 0.0,
+    ) -> None: ...
+    def filter(
+        self, states: npt.NDArray[np.float64], actions: npt.NDArray[np.floating[Any]]
+    ) -> tuple[npt.NDArray[np.floating[Any]], dict[str, npt.NDArray[Any]]]: ...
+    @property
+    def settings(self) -> dict[str, Any]: ...
+    @property
+    def obstacles(self) -> list[Sphere]: ...

@@ -277,6 +277,7 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         self._done = np.zeros(self.num_envs, dtype=bool)
         self._all_true = np.ones(self.num_envs, dtype=bool)
         self._all_true.flags.writeable = False
+        self._masks: dict[str, np.ndarray] | None = None
 
     @property
     def states(self) -> np.ndarray:
@@ -340,16 +341,15 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
             )
         obs, reward, terminated, truncated, raw = self.core.step(a)
         self._done = terminated | truncated
-        infos: dict[str, Any] = {}
-        # Every vehicle reports every key, so all masks are the same read-only all-True array.
-        ones = self._all_true
-        for key, value in raw.items():
-            if key in ("final_obs", "has_final"):
-                continue
-            infos[key] = value
-            infos[f"_{key}"] = ones
-        if "final_obs" in raw:
-            has = raw["has_final"]
+        final = raw.pop("final_obs", None)
+        has = raw.pop("has_final", None)
+        infos: dict[str, Any] = dict(raw)
+        # Every vehicle reports every key (the same keys every step), so every mask is one
+        # read-only all-True array.
+        if self._masks is None:
+            self._masks = {f"_{k}": self._all_true for k in raw}
+        infos.update(self._masks)
+        if final is not None:
             # As in Gymnasium, a vehicle reset in this step reports its (empty) reset info at
             # the top level: its values are under `final_info`, and its top-level masks are False.
             live = ~has
@@ -358,7 +358,7 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
                     infos[key] = live
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(has):
-                final_obs[i] = raw["final_obs"][i]
+                final_obs[i] = final[i]
             infos["final_obs"] = final_obs
             infos["_final_obs"] = has
             infos["final_info"] = {

@@ -123,7 +123,11 @@ def figure(run: Run, path: Path, title: str, elev: float, azim: float) -> None:
     ax.set_zlabel("z (m)")
     ax.set_title(title)
     ax.view_init(elev=elev, azim=azim)
-    ax.set_box_aspect((1, 1, 0.8))
+    # Equal scales on all axes, so that the sphere looks like one.
+    ax.set_xlim(-1.5, 1.5)
+    ax.set_ylim(-1.5, 1.5)
+    ax.set_zlim(0.0, 3.0)
+    ax.set_box_aspect((1, 1, 1))
     ax.legend(loc="upper left")
     fig.tight_layout()
     fig.savefig(path)

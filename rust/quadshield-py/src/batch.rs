@@ -159,7 +159,10 @@ impl PyBatch {
         info.set_item("tracking_error", column(py, r, |x| x.tracking_error))?;
         info.set_item("min_distance", column(py, r, |x| x.min_distance))?;
         info.set_item("was_reset", column(py, r, |x| x.was_reset))?;
-        shield_info(py, &info, r, |x| &x.shield)?;
+        // The shield columns only when there is a shield (they would be all zeros otherwise).
+        if self.inner.shield().is_some() {
+            shield_info(py, &info, r, |x| &x.shield)?;
+        }
         let applied = PyArray2::<f64>::zeros(py, [n, INPUT_DIM], false);
         {
             let mut a = applied.readwrite();

@@ -239,37 +239,26 @@ impl Batch {
                 ),
             ));
         }
-        let settings = &self.settings;
-        let autoreset = self.autoreset;
-        let shield = self.shield.as_ref();
-        type Item<'a> = (
-            ((&'a mut Vehicle, &'a [f32]), &'a mut [f32]),
-            (&'a mut StepReport, &'a mut [f32]),
-        );
-        let work = |(((v, a), o), (r, f)): Item<'_>| {
-            let mut act = [0.0f64; INPUT_DIM];
-            for k in 0..INPUT_DIM {
-                act[k] = a[k] as f64;
-            }
-            step_vehicle(settings, shield, autoreset, v, &act, o, r, f);
+        let ctx = StepContext {
+            settings: &self.settings,
+            shield: self.shield.as_ref(),
+            autoreset: self.autoreset,
         };
         let vehicles = &mut self.vehicles;
         if n < 2 * PAR_CHUNK {
-            vehicles
-                .iter_mut()
-                .zip(actions.chunks(INPUT_DIM))
-                .zip(obs.chunks_mut(d))
-                .zip(reports.iter_mut().zip(final_obs.chunks_mut(d)))
-                .for_each(work);
+            step_chunk(&ctx, vehicles, actions, obs, reports, final_obs);
         } else {
             let mut run = || {
                 vehicles
-                    .par_iter_mut()
-                    .zip(actions.par_chunks(INPUT_DIM))
-                    .zip(obs.par_chunks_mut(d))
-                    .zip(reports.par_iter_mut().zip(final_obs.par_chunks_mut(d)))
-                    .with_min_len(PAR_CHUNK)
-                    .for_each(work)
+                    .par_chunks_mut(PAR_CHUNK)
+                    .zip(actions.par_chunks(PAR_CHUNK * INPUT_DIM))
+                    .zip(obs.par_chunks_mut(PAR_CHUNK * d))
+                    .zip(
+                        reports
+                            .par_chunks_mut(PAR_CHUNK)
+                            .zip(final_obs.par_chunks_mut(PAR_CHUNK * d)),
+                    )
+                    .for_each(|(((v, a), o), (r, f))| step_chunk(&ctx, v, a, o, r, f))
             };
             match &self.pool {
                 Some(pool) => pool.install(run),
@@ -376,41 +365,127 @@ fn min_distance(settings: &EnvSettings, v: &Vehicle) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn step_vehicle(
-    settings: &EnvSettings,
-    shield: Option<&Shield>,
+/// What every vehicle's step shares.
+struct StepContext<'a> {
+    settings: &'a EnvSettings,
+    shield: Option<&'a Shield>,
     autoreset: Autoreset,
+}
+
+/// Vehicles integrated together through [`model::step_lanes`] (SIMD across vehicles).
+const LANES: usize = 4;
+
+/// Steps a contiguous run of vehicles: per vehicle the action, the shield and the bookkeeping; the
+/// integration in groups of [`LANES`] (bit-identical to one vehicle at a time).
+fn step_chunk(
+    ctx: &StepContext<'_>,
+    vehicles: &mut [Vehicle],
+    actions: &[f32],
+    obs: &mut [f32],
+    reports: &mut [StepReport],
+    final_obs: &mut [f32],
+) {
+    let d = obs.len() / vehicles.len();
+    let (dt, substeps) = (ctx.settings.dt, ctx.settings.substeps);
+    let mut start = 0;
+    while start < vehicles.len() {
+        let end = (start + LANES).min(vehicles.len());
+        let mut inputs = [[0.0; INPUT_DIM]; LANES];
+        let mut moving = [false; LANES];
+        for i in start..end {
+            let a = &actions[i * INPUT_DIM..(i + 1) * INPUT_DIM];
+            let act = [a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64];
+            let o = &mut obs[i * d..(i + 1) * d];
+            if let Some(u) = pre_step(ctx, &mut vehicles[i], &act, o, &mut reports[i]) {
+                inputs[i - start] = u;
+                moving[i - start] = true;
+            }
+        }
+        if end - start == LANES {
+            let g = &vehicles[start..end];
+            let next = model::step_lanes(
+                [&g[0].params, &g[1].params, &g[2].params, &g[3].params],
+                [&g[0].state, &g[1].state, &g[2].state, &g[3].state],
+                &inputs,
+                dt,
+                substeps,
+            );
+            for (l, x) in next.into_iter().enumerate() {
+                if moving[l] {
+                    vehicles[start + l].state = x;
+                }
+            }
+        } else {
+            for i in start..end {
+                if moving[i - start] {
+                    let v = &mut vehicles[i];
+                    v.state = model::step(&v.params, &v.state, &inputs[i - start], dt, substeps);
+                }
+            }
+        }
+        for i in start..end {
+            if moving[i - start] {
+                let a = &actions[i * INPUT_DIM..(i + 1) * INPUT_DIM];
+                let act = [a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64];
+                post_step(
+                    ctx,
+                    &mut vehicles[i],
+                    &act,
+                    &mut obs[i * d..(i + 1) * d],
+                    &mut reports[i],
+                    &mut final_obs[i * d..(i + 1) * d],
+                );
+            }
+        }
+        start = end;
+    }
+}
+
+/// Before the integration: a NEXT_STEP reset (returns `None`: the vehicle does not move), or the
+/// motor inputs of the action, filtered by the shield.
+fn pre_step(
+    ctx: &StepContext<'_>,
     v: &mut Vehicle,
     action: &[f64; INPUT_DIM],
     obs: &mut [f32],
     report: &mut StepReport,
-    final_obs: &mut [f32],
-) {
+) -> Option<Input> {
+    let settings = ctx.settings;
     *report = StepReport::default();
-    if v.needs_reset && autoreset == Autoreset::NextStep {
+    if v.needs_reset && ctx.autoreset == Autoreset::NextStep {
         reset_vehicle(settings, v, None);
         let ref_pos = write_obs(settings, v, obs);
         report.was_reset = true;
         report.tracking_error = tracking_error(&v.state, &ref_pos);
         report.min_distance = min_distance(settings, v);
-        return;
+        return None;
     }
     let p = &v.params;
     let mut u = [0.0; INPUT_DIM];
     for k in 0..INPUT_DIM {
         u[k] = p.action_to_input(action[k]);
     }
-    if let Some(s) = shield {
+    if let Some(s) = ctx.shield {
         let world = World::of(settings, &v.obstacles);
         let (safe, rep) = s.filter(p, &world, &v.state, &u);
         u = safe;
         report.shield = rep;
     }
-    v.state = model::step(p, &v.state, &u, settings.dt, settings.substeps);
-    v.steps += 1;
     report.applied_input = u;
+    Some(u)
+}
 
+/// After the integration: safety flags, termination, reward, observation, SAME_STEP reset.
+fn post_step(
+    ctx: &StepContext<'_>,
+    v: &mut Vehicle,
+    action: &[f64; INPUT_DIM],
+    obs: &mut [f32],
+    report: &mut StepReport,
+    final_obs: &mut [f32],
+) {
+    let settings = ctx.settings;
+    v.steps += 1;
     let x = &v.state;
     let rate2 = x[10] * x[10] + x[11] * x[11] + x[12] * x[12];
     report.diverged =
@@ -450,7 +525,7 @@ fn step_vehicle(
     }
     if report.terminated || report.truncated {
         v.needs_reset = true;
-        if autoreset == Autoreset::SameStep {
+        if ctx.autoreset == Autoreset::SameStep {
             final_obs.copy_from_slice(obs);
             report.has_final = true;
             reset_vehicle(settings, v, None);
