@@ -14,7 +14,7 @@ from quadshield import bench, train
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
-    ap.add_argument("--timesteps", type=int, default=200_000)
+    ap.add_argument("--timesteps", type=int, default=1_000_000)
     ap.add_argument("--num-envs", type=int, default=16)
     ap.add_argument("--scenario", default="paper")
     ap.add_argument("--eval-steps", type=int, default=1000)

@@ -34,7 +34,8 @@ COLUMNS = {
     "collisions_per_1000": "steps ending inside an obstacle or below the ground, per 1000 vehicle-steps",
     "min_distance": "smallest signed distance to an obstacle surface over the run (m)",
     "min_barrier": "smallest shield barrier value h over the run (NaN with the shield off)",
-    "tracking_rmse": "position RMSE against the reference, steps after the first 10 s of an episode (m)",
+    "tracking_rmse": "position RMSE against the reference, steps after the first 10 s of an episode (m; NaN if no episode lasted 10 s)",
+    "tracking_rmse_all": "position RMSE against the reference over every step (m), the climb from the start included",
     "intervention_rate": "fraction of vehicle-steps where the shield changed the action",
     "mean_correction": "mean |u - u_nom| (N) over the steps where the shield intervened",
     "slack_used": "sum of the shield QP slack over the run",
@@ -83,6 +84,7 @@ def run_one(
     min_dist = math.inf
     min_barrier = math.inf
     sq_err, err_count = 0.0, 0
+    sq_all, all_count = 0.0, 0
     intervened = 0
     correction = 0.0
     slack = 0.0
@@ -104,6 +106,10 @@ def run_one(
         ep_return += reward
         if live.any():
             min_dist = min(min_dist, float(info["min_distance"][live].min()))
+        e_all = info["tracking_error"][live]
+        e_all = e_all[np.isfinite(e_all)]
+        sq_all += float((e_all**2).sum())
+        all_count += len(e_all)
         times = env.times
         late = live & (times > skip)
         if late.any():
@@ -141,6 +147,7 @@ def run_one(
         "min_distance": min_dist,
         "min_barrier": min_barrier if shield else math.nan,
         "tracking_rmse": math.sqrt(sq_err / err_count) if err_count else math.nan,
+        "tracking_rmse_all": math.sqrt(sq_all / all_count) if all_count else math.nan,
         "intervention_rate": intervened / vs if shield else 0.0,
         "mean_correction": correction / intervened if intervened else 0.0,
         "slack_used": slack,

@@ -20,7 +20,8 @@ fn f64_of(key: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
     if v.is_instance_of::<pyo3::types::PyBool>() || v.is_instance_of::<PyString>() {
         return Err(type_err(key, "a real number", v));
     }
-    v.extract::<f64>().map_err(|_| type_err(key, "a real number", v))
+    v.extract::<f64>()
+        .map_err(|_| type_err(key, "a real number", v))
 }
 
 fn usize_of(key: &str, v: &Bound<'_, PyAny>) -> PyResult<usize> {
@@ -273,9 +274,9 @@ pub fn settings_from_dict(base: &str, d: &Bound<'_, PyDict>) -> PyResult<EnvSett
                     }
                     Obstacles::Random(ObstacleField::default())
                 } else {
-                    let items: Vec<Bound<'_, PyAny>> = v.extract().map_err(|_| {
-                        type_err("obstacles", "a list of spheres or 'random'", &v)
-                    })?;
+                    let items: Vec<Bound<'_, PyAny>> = v
+                        .extract()
+                        .map_err(|_| type_err("obstacles", "a list of spheres or 'random'", &v))?;
                     let spheres = items
                         .iter()
                         .enumerate()

@@ -1,0 +1,123 @@
+"""The `quadshield` commands on tiny settings: what they write and in which form."""
+
+from __future__ import annotations
+
+import csv
+import json
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quadshield
+from quadshield import bench, paper
+from quadshield.cli import main
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+    width, height = struct.unpack(">II", data[16:24])
+    return width, height
+
+
+def test_paper_writes_figures_and_table(tmp_path: Path):
+    out = tmp_path / "paper"
+    assert main(["paper", "--out", str(out), "--steps", "40"]) == 0
+    for name in ("fig1_nominal.png", "fig2_safe.png", "fig3_safe_side.png"):
+        assert png_size(out / name) == (640, 480)
+    header = (out / "summary.md").read_text().splitlines()[0]
+    assert [c.strip() for c in header.strip("|").split("|")] == list(paper.COLUMNS)
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["columns"] == paper.COLUMNS
+    assert [r["run"] for r in doc["rows"]] == ["nominal", "shielded"]
+    for row in doc["rows"]:
+        assert set(row) == set(paper.COLUMNS)
+        assert row["steps"] == 40
+    with open(out / "summary.csv") as f:
+        assert next(csv.reader(f)) == list(paper.COLUMNS)
+
+
+def test_bench_matrix_writes_documented_outputs(tmp_path: Path):
+    out = tmp_path / "bench"
+    args = ["bench", "--policies", "random,hover", "--scenarios", "paper,obstacle_field"]
+    args += ["--seeds", "0,1", "--num-envs", "3", "--steps", "15", "--out", str(out)]
+    assert main(args + ["--no-progress"]) == 0
+    doc = json.loads((out / "bench.json").read_text())
+    assert doc["columns"] == bench.COLUMNS
+    assert doc["config"]["num_envs"] == 3 and doc["config"]["steps"] == 15
+    rows = doc["rows"]
+    assert len(rows) == 2 * 2 * 2 * 2  # policies × scenarios × seeds × shield
+    for row in rows:
+        assert set(row) == set(bench.COLUMNS)
+        assert row["vehicle_steps"] == 45
+        assert row["shield"] in ("off", "on")
+    shielded = [r for r in rows if r["shield"] == "on"]
+    assert all(np.isfinite(r["shield_us_per_step"]) for r in shielded)
+    with open(out / "bench.csv") as f:
+        assert next(csv.reader(f)) == list(bench.COLUMNS)
+    for name in ("bench_safety.png", "bench_tracking.png"):
+        assert png_size(out / name) == (800, 450)
+
+
+def test_bench_counts_collisions_of_a_policy_that_falls(tmp_path: Path):
+    # A uniformly random policy from the paper's start on the ground soon drops below it (the
+    # seeded run does within 30 steps): the benchmark must count those crashes.
+    rows = bench.run_matrix(["random"], [False], ["paper"], [0], 4, 30, show_progress=False)
+    row = rows[0]
+    assert row["episodes"] >= 4
+    assert row["collisions_per_1000"] > 0
+    assert row["episodes_without_collision"] < row["episodes"]
+
+
+def test_bench_throughput_mode(tmp_path: Path):
+    out = tmp_path / "tp"
+    args = ["bench", "--mode", "throughput", "--sizes", "1,8", "--vehicle-steps", "2000"]
+    assert main(args + ["--baseline-vehicle-steps", "40", "--out", str(out)]) == 0
+    rows = json.loads((out / "throughput.json").read_text())
+    assert [r["num_envs"] for r in rows] == [1, 8]
+    for r in rows:
+        assert r["env_steps_per_s"] > 0 and r["numpy_sync_steps_per_s"] > 0
+        assert r["speedup_vs_numpy"] == pytest.approx(
+            r["env_steps_per_s"] / r["numpy_sync_steps_per_s"]
+        )
+
+
+def test_train_then_bench_the_saved_model(tmp_path: Path):
+    out = tmp_path / "ppo"
+    args = ["train", "--out", str(out), "--timesteps", "600", "--num-envs", "4", "--shield", "on"]
+    assert main(args + ["--no-progress"]) == 0
+    assert (out / "model.zip").is_file() and (out / "vecnormalize.pkl").is_file()
+    assert any((out / "tb").rglob("events.out.tfevents*"))
+    safety = json.loads((out / "training_safety.json").read_text())
+    for key in ("vehicle_steps", "unsafe_steps", "episodes", "episodes_ended_in_collision"):
+        assert key in safety
+    assert safety["shield"] is True and safety["vehicle_steps"] >= 600
+    rows = bench.run_matrix([f"sb3:{out}"], [True], ["paper"], [0], 2, 10, show_progress=False)
+    assert rows[0]["vehicle_steps"] == 20
+
+
+def test_console_script_is_installed():
+    exe = Path(sys.executable).with_name("quadshield")
+    res = subprocess.run([str(exe), "--help"], capture_output=True, text=True, check=True)
+    for command in ("paper", "bench", "train"):
+        assert command in res.stdout
+
+
+@pytest.mark.parametrize("env_id", [quadshield.CIRCLE_TRACK, quadshield.OBSTACLE_FIELD])
+def test_rgb_array_render(env_id: str):
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    blank = env.render()
+    for _ in range(20):
+        env.step(env.action_space.sample())
+    img = env.render()
+    assert img.shape == (320, 640, 3) and img.dtype == np.uint8
+    assert not np.array_equal(img, blank)  # the vehicle moved and left a trail
+    venv = gym.make_vec(env_id, num_envs=3, render_mode="rgb_array")
+    venv.reset(seed=0)
+    assert venv.render().shape == (320, 640, 3)
