@@ -2,8 +2,10 @@
 
     python examples/train_compare.py --timesteps 200000
 
-Writes runs/ppo_shield_off, runs/ppo_shield_on (models, TensorBoard logs, the collisions counted
-during training) and runs/compare (the benchmark table, CSV, JSON and plots).
+Writes runs/ppo_shield_off, runs/ppo_shield_on, runs/ppo_shield_on_penalty (models, TensorBoard
+logs, the collisions counted during training) and runs/compare (the benchmark table, CSV, JSON and
+plots). The third agent learns behind the shield with `intervention_weight=1`: its reward is
+charged for the corrections the shield makes.
 """
 
 import argparse
@@ -21,18 +23,23 @@ if __name__ == "__main__":
     args = ap.parse_args()
     runs = Path("runs")
     summaries = {}
-    for shield in (False, True):
-        name = f"ppo_shield_{'on' if shield else 'off'}"
+    # Unshielded; shielded; shielded with the reward charging the shield's corrections.
+    agents = {
+        "ppo_shield_off": dict(shield=False),
+        "ppo_shield_on": dict(shield=True),
+        "ppo_shield_on_penalty": dict(shield=True, intervention_weight=1.0),
+    }
+    for name, kw in agents.items():
         summaries[name] = train.train(
             runs / name,
-            shield=shield,
             scenario=args.scenario,
             timesteps=args.timesteps,
             num_envs=args.num_envs,
+            **kw,
         )
     print(json.dumps(summaries, indent=2))
     rows = bench.run_matrix(
-        policies=[f"sb3:{runs / 'ppo_shield_off'}", f"sb3:{runs / 'ppo_shield_on'}", "mpc"],
+        policies=[f"sb3:{runs / name}" for name in agents] + ["mpc"],
         shields=[False, True],
         scenarios=[args.scenario],
         seeds=[0],

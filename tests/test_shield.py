@@ -286,3 +286,27 @@ def test_obstacle_fields_mpc_zero_collisions():
     assert (on["collisions"], on["ground"]) == (0, 0)
     off = run_field("mpc", 48, 400, None, seed=4)
     assert off["collisions"] > 0
+
+
+def test_intervention_weight_charges_exactly_the_shield_correction():
+    # The penalty changes rewards only: same trajectories, rewards lower by w·|u - u_nom| / range.
+    w = 0.7
+    runs = []
+    for weight in (0.0, w):
+        b = _core.Batch(
+            16, "obstacle_field", dict(FIELD, intervention_weight=weight), "disabled", shield={}
+        )
+        b.reset(seeds=np.arange(16, dtype=np.uint64))
+        rng = np.random.default_rng(3)
+        rewards, corrections, states = [], [], []
+        for _ in range(30):
+            _, r, _, _, info = b.step(rng.uniform(-1, 1, (16, 4)).astype(np.float32))
+            rewards.append(r)
+            corrections.append(info["shield_correction"])
+            states.append(b.states)
+        runs.append((np.array(rewards), np.array(corrections), np.array(states)))
+    (r0, c0, x0), (r1, c1, x1) = runs
+    np.testing.assert_array_equal(x0, x1)
+    assert c0.max() > 0
+    span = PARAMS["motor_max"] - PARAMS["motor_min"]
+    np.testing.assert_allclose(r0 - r1, w * c0 / span, rtol=1e-12, atol=1e-12)

@@ -68,6 +68,7 @@ def _train(args: argparse.Namespace) -> int:
         num_envs=args.num_envs,
         seed=args.seed,
         progress_bar=not args.no_progress,
+        **({"intervention_weight": args.intervention_weight} if args.intervention_weight else {}),
     )
     print(json.dumps(summary, indent=2))
     return 0
@@ -109,6 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--timesteps", type=int, default=100_000)
     t.add_argument("--num-envs", type=int, default=16)
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument(
+        "--intervention-weight",
+        type=float,
+        default=0.0,
+        help="reward charge for the shield's corrections (0: none)",
+    )
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=_train)
     return parser

@@ -100,6 +100,8 @@ def train(
     progress_bar: bool = True,
     **env_kwargs: Any,
 ) -> dict[str, Any]:
+    """Trains and saves one agent; `env_kwargs` are environment settings (for example
+    `intervention_weight=`, the reward's charge for the shield's corrections)."""
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 

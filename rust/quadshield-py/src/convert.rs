@@ -180,6 +180,7 @@ pub const SETTING_KEYS: &[&str] = &[
     "tracking_scale",
     "effort_weight",
     "crash_penalty",
+    "intervention_weight",
 ];
 
 fn reference_of(v: &Bound<'_, PyAny>) -> PyResult<CircleReference> {
@@ -296,6 +297,7 @@ pub fn settings_from_dict(base: &str, d: &Bound<'_, PyDict>) -> PyResult<EnvSett
             "tracking_scale" => s.reward.tracking_scale = f64_of(&key, &v)?,
             "effort_weight" => s.reward.effort_weight = f64_of(&key, &v)?,
             "crash_penalty" => s.reward.crash_penalty = f64_of(&key, &v)?,
+            "intervention_weight" => s.reward.intervention_weight = f64_of(&key, &v)?,
             _ => {
                 return Err(PyValueError::new_err(format!(
                     "unknown setting `{key}`; expected one of {}, {}",

@@ -518,7 +518,10 @@ fn post_step(
     report.reward = if report.diverged {
         0.0
     } else {
-        (-report.tracking_error / rw.tracking_scale).exp() - rw.effort_weight * effort
+        (-report.tracking_error / rw.tracking_scale).exp()
+            - rw.effort_weight * effort
+            - rw.intervention_weight * report.shield.correction
+                / (v.params.motor_max - v.params.motor_min)
     };
     if report.terminated {
         report.reward -= rw.crash_penalty;

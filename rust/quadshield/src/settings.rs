@@ -5,7 +5,9 @@ use crate::params::QuadParams;
 use crate::scenario::{CircleReference, ObstacleField, Obstacles};
 
 /// Reward of one control step:
-/// `exp(−‖r − r_ref‖ / tracking_scale) − effort_weight · ‖a‖² / 4`, minus `crash_penalty` on the
+/// `exp(−‖r − r_ref‖ / tracking_scale) − effort_weight · ‖a‖² / 4
+///  − intervention_weight · ‖u − u_nom‖ / (u_max − u_min)` (the shield's correction, 0 without a
+/// shield), minus `crash_penalty` on the
 /// step that ends an episode by collision, ground contact, leaving the arena or divergence.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RewardSettings {
@@ -15,6 +17,9 @@ pub struct RewardSettings {
     pub effort_weight: f64,
     /// Subtracted once when an episode terminates unsafely.
     pub crash_penalty: f64,
+    /// Weight of the shield's correction, normalised by the motor range: lets a policy trained
+    /// behind the shield feel the interventions it causes. 0 by default.
+    pub intervention_weight: f64,
 }
 
 impl Default for RewardSettings {
@@ -23,6 +28,7 @@ impl Default for RewardSettings {
             tracking_scale: 0.5,
             effort_weight: 0.01,
             crash_penalty: 10.0,
+            intervention_weight: 0.0,
         }
     }
 }
@@ -153,6 +159,10 @@ impl EnvSettings {
         positive("reward.tracking_scale", self.reward.tracking_scale)?;
         non_negative("reward.effort_weight", self.reward.effort_weight)?;
         non_negative("reward.crash_penalty", self.reward.crash_penalty)?;
+        non_negative(
+            "reward.intervention_weight",
+            self.reward.intervention_weight,
+        )?;
         Ok(())
     }
 
