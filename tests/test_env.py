@@ -638,3 +638,22 @@ def test_obstacle_field_keeps_clear_of_the_start(make_vec):
                 assert abs(np.hypot(centre[0], centre[1]) - 1.0) <= 0.2 + 1e-12
                 assert abs(centre[2] - 2.0) <= 0.2 + 1e-12
         assert len(fields) == n  # a field of its own for every vehicle
+
+
+def test_vehicles_of_one_batch_can_have_their_own_parameters():
+    venv = gymnasium.make_vec("quadshield/CircleTrack-v0", num_envs=3, obstacles=[], max_steps=5)
+    core = venv.unwrapped.core
+    core.set_params(1, {"mass": 0.8, "motor_max": 4.0})
+    with pytest.raises(ValueError, match="mass"):
+        core.set_params(2, {"mass": -1.0})
+    with pytest.raises(ValueError, match="index"):
+        core.set_params(3, {"mass": 0.6})
+    venv.reset(seed=0)
+    hover = np.full((3, 4), -0.75, np.float32)  # the paper vehicle's hover action
+    for _ in range(7):  # past one truncation and autoreset: the parameters stay
+        venv.step(hover)
+    assert core.params(1)["mass"] == 0.8 and core.params(1)["motor_max"] == 4.0
+    assert core.params(0)["mass"] == 0.5 and core.params(2)["mass"] == 0.5
+    _, _, _, _, info = venv.step(hover)
+    u = info["applied_input"]
+    assert np.allclose(u[0], 0.25 * 0.5 * 9.81) and not np.allclose(u[1], u[0])

@@ -227,6 +227,13 @@ impl PyBatch {
         crate::model::params_to_dict(py, &v.params)
     }
 
+    /// Gives vehicle `index` its own parameters (a dict as for `params=`; absent keys are the
+    /// paper's, motor limits follow the mass unless given). Kept across resets.
+    fn set_params(&mut self, index: usize, params: &Bound<'_, PyDict>) -> PyResult<()> {
+        let p = crate::convert::params_from_dict(Some(params))?;
+        self.inner.set_params(index, p).map_err(to_py)
+    }
+
     /// Reference position and velocity (world frame) at time `t` (s): two tuples of 3.
     fn reference(&self, t: f64) -> ([f64; 3], [f64; 3]) {
         let r = &self.inner.settings().reference;

@@ -20,8 +20,10 @@ use crate::shield::{Shield, ShieldReport, ShieldSettings, World};
 pub struct Vehicle {
     /// The 13-dim state (see [`crate::model`]).
     pub state: State,
-    /// Its own parameters (nominal, or randomised at reset).
+    /// Its parameters this episode: `base_params`, randomised at reset if the settings say so.
     pub params: QuadParams,
+    /// Its nominal parameters (the settings' unless set with [`Batch::set_params`]).
+    pub base_params: QuadParams,
     /// Its obstacles this episode.
     pub obstacles: Vec<Sphere>,
     /// Control steps taken this episode.
@@ -103,6 +105,7 @@ impl Batch {
             .map(|i| Vehicle {
                 state: state_at_rest(settings.start_position),
                 params: settings.params,
+                base_params: settings.params,
                 obstacles: Vec::new(),
                 steps: 0,
                 rng: Rng::new(i as u64),
@@ -146,6 +149,20 @@ impl Batch {
     }
     pub fn vehicles(&self) -> &[Vehicle] {
         &self.vehicles
+    }
+
+    /// Gives vehicle `index` its own nominal parameters (mass, inertia, motor limits, ...), used
+    /// from now on and at every reset (domain randomisation, if on, varies around them).
+    pub fn set_params(&mut self, index: usize, params: QuadParams) -> Result<()> {
+        params.validate()?;
+        let n = self.len();
+        let v = self
+            .vehicles
+            .get_mut(index)
+            .ok_or_else(|| Error::invalid("index", format!("must be below {n}, got {index}")))?;
+        v.base_params = params;
+        v.params = params;
+        Ok(())
     }
 
     /// Time (s) of vehicle `i`'s current step.
@@ -304,7 +321,7 @@ fn validate_states(states: &[f64]) -> Result<()> {
 }
 
 fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) {
-    v.params = settings.params;
+    v.params = v.base_params;
     let dr = settings.domain_randomization;
     if dr > 0.0 {
         v.params.mass *= v.rng.range(1.0 - dr, 1.0 + dr);
