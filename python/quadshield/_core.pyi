@@ -8,6 +8,7 @@ import numpy.typing as npt
 STATE_DIM: int
 INPUT_DIM: int
 SETTING_KEYS: list[str]
+PARAM_KEYS: list[str]
 
 Sphere = tuple[tuple[float, float, float], float]
 

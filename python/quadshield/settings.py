@@ -14,17 +14,8 @@ from quadshield import _core
 #: Keywords handled in Python (not engine settings).
 ENV_OPTIONS = ("shield", "render_mode", "num_threads", "max_episode_steps")
 
-#: Engine setting keywords (physical parameters included).
-PARAM_KEYS = (
-    "mass",
-    "arm_length",
-    "k_thrust",
-    "k_moment",
-    "inertia",
-    "gravity",
-    "motor_min",
-    "motor_max",
-)
+#: Engine setting keywords, physical parameters included (the engine's lists).
+PARAM_KEYS = tuple(_core.PARAM_KEYS)
 SETTING_KEYS = tuple(_core.SETTING_KEYS) + PARAM_KEYS
 
 SCENARIOS = ("paper", "obstacle_field")

@@ -115,7 +115,7 @@ fn apply_param(p: &mut QuadParams, key: &str, v: &Bound<'_, PyAny>) -> PyResult<
     Ok(true)
 }
 
-const PARAM_KEYS: &[&str] = &[
+pub const PARAM_KEYS: &[&str] = &[
     "mass",
     "arm_length",
     "k_thrust",

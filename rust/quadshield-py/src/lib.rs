@@ -25,5 +25,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("STATE_DIM", quadshield::STATE_DIM)?;
     m.add("INPUT_DIM", quadshield::INPUT_DIM)?;
     m.add("SETTING_KEYS", convert::SETTING_KEYS.to_vec())?;
+    m.add("PARAM_KEYS", convert::PARAM_KEYS.to_vec())?;
     Ok(())
 }

@@ -78,12 +78,15 @@ pub fn torque(p: &QuadParams, u: &Input) -> Vector3<f64> {
     )
 }
 
-/// Time derivative `ẋ = f(x) + g(x) u` of the full model.
+/// Time derivative `ẋ = f(x) + g(x) u` of the full model (`rotation` documents Q).
 ///
-/// Written out in scalars (this is the hot path of every batch step); `rotation` documents Q.
+/// One vector field serves every path: this is [`step_lanes`]'s, on a single lane.
 #[inline]
 pub fn derivative(p: &QuadParams, x: &State, u: &Input) -> State {
-    Coeffs::new(p).derivative(x, u)
+    let lanes = LaneCoeffs::new(&[Coeffs::new(p)], &[*u]);
+    let x1: Lanes<1> = std::array::from_fn(|i| [x[i]]);
+    let d = lanes.derivative(&x1);
+    std::array::from_fn(|i| d[i][0])
 }
 
 /// The parameters in the form the vector field uses them (reciprocals precomputed once per step).
@@ -108,55 +111,6 @@ impl Coeffs {
             j: p.inertia,
             inv_j: [1.0 / p.inertia[0], 1.0 / p.inertia[1], 1.0 / p.inertia[2]],
         }
-    }
-
-    #[inline]
-    fn derivative(&self, x: &State, u: &Input) -> State {
-        let (s, a, b, c) = (x[3], x[4], x[5], x[6]);
-        let (vx, vy, vz) = (x[7], x[8], x[9]);
-        let (wx, wy, wz) = (x[10], x[11], x[12]);
-        // Q = (s² − |q_v|²) I + 2 q_v q_vᵀ + 2 s [q_v]×
-        let d = s * s - (a * a + b * b + c * c);
-        let (q00, q01, q02) = (
-            d + 2.0 * a * a,
-            2.0 * (a * b - s * c),
-            2.0 * (a * c + s * b),
-        );
-        let (q10, q11, q12) = (
-            2.0 * (a * b + s * c),
-            d + 2.0 * b * b,
-            2.0 * (b * c - s * a),
-        );
-        let (q20, q21, q22) = (
-            2.0 * (a * c - s * b),
-            2.0 * (b * c + s * a),
-            d + 2.0 * c * c,
-        );
-        // ṙ = Q v
-        let rx = q00 * vx + q01 * vy + q02 * vz;
-        let ry = q10 * vx + q11 * vy + q12 * vz;
-        let rz = q20 * vx + q21 * vy + q22 * vz;
-        // q̇ = ½ L(q) H ω = ½ [−q_vᵀ ω ; s ω + q_v × ω]
-        let ds = -0.5 * (a * wx + b * wy + c * wz);
-        let da = 0.5 * (s * wx + b * wz - c * wy);
-        let db = 0.5 * (s * wy + c * wx - a * wz);
-        let dc = 0.5 * (s * wz + a * wy - b * wx);
-        // v̇ = Qᵀ [0, 0, −g] + [0, 0, kT Σu / m] − ω × v
-        let g = self.gravity;
-        let thrust = self.thrust_per_mass * (u[0] + u[1] + u[2] + u[3]);
-        let dvx = -g * q20 - (wy * vz - wz * vy);
-        let dvy = -g * q21 - (wz * vx - wx * vz);
-        let dvz = -g * q22 + thrust - (wx * vy - wy * vx);
-        // ω̇ = J⁻¹ (τ − ω × J ω), J diagonal
-        let [jx, jy, jz] = self.j;
-        let lk = self.arm_thrust;
-        let tx = lk * (u[1] - u[3]);
-        let ty = lk * (u[2] - u[0]);
-        let tz = self.k_moment * (u[0] - u[1] + u[2] - u[3]);
-        let dwx = (tx - (jz - jy) * wy * wz) * self.inv_j[0];
-        let dwy = (ty - (jx - jz) * wz * wx) * self.inv_j[1];
-        let dwz = (tz - (jy - jx) * wx * wy) * self.inv_j[2];
-        [rx, ry, rz, ds, da, db, dc, dvx, dvy, dvz, dwx, dwy, dwz]
     }
 }
 
@@ -188,15 +142,6 @@ fn input_column(p: &QuadParams, e: &Input) -> State {
     col
 }
 
-#[inline]
-fn axpy(x: &State, k: &State, h: f64) -> State {
-    let mut out = *x;
-    for i in 0..STATE_DIM {
-        out[i] += h * k[i];
-    }
-    out
-}
-
 /// Divides the quaternion by its norm (no-op for a zero or non-finite norm; those are caught as
 /// divergence by the caller).
 #[inline]
@@ -213,38 +158,19 @@ pub fn normalize_quaternion(x: &mut State) {
 /// One classical RK4 step of length `h` with `u` held, then the quaternion renormalised.
 #[inline]
 pub fn rk4_step(p: &QuadParams, x: &State, u: &Input, h: f64) -> State {
-    rk4_with(&Coeffs::new(p), x, u, h)
-}
-
-#[inline]
-fn rk4_with(c: &Coeffs, x: &State, u: &Input, h: f64) -> State {
-    let k1 = c.derivative(x, u);
-    let k2 = c.derivative(&axpy(x, &k1, 0.5 * h), u);
-    let k3 = c.derivative(&axpy(x, &k2, 0.5 * h), u);
-    let k4 = c.derivative(&axpy(x, &k3, h), u);
-    let mut out = *x;
-    for i in 0..STATE_DIM {
-        out[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    }
-    normalize_quaternion(&mut out);
-    out
+    step_lanes_portable([p], [x], &[*u], h, 1)[0]
 }
 
 /// Advances one control period `dt` under zero-order hold, split into `substeps` RK4 steps.
 #[inline]
 pub fn step(p: &QuadParams, x: &State, u: &Input, dt: f64, substeps: usize) -> State {
-    let h = dt / substeps as f64;
-    let c = Coeffs::new(p);
-    let mut out = *x;
-    for _ in 0..substeps {
-        out = rk4_with(&c, &out, u, h);
-    }
-    out
+    step_lanes_portable([p], [x], &[*u], dt, substeps)[0]
 }
 
-/// Advances `L` vehicles at once: the same arithmetic as [`step`], laid out across lanes so that
-/// the compiler vectorises it (structure of arrays). Every lane's result is bit-identical to
-/// `step` on that vehicle alone: each lane performs the same IEEE operations in the same order
+/// Advances `L` vehicles at once, laid out across lanes so that the compiler vectorises it
+/// (structure of arrays). [`step`] is the same code on one lane, so every lane's result is
+/// bit-identical to `step` on that vehicle alone: each lane performs the same IEEE operations in
+/// the same order
 /// (no fused multiply-add is ever formed: Rust does not contract floating-point expressions).
 /// On x86-64 processors with AVX2 the wider registers are used, detected at run time.
 pub fn step_lanes<const L: usize>(
