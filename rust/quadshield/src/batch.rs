@@ -91,16 +91,7 @@ impl Batch {
                 "expected an integer >= 1, got 0",
             ));
         }
-        let pool = match num_threads {
-            None => None,
-            Some(0) => return Err(Error::invalid("num_threads", "expected >= 1, got 0")),
-            Some(n) => Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build()
-                    .map_err(|e| Error::invalid("num_threads", e.to_string()))?,
-            ),
-        };
+        let pool = crate::threads::pool(num_threads)?;
         let vehicles = (0..num_envs)
             .map(|i| Vehicle {
                 state: state_at_rest(settings.start_position),

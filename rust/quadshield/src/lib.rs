@@ -19,6 +19,7 @@ pub mod rng;
 pub mod scenario;
 pub mod settings;
 pub mod shield;
+mod threads;
 
 pub use barrier::{Barrier, BarrierEval, Kinematics};
 pub use batch::{Batch, StepReport, Vehicle};

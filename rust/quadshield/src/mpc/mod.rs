@@ -664,16 +664,7 @@ impl Mpc {
     /// (results are bit-identical either way).
     pub fn new(settings: MpcSettings, num_threads: Option<usize>) -> Result<Self> {
         settings.validate()?;
-        let pool = match num_threads {
-            None => None,
-            Some(0) => return Err(Error::invalid("num_threads", "expected >= 1, got 0")),
-            Some(n) => Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build()
-                    .map_err(|e| Error::invalid("num_threads", e.to_string()))?,
-            ),
-        };
+        let pool = crate::threads::pool(num_threads)?;
         Ok(Mpc {
             weights: settings.weights(),
             settings,
