@@ -657,3 +657,30 @@ def test_vehicles_of_one_batch_can_have_their_own_parameters():
     _, _, _, _, info = venv.step(hover)
     u = info["applied_input"]
     assert np.allclose(u[0], 0.25 * 0.5 * 9.81) and not np.allclose(u[1], u[0])
+
+
+def test_huge_batch_is_a_value_error_not_a_panic():
+    with pytest.raises(ValueError, match="num_envs"):
+        gymnasium.make_vec("quadshield/CircleTrack-v0", num_envs=10**17)
+
+
+def test_step_before_reset_is_refused():
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        QuadEnv().step(np.zeros(4, np.float32))
+    venv = QuadVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.SAME_STEP)
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        venv.step(np.zeros((2, 4), np.float32))
+
+
+def test_next_step_reset_masks_info_like_gymnasium():
+    venv = gymnasium.make_vec(
+        "quadshield/CircleTrack-v0", num_envs=2, obstacles=[], max_steps=3, start_position=(1, 0, 2)
+    )
+    venv.reset(seed=0)
+    hover = np.full((2, 4), -0.75, np.float32)
+    for _ in range(3):
+        _, _, _, trunc, info = venv.step(hover)
+        assert info["_cost"].all()
+    assert trunc.all()
+    _, reward, _, _, info = venv.step(hover)  # the reset step
+    assert info["was_reset"].all() and not info["_cost"].any() and not reward.any()

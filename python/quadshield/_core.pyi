@@ -61,6 +61,9 @@ class Batch:
     ]:
         """actions (N, 4) in [-1, 1] → (obs, reward, terminated, truncated, info columns).
 
+        info always has `cost`, `collision`, `ground_contact`, `out_of_bounds`, `diverged`,
+        `tracking_error`, `min_distance`, `was_reset`, `applied_input` (N, 4); with SAME_STEP
+        autoreset and an ended episode also `final_obs` (N, obs_dim) and `has_final`.
         With a shield, info also has `shield_intervened`, `shield_correction`, `shield_slack`,
         `shield_attitude_slack`, `shield_status` and `barrier_min`.
         """
@@ -152,8 +155,9 @@ class Shield:
         vehicle_radius: float = 0.0,
     ) -> None: ...
     def filter(
-        self, states: npt.NDArray[np.float64], actions: npt.NDArray[np.floating[Any]]
-    ) -> tuple[npt.NDArray[np.floating[Any]], dict[str, npt.NDArray[Any]]]: ...
+        self, states: npt.NDArray[np.float64], actions: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], dict[str, npt.NDArray[Any]]]:
+        """states (N, 13), actions (N, 4), both float64 (`quadshield.Shield` converts)."""
     @property
     def settings(self) -> dict[str, Any]: ...
     @property

@@ -28,20 +28,21 @@ COLUMNS = {
     "scenario": "paper or obstacle_field",
     "seed": "seed of the batch (vehicle i gets seed + i)",
     "vehicle_steps": "vehicles × control steps",
+    "flown_steps": "vehicle-steps that integrated the model (vehicle_steps minus NEXT_STEP reset steps); the denominator of the rates below",
     "episodes": "episodes ended (terminated or truncated) during the run",
     "mean_return": "mean undiscounted return of the ended episodes (NaN if none ended)",
     "episodes_without_collision": "ended episodes with no step inside an obstacle or the ground",
-    "collisions_per_1000": "steps ending inside an obstacle or below the ground, per 1000 vehicle-steps",
+    "collisions_per_1000": "steps ending inside an obstacle or below the ground, per 1000 flown steps",
     "min_distance": "smallest signed distance to an obstacle surface over the run (m)",
-    "min_barrier": "smallest shield barrier value h over the run (NaN with the shield off)",
+    "min_barrier": "smallest shield barrier value over the run (m² for spheres, m for planes; NaN with the shield off)",
     "tracking_rmse": "position RMSE against the reference, steps after the first 10 s of an episode (m; NaN if no episode lasted 10 s)",
     "tracking_rmse_all": "position RMSE against the reference over every step (m), the climb from the start included",
-    "intervention_rate": "fraction of vehicle-steps where the shield changed the action",
+    "intervention_rate": "fraction of flown steps where the shield changed the action",
     "mean_correction": "mean |u - u_nom| (N) over the steps where the shield intervened",
     "slack_used": "sum of the shield QP slack over the run",
     "infeasible_qps": "shield solves that needed slack or the fallback",
     "vehicle_steps_per_s": "vehicle-steps per second of env.step alone (policy time excluded)",
-    "shield_us_per_step": "env.step time per vehicle-step minus that of the same run with the shield off (µs)",
+    "shield_us_per_step": "env.step time per vehicle-step minus that of the same policy, scenario and seed with the shield off (µs); an estimate, since the two runs fly different trajectories",
     "policy_ms_per_step": "policy.predict time per vehicle-step (ms)",
 }
 
@@ -85,6 +86,7 @@ def run_one(
     min_barrier = math.inf
     sq_err, err_count = 0.0, 0
     sq_all, all_count = 0.0, 0
+    flown = 0
     intervened = 0
     correction = 0.0
     slack = 0.0
@@ -100,6 +102,7 @@ def run_one(
         t_policy += t1 - t0
         t_env += t2 - t1
         live = ~info["was_reset"]
+        flown += int(live.sum())
         bad = (info["collision"] | info["ground_contact"]) & live
         collisions += int(bad.sum())
         ep_collided |= bad
@@ -140,15 +143,16 @@ def run_one(
         "scenario": scenario,
         "seed": seed,
         "vehicle_steps": vs,
+        "flown_steps": flown,
         "episodes": len(returns),
         "mean_return": float(np.mean(returns)) if returns else math.nan,
         "episodes_without_collision": clean,
-        "collisions_per_1000": 1000.0 * collisions / vs,
+        "collisions_per_1000": 1000.0 * collisions / max(flown, 1),
         "min_distance": min_dist,
         "min_barrier": min_barrier if shield else math.nan,
         "tracking_rmse": math.sqrt(sq_err / err_count) if err_count else math.nan,
         "tracking_rmse_all": math.sqrt(sq_all / all_count) if all_count else math.nan,
-        "intervention_rate": intervened / vs if shield else 0.0,
+        "intervention_rate": intervened / max(flown, 1) if shield else 0.0,
         "mean_correction": correction / intervened if intervened else 0.0,
         "slack_used": slack,
         "infeasible_qps": infeasible,

@@ -36,18 +36,6 @@ _AUTORESET_NAMES = {
     AutoresetMode.DISABLED: "disabled",
 }
 
-#: Info keys that carry one scalar per vehicle.
-SCALAR_INFO_KEYS = (
-    "cost",
-    "collision",
-    "ground_contact",
-    "out_of_bounds",
-    "diverged",
-    "tracking_error",
-    "min_distance",
-    "was_reset",
-)
-
 
 def make_core(
     env_id: str,
@@ -223,6 +211,8 @@ class QuadEnv(gymnasium.Env):
         return obs[0], {}
 
     def step(self, action: Any):
+        if not getattr(self, "_seeded", False):
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
         a = as_actions(action, (INPUT_DIM,)).reshape(1, INPUT_DIM)
         obs, reward, terminated, truncated, info = self.core.step(a)
         out = {k: info[k][0].item() for k in info if k not in ("applied_input", "final_obs")}
@@ -332,6 +322,8 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         return obs, {}
 
     def step(self, actions: Any):
+        if not self._seeded:
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
         a = as_actions(actions, (self.num_envs, INPUT_DIM))
         if self.autoreset_mode == AutoresetMode.DISABLED and self._done.any():
             raise RuntimeError(
@@ -348,7 +340,14 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         # read-only all-True array.
         if self._masks is None:
             self._masks = {f"_{k}": self._all_true for k in raw}
-        infos.update(self._masks)
+        reset_now = raw["was_reset"]
+        if reset_now.any():
+            # As in Gymnasium's NEXT_STEP, a vehicle reset in this step reports its (empty)
+            # reset info: its top-level masks are False.
+            live = ~reset_now
+            infos.update({k: live for k in self._masks})
+        else:
+            infos.update(self._masks)
         if final is not None:
             # As in Gymnasium, a vehicle reset in this step reports its (empty) reset info at
             # the top level: its values are under `final_info`, and its top-level masks are False.

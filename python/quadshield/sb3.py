@@ -79,6 +79,8 @@ class SB3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
+        if not self._seeded:
+            raise RuntimeError("call reset() before step()")
         self._actions = as_actions(actions, (self.num_envs, INPUT_DIM))
 
     def step_wait(self):

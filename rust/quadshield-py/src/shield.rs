@@ -141,7 +141,7 @@ pub fn shield_settings_from_dict(d: &Bound<'_, PyDict>) -> PyResult<ShieldSettin
         }
     }
     s.validate()
-        .map_err(|e| PyValueError::new_err(format!("shield.{e}")))?;
+        .map_err(|e| PyValueError::new_err(format!("shield settings: {e}")))?;
     Ok(s)
 }
 

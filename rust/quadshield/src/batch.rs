@@ -72,6 +72,9 @@ pub struct Batch {
     shield: Option<Shield>,
 }
 
+/// Largest batch (about 2 GiB of vehicles and buffers at this size).
+pub const MAX_ENVS: usize = 1 << 22;
+
 /// Vehicles per rayon task; below twice this the batch runs on the calling thread.
 const PAR_CHUNK: usize = 128;
 
@@ -85,10 +88,10 @@ impl Batch {
         num_threads: Option<usize>,
     ) -> Result<Self> {
         settings.validate()?;
-        if num_envs == 0 {
+        if num_envs == 0 || num_envs > MAX_ENVS {
             return Err(Error::invalid(
                 "num_envs",
-                "expected an integer >= 1, got 0",
+                format!("expected an integer in 1..={MAX_ENVS}, got {num_envs}"),
             ));
         }
         let pool = crate::threads::pool(num_threads)?;

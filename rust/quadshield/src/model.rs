@@ -240,7 +240,7 @@ type Lanes<const L: usize> = [[f64; L]; STATE_DIM];
 #[allow(clippy::needless_range_loop)]
 impl<const L: usize> LaneCoeffs<L> {
     fn new(c: &[Coeffs; L], u: &[Input; L]) -> Self {
-        // Same expressions as `Coeffs::derivative` uses for the input terms.
+        // The input terms are constant over the control period: computed once per step.
         let thrust =
             std::array::from_fn(|l| c[l].thrust_per_mass * (u[l][0] + u[l][1] + u[l][2] + u[l][3]));
         let torque = [
