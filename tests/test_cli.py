@@ -121,3 +121,13 @@ def test_rgb_array_render(env_id: str):
     venv = gym.make_vec(env_id, num_envs=3, render_mode="rgb_array")
     venv.reset(seed=0)
     assert venv.render().shape == (320, 640, 3)
+
+
+def test_train_sac_writes_a_loadable_model(tmp_path: Path):
+    out = tmp_path / "sac"
+    args = ["train", "--algo", "sac", "--out", str(out), "--timesteps", "1100", "--num-envs", "2"]
+    assert main(args + ["--no-progress"]) == 0
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["algo"] == "sac" and not (out / "vecnormalize.pkl").exists()
+    rows = bench.run_matrix([f"sb3:{out}"], [False], ["paper"], [0], 2, 5, show_progress=False)
+    assert rows[0]["policy"] == f"sb3:{out}"
