@@ -68,7 +68,7 @@ def fly(shield: bool, mode: str = "preview", steps: int = 1000, **mpc_settings: 
         action, _ = policy.predict(obs)
         mpc_bad += int(np.count_nonzero(policy.last_status != 0))
         obs, _, term, trunc, info = env.step(action)
-        for key in ("tracking_error", "shield_intervened", "shield_status", "barrier_min"):
+        for key in ("shield_intervened", "shield_status"):
             if key in info:
                 cols.setdefault(key, []).append(float(info[key][0]))
         pos.append(env.states[0, :3])

@@ -159,11 +159,6 @@ impl Batch {
         Ok(())
     }
 
-    /// Time (s) of vehicle `i`'s current step.
-    pub fn time(&self, i: usize) -> f64 {
-        self.vehicles[i].steps as f64 * self.settings.dt
-    }
-
     /// Resets vehicles and writes the observations of all vehicles into `obs` (N × obs_dim).
     ///
     /// - `seeds`: one per vehicle; a vehicle's stream restarts from its seed. `None` keeps streams.
@@ -353,7 +348,9 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
     v.needs_reset = false;
 }
 
-fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> [f64; 3] {
+/// Writes the observation; returns the reference position and the smallest signed distance to an
+/// obstacle surface (computed once, for the observation and the report).
+fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> ([f64; 3], f64) {
     let (ref_pos, ref_vel) = settings
         .reference
         .position_velocity(v.steps as f64 * settings.dt);
@@ -364,16 +361,8 @@ fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> [f64; 3] {
         obstacles: &v.obstacles,
         vehicle_radius: settings.vehicle_radius,
     };
-    observation::write(&v.state, &ctx, out);
-    ref_pos
-}
-
-fn min_distance(settings: &EnvSettings, v: &Vehicle) -> f64 {
-    let p = [v.state[0], v.state[1], v.state[2]];
-    v.obstacles
-        .iter()
-        .map(|s| s.signed_distance(&p) - settings.vehicle_radius)
-        .fold(f64::INFINITY, f64::min)
+    let nearest = observation::write(&v.state, &ctx, out);
+    (ref_pos, nearest)
 }
 
 /// What every vehicle's step shares.
@@ -402,12 +391,14 @@ fn step_chunk(
     while start < vehicles.len() {
         let end = (start + LANES).min(vehicles.len());
         let mut inputs = [[0.0; INPUT_DIM]; LANES];
+        let mut acts = [[0.0; INPUT_DIM]; LANES];
         let mut moving = [false; LANES];
         for i in start..end {
             let a = &actions[i * INPUT_DIM..(i + 1) * INPUT_DIM];
-            let act = [a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64];
+            let act = &mut acts[i - start];
+            *act = [a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64];
             let o = &mut obs[i * d..(i + 1) * d];
-            if let Some(u) = pre_step(ctx, &mut vehicles[i], &act, o, &mut reports[i]) {
+            if let Some(u) = pre_step(ctx, &mut vehicles[i], act, o, &mut reports[i]) {
                 inputs[i - start] = u;
                 moving[i - start] = true;
             }
@@ -436,12 +427,10 @@ fn step_chunk(
         }
         for i in start..end {
             if moving[i - start] {
-                let a = &actions[i * INPUT_DIM..(i + 1) * INPUT_DIM];
-                let act = [a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64];
                 post_step(
                     ctx,
                     &mut vehicles[i],
-                    &act,
+                    &acts[i - start],
                     &mut obs[i * d..(i + 1) * d],
                     &mut reports[i],
                     &mut final_obs[i * d..(i + 1) * d],
@@ -465,10 +454,10 @@ fn pre_step(
     *report = StepReport::default();
     if v.needs_reset && ctx.autoreset == Autoreset::NextStep {
         reset_vehicle(settings, v, None);
-        let ref_pos = write_obs(settings, v, obs);
+        let (ref_pos, nearest) = write_obs(settings, v, obs);
         report.was_reset = true;
         report.tracking_error = tracking_error(&v.state, &ref_pos);
-        report.min_distance = min_distance(settings, v);
+        report.min_distance = nearest;
         return None;
     }
     let p = &v.params;
@@ -501,7 +490,8 @@ fn post_step(
     let rate2 = x[10] * x[10] + x[11] * x[11] + x[12] * x[12];
     report.diverged =
         !model::is_finite(x) || rate2 > settings.max_body_rate * settings.max_body_rate;
-    report.min_distance = min_distance(settings, v);
+    let (ref_pos, nearest) = write_obs(settings, v, obs);
+    report.min_distance = nearest;
     report.collision = report.min_distance < 0.0;
     report.ground_contact = x[2] < settings.ground_height;
     report.out_of_bounds = x[0].abs() > settings.arena_half_width
@@ -517,7 +507,6 @@ fn post_step(
         || report.out_of_bounds
         || (report.collision && settings.terminate_on_collision);
     report.truncated = !report.terminated && v.steps >= settings.max_steps;
-    let ref_pos = write_obs(settings, v, obs);
     report.tracking_error = tracking_error(&v.state, &ref_pos);
 
     let rw = &settings.reward;

@@ -39,7 +39,10 @@ pub(crate) struct ObsContext<'a> {
 
 /// Writes the observation of `x` into `out` (length `obs_dim(K)`). Non-finite entries become 0:
 /// a diverged vehicle is reported in `info`, never as NaN in the observation.
-pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) {
+///
+/// Returns the smallest signed distance to an obstacle surface (vehicle radius included; +inf
+/// without obstacles or for a non-finite position), which the batch reports as `min_distance`.
+pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) -> f64 {
     let r = position(x);
     let rot = rotation(x);
     let w_world = rot * vel_body(x);
@@ -63,8 +66,10 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) {
     let mut chosen: [usize; crate::settings::MAX_OBSERVED_OBSTACLES] =
         [usize::MAX; crate::settings::MAX_OBSERVED_OBSTACLES];
     let mut dists = [f64::INFINITY; crate::settings::MAX_OBSERVED_OBSTACLES];
+    let mut nearest = f64::INFINITY;
     for (j, s) in ctx.obstacles.iter().enumerate() {
         let d = s.signed_distance(&p) - ctx.vehicle_radius;
+        nearest = nearest.min(d);
         let mut slot = k_max;
         while slot > 0 && d < dists[slot - 1] {
             slot -= 1;
@@ -99,4 +104,5 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) {
             *v = 0.0;
         }
     }
+    nearest
 }
