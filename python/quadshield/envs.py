@@ -257,6 +257,7 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         self.num_envs = int(num_envs)
         self.metadata = dict(self.metadata, autoreset_mode=mode)
         self.autoreset_mode = mode
+        self._disabled = mode == AutoresetMode.DISABLED
         self.single_observation_space, self.single_action_space = _spaces(self.core.obs_dim)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -325,14 +326,15 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         if not self._seeded:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         a = as_actions(actions, (self.num_envs, INPUT_DIM))
-        if self.autoreset_mode == AutoresetMode.DISABLED and self._done.any():
+        if self._disabled and np.count_nonzero(self._done):
             raise RuntimeError(
                 "vehicles "
                 f"{np.flatnonzero(self._done).tolist()} ended their episodes: with "
                 "AutoresetMode.DISABLED call reset(options={'reset_mask': ...}) first"
             )
         obs, reward, terminated, truncated, raw = self.core.step(a)
-        self._done = terminated | truncated
+        if self._disabled:
+            self._done = terminated | truncated
         final = raw.pop("final_obs", None)
         has = raw.pop("has_final", None)
         infos: dict[str, Any] = dict(raw)
@@ -341,7 +343,7 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         if self._masks is None:
             self._masks = {f"_{k}": self._all_true for k in raw}
         reset_now = raw["was_reset"]
-        if reset_now.any():
+        if np.count_nonzero(reset_now):
             # As in Gymnasium's NEXT_STEP, a vehicle reset in this step reports its (empty)
             # reset info: its top-level masks are False.
             live = ~reset_now
