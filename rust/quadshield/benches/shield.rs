@@ -382,6 +382,168 @@ fn qp_bench() {
     );
 }
 
+/// Where the shield's time goes on the states of the `throughput` run (1 thread): the QP build
+/// alone, build + dense solve, and the whole filter (with relaxation), per vehicle-step.
+fn split() {
+    let mut f = field(8, 8);
+    f.start_position = [1.0, 0.0, 2.0];
+    f.start_noise = 0.3;
+    let shield = Shield::new(ShieldSettings::default()).unwrap();
+    let n = 4096;
+    let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, Some(1)).unwrap();
+    b.set_shield(Some(*shield.settings())).unwrap();
+    let d = b.obs_dim();
+    let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
+    let mut rep = vec![StepReport::default(); n];
+    b.reset(Some(&(0..n as u64).collect::<Vec<_>>()), None, None, &mut obs)
+        .unwrap();
+    let mut rng = Rng::new(1);
+    let mut acts = vec![0f32; n * 4];
+    let mut cases: Vec<(State, QuadParams, Vec<Sphere>, Input)> = Vec::new();
+    for step in 0..200 {
+        acts.iter_mut()
+            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+        if step % 20 == 10 {
+            for (i, v) in b.vehicles().iter().enumerate() {
+                let u: Input =
+                    std::array::from_fn(|k| v.params.action_to_input(acts[4 * i + k] as f64));
+                cases.push((v.state, v.params, v.obstacles.clone(), u));
+            }
+        }
+        b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+    }
+    // Warm-start potential: how often a vehicle's final active set equals its last step's.
+    {
+        let mut qp = ShieldQp::new();
+        let mut prev: Vec<Vec<u32>> = vec![vec![]; n];
+        let (mut same, mut subset, mut total) = (0usize, 0usize, 0usize);
+        for _ in 0..50 {
+            acts.iter_mut()
+                .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+            for (i, v) in b.vehicles().iter().enumerate() {
+                let u: Input =
+                    std::array::from_fn(|k| v.params.action_to_input(acts[4 * i + k] as f64));
+                shield.build_qp(&v.params, &World::of(&f, &v.obstacles), &v.state, &u, &mut qp);
+                let r = qp.solve_dense();
+                let m = qp.rows.len();
+                let mut ids: Vec<u32> = r.active_set[..r.active]
+                    .iter()
+                    .map(|&c| if c < m { qp.row_ids[c] } else { 1000 + (c - m) as u32 })
+                    .collect();
+                ids.sort();
+                total += 1;
+                same += (ids == prev[i]) as usize;
+                subset += prev[i].iter().all(|x| ids.contains(x)) as usize;
+                prev[i] = ids;
+            }
+            b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+        }
+        println!(
+            "warm start: active set unchanged on {:.1}% of steps, previous set contained in the \
+             new one on {:.1}%",
+            100.0 * same as f64 / total as f64,
+            100.0 * subset as f64 / total as f64
+        );
+    }
+    // Hot loop: the same QP solved again and again (no memory traffic), by iteration count.
+    {
+        let mut qp = ShieldQp::new();
+        let mut seen = std::collections::BTreeSet::new();
+        for (x, p, sp, u) in &cases {
+            shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+            let r = qp.solve_dense();
+            if r.status != QpStatus::Solved || !seen.insert(r.iterations) || r.iterations > 5 {
+                continue;
+            }
+            let reps = 200_000;
+            let t = Instant::now();
+            let mut a = 0.0;
+            for _ in 0..reps {
+                a += qp.solve_dense().x[0];
+            }
+            let ns = t.elapsed().as_nanos() as f64 / reps as f64;
+            let t = Instant::now();
+            for _ in 0..reps {
+                shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+                a += qp.rows.rhs[0];
+            }
+            let nb = t.elapsed().as_nanos() as f64 / reps as f64;
+            println!(
+                "hot: {} rows, {} iterations: solve {ns:.0} ns, build {nb:.0} ns [{a:.1}]",
+                qp.rows.len(),
+                r.iterations
+            );
+        }
+    }
+    let m = cases.len() as f64;
+    let mut qp = ShieldQp::new();
+    let (mut tb, mut ts, mut tf) = (vec![], vec![], vec![]);
+    let mut acc = 0.0;
+    let mut stats = [0usize; 4];
+    for _ in 0..15 {
+        let t = Instant::now();
+        for (x, p, sp, u) in &cases {
+            shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+            acc += qp.rows.len() as f64;
+        }
+        tb.push(t.elapsed().as_nanos() as f64 / m);
+        let t = Instant::now();
+        for (x, p, sp, u) in &cases {
+            shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+            let r = qp.solve_dense();
+            acc += r.x[0];
+            stats[0] += r.iterations;
+            stats[1] += (r.status != QpStatus::Solved) as usize;
+        }
+        ts.push(t.elapsed().as_nanos() as f64 / m);
+        let t = Instant::now();
+        for (x, p, sp, u) in &cases {
+            let (v, r) = shield.filter(p, &World::of(&f, sp), x, u);
+            acc += v[0] + r.slack;
+        }
+        tf.push(t.elapsed().as_nanos() as f64 / m);
+    }
+    let mut comp = std::collections::BTreeMap::new();
+    for (x, p, sp, u) in &cases {
+        shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+        stats[2] += qp.rows.len();
+        let r = qp.solve_dense();
+        let m = qp.rows.len();
+        let nrate = 6.min(m);
+        let mut key = [0u8; 4];
+        for &c in &r.active_set[..r.active] {
+            let cat = if c >= m { 3 } else if c >= m - nrate { 2 } else if c < qp.position_rows { 0 } else { 1 };
+            key[cat] += 1;
+        }
+        *comp.entry((r.status == QpStatus::Solved, key)).or_insert(0usize) += 1;
+    }
+    let mut rh = std::collections::BTreeMap::new();
+    let mut hh = std::collections::BTreeMap::new();
+    for (x, p, sp, u) in &cases {
+        shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+        let h = qp.solve_dense();
+        if h.status == QpStatus::Solved { continue; }
+        *hh.entry(h.iterations).or_insert(0usize) += 1;
+        let (x0, lo, hi) = qp.relaxed_problem(1e6, 1e3);
+        let rows = qp.relaxed_rows().clone();
+        let r = DenseQp::<6>::new().solve(&x0, &rows, &lo, &hi);
+        *rh.entry((r.status == QpStatus::Solved, r.iterations)).or_insert(0usize) += 1;
+    }
+    println!("infeasible hard iterations -> count {hh:?}\nrelaxed (solved, iterations) -> count {rh:?}");
+    println!(
+        "split ({} cases, fastest of 15 passes): build {:.0} ns, build + dense solve {:.0} ns, \
+         whole filter {:.0} ns per vehicle-step; {:.2} rows, {:.2} iterations, {:.1}% \
+         infeasible [{acc:.1}]",
+        cases.len(),
+        tb.iter().cloned().fold(f64::INFINITY, f64::min),
+        ts.iter().cloned().fold(f64::INFINITY, f64::min),
+        tf.iter().cloned().fold(f64::INFINITY, f64::min),
+        stats[2] as f64 / m,
+        stats[0] as f64 / (15.0 * m),
+        100.0 * stats[1] as f64 / (15.0 * m)
+    );
+}
+
 fn shield_params() -> QuadParams {
     QuadParams::default()
 }
@@ -464,6 +626,9 @@ fn main() {
     let want = |m: &str| all || args.iter().any(|a| a == m);
     if want("qp") {
         qp_bench();
+    }
+    if args.iter().any(|a| a == "split") {
+        split();
     }
     if want("throughput") {
         throughput();

@@ -107,6 +107,7 @@ pub struct Kinematics {
 }
 
 impl Kinematics {
+    #[inline(always)]
     pub fn new(p: &QuadParams, x: &State) -> Self {
         let rot = model::rotation(x);
         let e3 = Vector3::z();
@@ -151,7 +152,7 @@ impl Kinematics {
 
     /// The look-ahead point `s = r + λ (n − e3)` with `ṡ` and the drift of `s̈` (shared by every
     /// position barrier of the same `λ`).
-    #[inline]
+    #[inline(always)]
     pub fn lookahead(&self, lambda: f64) -> LookaheadPoint {
         let s = self.pos + lambda * (self.thrust_axis - Vector3::z());
         let s_dot = self.vel_world + lambda * self.axis_dot;

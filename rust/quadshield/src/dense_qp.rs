@@ -177,6 +177,7 @@ impl<const N: usize> Cholesky<N> {
     }
 
     /// Factors the Gram matrix of the first `k` rows anew. False when not positive definite.
+    #[inline]
     fn refactor(&mut self, rows: &[[f64; N]; N], k: usize) -> bool {
         self.k = 0;
         for i in 0..k {
@@ -202,13 +203,39 @@ pub fn solve<const N: usize>(x0: &[f64; N], a: &[[f64; N]], b: &[f64]) -> QpResu
     DenseQp::<N>::new().solve(x0, &rows, &[f64::NEG_INFINITY; N], &[f64::INFINITY; N])
 }
 
+/// Rows per block of the solver's workspace.
+const BLOCK: usize = 4;
+
+/// Four rows of the workspace, coordinate-major, so that the scan for the most violated row is
+/// straight-line code over fixed-width lanes. Padding rows are zero rows with `inv_sq = 0`: their
+/// key is 0, never below the (negative) threshold.
+#[derive(Debug, Clone, Copy)]
+struct Block<const N: usize> {
+    a: [[f64; BLOCK]; N],
+    b: [f64; BLOCK],
+    /// `1 / ‖a_j‖²` (0 for a zero row): violations are compared as `v |v| / ‖a‖²`, the signed
+    /// square of the violation along the normal, which orders rows as `v / ‖a‖` does without a
+    /// square root per row.
+    inv_sq: [f64; BLOCK],
+    /// 0 for rows outside the active set, +inf for rows in it (added to the key).
+    mask: [f64; BLOCK],
+}
+
+impl<const N: usize> Default for Block<N> {
+    fn default() -> Self {
+        Block {
+            a: [[0.0; BLOCK]; N],
+            b: [0.0; BLOCK],
+            inv_sq: [0.0; BLOCK],
+            mask: [0.0; BLOCK],
+        }
+    }
+}
+
 /// The solver's reusable workspace.
 #[derive(Debug, Clone, Default)]
 pub struct DenseQp<const N: usize> {
-    inv_norm: Vec<f64>,
-    /// 0 for rows outside the active set, +inf for rows in it (added to the violation).
-    mask: Vec<f64>,
-    viol: Vec<f64>,
+    blocks: Vec<Block<N>>,
 }
 
 /// A constraint of the active set: general row `j < m`, lower bound `m + d`, upper bound
@@ -238,11 +265,7 @@ fn constraint<const N: usize>(
 
 impl<const N: usize> DenseQp<N> {
     pub fn new() -> Self {
-        DenseQp {
-            inv_norm: Vec::new(),
-            mask: Vec::new(),
-            viol: Vec::new(),
-        }
+        DenseQp { blocks: Vec::new() }
     }
 
     /// Minimises `½‖x − x0‖²` subject to the `rows` and `lo ≤ x ≤ hi` (infinite bounds allowed).
@@ -272,31 +295,27 @@ impl<const N: usize> DenseQp<N> {
                 return fail(QpStatus::Infeasible);
             }
         }
-        self.inv_norm.resize(m, 0.0);
-        self.mask.resize(m, 0.0);
-        self.viol.resize(m, 0.0);
-        // Norms (vectorisable), zero rows checked once.
-        let inv = &mut self.inv_norm[..m];
-        inv.fill(0.0);
-        for c in &rows.col {
-            for (s, v) in inv.iter_mut().zip(&c[..m]) {
-                *s += v * v;
+        // Copy into padded blocks with the squared norms (zero rows checked once).
+        let nb = m.div_ceil(BLOCK);
+        self.blocks.clear();
+        self.blocks.resize(nb, Block::default());
+        for (j, &bj) in rows.rhs.iter().enumerate() {
+            let blk = &mut self.blocks[j / BLOCK];
+            let l = j % BLOCK;
+            let mut sq = 0.0;
+            for d in 0..N {
+                let v = rows.col[d][j];
+                blk.a[d][l] = v;
+                sq += v * v;
+            }
+            blk.b[l] = bj;
+            if sq > 0.0 {
+                blk.inv_sq[l] = 1.0 / sq;
+            } else if bj > 1e-12 {
+                // 0 ≥ b_j with b_j > 0: no point at all.
+                return fail(QpStatus::Infeasible);
             }
         }
-        // Branch-free (vectorisable); zero rows give +inf, fixed below.
-        for s in inv.iter_mut() {
-            *s = 1.0 / s.sqrt();
-        }
-        for (j, s) in inv.iter_mut().enumerate() {
-            if !s.is_finite() {
-                // 0 ≥ b_j: satisfied, or no point at all.
-                if rows.rhs[j] > 1e-12 {
-                    return fail(QpStatus::Infeasible);
-                }
-                *s = 0.0;
-            }
-        }
-        self.mask[..m].fill(0.0);
         self.run(x0, rows, lo, hi)
     }
 
@@ -313,45 +332,30 @@ impl<const N: usize> DenseQp<N> {
         tol: f64,
     ) -> Option<usize> {
         let m = rows.len();
-        let viol = &mut self.viol[..m];
-        for (v, b) in viol.iter_mut().zip(&rows.rhs[..m]) {
-            *v = -b;
-        }
-        for d in 0..N {
-            let xd = x[d];
-            for (v, c) in viol.iter_mut().zip(&rows.col[d][..m]) {
-                *v += c * xd;
-            }
-        }
-        for ((v, s), k) in viol
-            .iter_mut()
-            .zip(&self.inv_norm[..m])
-            .zip(&self.mask[..m])
-        {
-            *v = *v * s + k;
-        }
         // Four independent lanes (no loop-carried dependency), merged at the end.
-        let mut lane_v = [-tol; 4];
-        let mut lane_j = [usize::MAX; 4];
-        let chunks = viol.chunks_exact(4);
-        let rest = chunks.remainder();
-        for (c, ch) in chunks.enumerate() {
-            for l in 0..4 {
-                if ch[l] < lane_v[l] {
-                    lane_v[l] = ch[l];
-                    lane_j[l] = 4 * c + l;
+        let floor = -tol * tol;
+        let mut lane_v = [floor; BLOCK];
+        let mut lane_j = [usize::MAX; BLOCK];
+        for (i, blk) in self.blocks.iter().enumerate() {
+            let mut v = [0.0; BLOCK];
+            for l in 0..BLOCK {
+                v[l] = -blk.b[l];
+            }
+            for d in 0..N {
+                let xd = x[d];
+                for l in 0..BLOCK {
+                    v[l] += blk.a[d][l] * xd;
                 }
             }
-        }
-        let base = m - rest.len();
-        for (i, &v) in rest.iter().enumerate() {
-            if v < lane_v[0] {
-                lane_v[0] = v;
-                lane_j[0] = base + i;
+            for l in 0..BLOCK {
+                let key = v[l] * v[l].abs() * blk.inv_sq[l] + blk.mask[l];
+                let better = key < lane_v[l];
+                lane_v[l] = if better { key } else { lane_v[l] };
+                lane_j[l] = if better { BLOCK * i + l } else { lane_j[l] };
             }
         }
         let mut best = usize::MAX;
-        let mut worst = -tol;
+        let mut worst = floor;
         for l in 0..4 {
             if lane_v[l] < worst || (lane_v[l] == worst && lane_j[l] < best) {
                 worst = lane_v[l];
@@ -363,11 +367,13 @@ impl<const N: usize> DenseQp<N> {
                 continue;
             }
             let vl = x[d] - lo[d];
+            let vl = vl * vl.abs();
             if vl < worst {
                 worst = vl;
                 best = m + d;
             }
             let vh = hi[d] - x[d];
+            let vh = vh * vh.abs();
             if vh < worst {
                 worst = vh;
                 best = m + N + d;
@@ -376,9 +382,12 @@ impl<const N: usize> DenseQp<N> {
         (best != usize::MAX).then_some(best)
     }
 
+    #[inline]
     fn run(&mut self, x0: &[f64; N], rows: &Rows<N>, lo: &[f64; N], hi: &[f64; N]) -> QpResult<N> {
         let m = rows.len();
-        let x0_norm = dot(x0, x0).sqrt();
+        // Tolerances scale with the ℓ1 norm of the iterate (no square root).
+        let l1 = |v: &[f64; N]| v.iter().map(|e| e.abs()).sum::<f64>();
+        let x0_norm = l1(x0);
         let mut tol = 1e-10 * (1.0 + x0_norm);
         let mut x = *x0;
         // Active set: constraint indices, their normals, their multipliers and the Cholesky
@@ -400,7 +409,7 @@ impl<const N: usize> DenseQp<N> {
                     // The solver works with unit rows: back to the rows as given.
                     let c = act[i];
                     multipliers[i] = if c < m {
-                        lam[i] * self.inv_norm[c]
+                        lam[i] * self.inv_sq(c).sqrt()
                     } else {
                         lam[i]
                     };
@@ -423,7 +432,7 @@ impl<const N: usize> DenseQp<N> {
                 let (mut ap, mut bp) = constraint(rows, lo, hi, p);
                 if p < m {
                     // Unit rows keep the Gram matrices well scaled.
-                    let s = self.inv_norm[p];
+                    let s = self.inv_sq(p).sqrt();
                     ap = ap.map(|v| v * s);
                     bp *= s;
                 }
@@ -488,7 +497,7 @@ impl<const N: usize> DenseQp<N> {
                         chol.push(&t, zz);
                         self.set_active(m, p, &mut bound_active, true);
                         // Round-off grows with the iterate.
-                        tol = 1e-10 * (1.0 + x0_norm.max(dot(&x, &x).sqrt()));
+                        tol = 1e-10 * (1.0 + x0_norm.max(l1(&x)));
                         break;
                     }
                     // Partial step: drop the blocking constraint l and refactor.
@@ -541,9 +550,14 @@ impl<const N: usize> DenseQp<N> {
     }
 
     #[inline]
+    fn inv_sq(&self, j: usize) -> f64 {
+        self.blocks[j / BLOCK].inv_sq[j % BLOCK]
+    }
+
+    #[inline]
     fn set_active(&mut self, m: usize, c: usize, bound_active: &mut [bool; N], on: bool) {
         if c < m {
-            self.mask[c] = if on { f64::INFINITY } else { 0.0 };
+            self.blocks[c / BLOCK].mask[c % BLOCK] = if on { f64::INFINITY } else { 0.0 };
         } else {
             // A variable cannot have both bounds active (they are parallel), so one flag does.
             bound_active[(c - m) % N] = on;

@@ -81,6 +81,8 @@
 //! tracking controller is corrected on 65 % and relaxed on 1.6 %. The tests
 //! (`tests/shield.rs`, `tests/test_shield.py`) repeat these checks with the MPC as the nominal.
 
+mod rows;
+
 use std::cell::RefCell;
 
 use nalgebra::Vector3;
@@ -364,6 +366,11 @@ pub struct ShieldQp {
     pub position_rows: usize,
     /// Smallest plain barrier value at the state (see [`ShieldReport::barrier_min`]).
     pub barrier_min: f64,
+    /// Which barrier each row comes from, stable across steps: sphere `i` is `i`, then with `S`
+    /// spheres the ground `S`, the ceiling `S + 1`, the walls `S + 2 ..= S + 5` (+x, −x, +y, −y),
+    /// the tilt limit `S + 6` and the rate rows `S + 7 ..= S + 12` (upper then lower limit of roll,
+    /// pitch, yaw).
+    pub row_ids: Vec<u32>,
     dense: DenseQp<INPUT_DIM>,
     dense_relaxed: DenseQp<6>,
     relaxed: Rows<6>,
@@ -472,97 +479,6 @@ impl Shield {
             }
         });
         m
-    }
-
-    /// Builds the QP of one vehicle-step into `qp` (buffers reused).
-    pub fn build_qp(
-        &self,
-        p: &QuadParams,
-        world: &World<'_>,
-        x: &State,
-        u_nom: &Input,
-        qp: &mut ShieldQp,
-    ) {
-        qp.rows.clear();
-        qp.nominal = *u_nom;
-        let (lo, hi) = (p.motor_min, p.motor_max);
-        qp.lower = [lo; INPUT_DIM];
-        qp.upper = [hi; INPUT_DIM];
-        let kin = Kinematics::new(p, x);
-        let dt = world.dt;
-        let limits = [
-            self.settings.rate_max,
-            self.settings.rate_max,
-            self.settings.yaw_rate_max,
-        ];
-        // Bounds of (S, A, B, C) = (Σu, u2 − u4, u3 − u1, u1 − u2 + u3 − u4) over the motor
-        // box: a row whose minimum over them is ≥ its bound holds for every admissible input.
-        let span = hi - lo;
-        let range = [
-            (4.0 * lo, 4.0 * hi),
-            (-span, span),
-            (-span, span),
-            (-2.0 * span, 2.0 * span),
-        ];
-        let redundant = |a: &[f64; INPUT_DIM], b: f64| {
-            let coef = [
-                0.25 * (a[0] + a[1] + a[2] + a[3]),
-                0.5 * (a[1] - a[3]),
-                0.5 * (a[2] - a[0]),
-                0.25 * (a[0] - a[1] + a[2] - a[3]),
-            ];
-            let mut min = 0.0;
-            for i in 0..4 {
-                min += (coef[i] * range[i].0).min(coef[i] * range[i].1);
-            }
-            min >= b + 1e-9 * (1.0 + b.abs())
-        };
-        let mut bmin = f64::INFINITY;
-        let mut position_rows = 0;
-        let la = kin.lookahead(lookahead_length(p, self.settings.lookahead_time));
-        let level = kin.lookahead(0.0);
-        let rows = &mut qp.rows;
-        let mut push = |a: &[f64; INPUT_DIM], b: f64| rows.push(a, b);
-        self.for_each_barrier(p, world, |plain, used, k| {
-            let is_tilt = matches!(used, Barrier::Tilt { .. });
-            if !is_tilt {
-                bmin = bmin.min(plain.value(&kin));
-            }
-            let e = match used {
-                Barrier::Sphere { lookahead, .. } | Barrier::HalfSpace { lookahead, .. }
-                    if lookahead == 0.0 =>
-                {
-                    used.eval_at(&kin, &level)
-                }
-                _ => used.eval_at(&kin, &la),
-            };
-            // L_f²h + L_gL_fh u ≥ −k1 h − k2 ḣ
-            let b = -k[0] * e.h - k[1] * e.lf_h - e.lf2_h;
-            if redundant(&e.lg_lf_h, b) {
-                return;
-            }
-            if !is_tilt {
-                position_rows += 1;
-            }
-            push(&e.lg_lf_h, b);
-        });
-        // Rate rows on the predicted rates ω + dt (drift + J⁻¹M u) at the next step.
-        for (axis, limit) in limits.iter().enumerate() {
-            if let Some(wmax) = *limit {
-                let free = kin.rate_body[axis] + dt * kin.rate_dot_drift[axis];
-                let row = kin.rate_dot_input[axis].map(|v| dt * v);
-                let neg = row.map(|v| -v);
-                // free + row·u ≤ wmax  and  free + row·u ≥ −wmax
-                if !redundant(&neg, free - wmax) {
-                    push(&neg, free - wmax);
-                }
-                if !redundant(&row, -wmax - free) {
-                    push(&row, -wmax - free);
-                }
-            }
-        }
-        qp.position_rows = position_rows;
-        qp.barrier_min = bmin;
     }
 
     /// Filters one nominal input: returns the input to apply (always within the motor limits) and

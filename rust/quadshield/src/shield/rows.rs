@@ -1,0 +1,214 @@
+//! The rows of the shield QP of one vehicle-step.
+//!
+//! [`Shield::build_qp`] is the hot path: every barrier's row is written out for its own kind
+//! (sphere, half-space, tilt, rate), with the quantities the rows share computed once per
+//! vehicle-step. [`Shield::build_qp_reference`] builds the same QP through the generic
+//! [`Barrier::eval`] (the derivatives the tests check against finite differences of the model);
+//! `tests/shield.rs` checks that the two agree to round-off.
+//!
+//! A row `a · u ≥ b` that every input in the motor box satisfies is left out: its minimum over
+//! the box, `lo Σ a_k + (hi − lo) Σ min(a_k, 0)`, is exact. Leaving it out changes neither the
+//! hard nor the relaxed problem (both keep the box hard).
+
+use nalgebra::Vector3;
+
+use super::{Shield, ShieldQp, World};
+use crate::barrier::{lookahead_length, Barrier, Kinematics};
+use crate::model::{Input, State, INPUT_DIM};
+use crate::params::QuadParams;
+
+/// `min_{lo ≤ u ≤ hi} a · u ≥ b` (with a relative tolerance): the row holds on the whole box.
+#[inline(always)]
+fn redundant(lo: f64, span: f64, a: &[f64; INPUT_DIM], b: f64) -> bool {
+    let sum = a[0] + a[1] + a[2] + a[3];
+    let neg = a[0].min(0.0) + a[1].min(0.0) + a[2].min(0.0) + a[3].min(0.0);
+    lo * sum + span * neg >= b + 1e-9 * (1.0 + b.abs())
+}
+
+/// Row id of the tilt limit after the spheres (see [`ShieldQp::row_ids`]).
+const TILT_ID: usize = 6;
+/// Row id of the first rate row after the spheres.
+const RATE_ID: usize = 7;
+
+impl Shield {
+    /// Builds the QP of one vehicle-step into `qp` (buffers reused, no allocation once warm).
+    pub fn build_qp(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
+        qp: &mut ShieldQp,
+    ) {
+        let s = &self.settings;
+        let (lo, hi) = (p.motor_min, p.motor_max);
+        let span = hi - lo;
+        qp.rows.clear();
+        qp.row_ids.clear();
+        qp.nominal = *u_nom;
+        qp.lower = [lo; INPUT_DIM];
+        qp.upper = [hi; INPUT_DIM];
+        let kin = Kinematics::new(p, x);
+        let (rows, ids) = (&mut qp.rows, &mut qp.row_ids);
+        let mut push = |id: usize, a: [f64; INPUT_DIM], b: f64| {
+            let keep = !redundant(lo, span, &a, b);
+            if keep {
+                rows.push(&a, b);
+                ids.push(id as u32);
+            }
+            keep as usize
+        };
+        let lambda = lookahead_length(p, s.lookahead_time);
+        let infl = lambda * self.axis_offset_max;
+        let la = kin.lookahead(lambda);
+        let (q0, q1, n): (Vector3<f64>, Vector3<f64>, Vector3<f64>) = (
+            kin.rot.column(0).into(),
+            kin.rot.column(1).into(),
+            kin.thrust_axis,
+        );
+        // Roll and pitch angular acceleration per input unit (`J⁻¹M`: rows [0, ax, 0, −ax] and
+        // [−ay, 0, ay, 0]); the torque part of `σᵀ s̈` is `λ (σ·q0 · ω̇_y − σ·q1 · ω̇_x)`.
+        let (ax, ay) = (kin.rate_dot_input[0][1], kin.rate_dot_input[1][2]);
+        let kt = kin.thrust_per_input;
+        let pos = kin.pos;
+        let mut bmin = f64::INFINITY;
+        let mut position_rows = 0;
+
+        // Spheres: h = ‖σ‖² − R², σ = s − c.
+        let [k1, k2] = s.sphere_gains;
+        let sdot_sq2 = 2.0 * la.s_dot_sq;
+        for (i, sp) in world.spheres.iter().enumerate() {
+            let c = Vector3::from(sp.center);
+            let plain_r = sp.radius + world.vehicle_radius;
+            let d = pos - c;
+            bmin = bmin.min(d.norm_squared() - plain_r * plain_r);
+            let r = plain_r + s.sphere_margin + infl;
+            let sigma = la.s - c;
+            let h = sigma.norm_squared() - r * r;
+            let lf = 2.0 * sigma.dot(&la.s_dot);
+            let lf2 = sdot_sq2 + 2.0 * sigma.dot(&la.s_ddot_drift);
+            let axial = 2.0 * kt * sigma.dot(&n);
+            let t0 = 2.0 * lambda * ay * sigma.dot(&q0);
+            let t1 = 2.0 * lambda * ax * sigma.dot(&q1);
+            let a = [axial - t0, axial - t1, axial + t0, axial + t1];
+            position_rows += push(i, a, -k1 * h - k2 * lf - lf2);
+        }
+
+        // Half-spaces νᵀ s − d ≥ 0: the ground and the ceiling on the position itself, the walls
+        // on the look-ahead point.
+        let base = world.spheres.len();
+        let [k1, k2] = s.plane_gains;
+        let w = -world.arena_half_width;
+        let planes = [
+            (s.ground, Vector3::z(), world.ground_height, s.ground_margin, false),
+            (s.ceiling, -Vector3::z(), -world.ceiling, s.arena_margin, false),
+            (s.walls, Vector3::x(), w, s.arena_margin, true),
+            (s.walls, -Vector3::x(), w, s.arena_margin, true),
+            (s.walls, Vector3::y(), w, s.arena_margin, true),
+            (s.walls, -Vector3::y(), w, s.arena_margin, true),
+        ];
+        for (j, &(on, nu, offset, margin, lookahead)) in planes.iter().enumerate() {
+            if !on {
+                continue;
+            }
+            bmin = bmin.min(nu.dot(&pos) - offset);
+            let (l, inf, pt, vel, acc) = if lookahead {
+                (lambda, infl, la.s, la.s_dot, la.s_ddot_drift)
+            } else {
+                (0.0, 0.0, pos, kin.vel_world, kin.gravity)
+            };
+            let h = nu.dot(&pt) - offset - margin - inf;
+            let axial = kt * nu.dot(&n);
+            let t0 = l * ay * nu.dot(&q0);
+            let t1 = l * ax * nu.dot(&q1);
+            let a = [axial - t0, axial - t1, axial + t0, axial + t1];
+            position_rows += push(base + j, a, -k1 * h - k2 * nu.dot(&vel) - nu.dot(&acc));
+        }
+
+        // Tilt: h = n_z − cos θ_max; with z_b = Qᵀ e3 and a = e3 × z_b (body frame, a_z = 0),
+        // ḣ = ωᵀ a and ḧ = ω̇ᵀ a + ωᵀ (e3 × (z_b × ω)).
+        if s.tilt_max.is_some() {
+            let [k1, k2] = s.tilt_gains;
+            let zb: Vector3<f64> = kin.rot.row(2).transpose();
+            let axis = Vector3::new(-zb[1], zb[0], 0.0);
+            let w = &kin.rate_body;
+            let h = n[2] - self.cos_tilt;
+            let lf = w.dot(&axis);
+            let lf2 = kin.rate_dot_drift.dot(&axis) + w.dot(&Vector3::z().cross(&zb.cross(w)));
+            let (ra, rb) = (axis[0] * ax, axis[1] * ay);
+            push(base + TILT_ID, [-rb, ra, rb, -ra], -k1 * h - k2 * lf - lf2);
+        }
+
+        // Rate rows on the predicted rates ω + dt (drift + J⁻¹M u) at the next step.
+        let dt = world.dt;
+        let limits = [s.rate_max, s.rate_max, s.yaw_rate_max];
+        for (i, limit) in limits.iter().enumerate() {
+            if let Some(wmax) = *limit {
+                let free = kin.rate_body[i] + dt * kin.rate_dot_drift[i];
+                let row = kin.rate_dot_input[i].map(|v| dt * v);
+                // free + row·u ≤ wmax  and  free + row·u ≥ −wmax
+                push(base + RATE_ID + 2 * i, row.map(|v| -v), free - wmax);
+                push(base + RATE_ID + 2 * i + 1, row, -wmax - free);
+            }
+        }
+        qp.position_rows = position_rows;
+        qp.barrier_min = bmin;
+    }
+
+    /// The QP of [`Shield::build_qp`] built through the generic [`Barrier::eval`]: slower, kept as
+    /// the reference the fast build is tested against.
+    pub fn build_qp_reference(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
+        qp: &mut ShieldQp,
+    ) {
+        let (lo, hi) = (p.motor_min, p.motor_max);
+        let span = hi - lo;
+        qp.rows.clear();
+        qp.nominal = *u_nom;
+        qp.lower = [lo; INPUT_DIM];
+        qp.upper = [hi; INPUT_DIM];
+        let kin = Kinematics::new(p, x);
+        let mut bmin = f64::INFINITY;
+        let mut position_rows = 0;
+        qp.row_ids.clear();
+        let rows = &mut qp.rows;
+        let mut push = |a: [f64; INPUT_DIM], b: f64| {
+            let keep = !redundant(lo, span, &a, b);
+            if keep {
+                rows.push(&a, b);
+            }
+            keep as usize
+        };
+        self.for_each_barrier(p, world, |plain, used, k| {
+            let is_tilt = matches!(used, Barrier::Tilt { .. });
+            if !is_tilt {
+                bmin = bmin.min(plain.value(&kin));
+            }
+            let e = used.eval(&kin);
+            // L_f²h + L_gL_fh u ≥ −k1 h − k2 ḣ
+            let kept = push(e.lg_lf_h, -k[0] * e.h - k[1] * e.lf_h - e.lf2_h);
+            if !is_tilt {
+                position_rows += kept;
+            }
+        });
+        let limits = [
+            self.settings.rate_max,
+            self.settings.rate_max,
+            self.settings.yaw_rate_max,
+        ];
+        for (i, limit) in limits.iter().enumerate() {
+            if let Some(wmax) = *limit {
+                let free = kin.rate_body[i] + world.dt * kin.rate_dot_drift[i];
+                let row = kin.rate_dot_input[i].map(|v| world.dt * v);
+                push(row.map(|v| -v), free - wmax);
+                push(row, -wmax - free);
+            }
+        }
+        qp.position_rows = position_rows;
+        qp.barrier_min = bmin;
+    }
+}
