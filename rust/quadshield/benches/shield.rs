@@ -384,7 +384,7 @@ fn qp_bench() {
 
 /// Where the shield's time goes on the states of the `throughput` run (1 thread): the QP build
 /// alone, build + dense solve, and the whole filter (with relaxation), per vehicle-step.
-fn split() {
+fn split(hover: bool) {
     let mut f = field(8, 8);
     f.start_position = [1.0, 0.0, 2.0];
     f.start_noise = 0.3;
@@ -401,9 +401,14 @@ fn split() {
     let mut acts = vec![0f32; n * 4];
     let mut cases: Vec<(State, QuadParams, Vec<Sphere>, Input)> = Vec::new();
     for step in 0..200 {
-        acts.iter_mut()
-            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
-        if step % 20 == 10 {
+        if hover {
+            let h = QuadParams::default().input_to_action(QuadParams::default().hover_input());
+            acts.iter_mut().for_each(|a| *a = h as f32);
+        } else {
+            acts.iter_mut()
+                .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+        }
+        if step % 40 == 20 {
             for (i, v) in b.vehicles().iter().enumerate() {
                 let u: Input =
                     std::array::from_fn(|k| v.params.action_to_input(acts[4 * i + k] as f64));
@@ -465,7 +470,7 @@ fn split() {
             let t = Instant::now();
             for _ in 0..reps {
                 shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
-                a += qp.rows.rhs[0];
+                a += qp.rows.rhs(0);
             }
             let nb = t.elapsed().as_nanos() as f64 / reps as f64;
             println!(
@@ -475,12 +480,50 @@ fn split() {
             );
         }
     }
+    // Build cost by part (hot, one state): no barriers, then each kind added.
+    {
+        let (x, p, sp, u) = &cases[7];
+        let none = ShieldSettings {
+            ground: false,
+            ceiling: false,
+            walls: false,
+            tilt_max: None,
+            rate_max: None,
+            yaw_rate_max: None,
+            ..ShieldSettings::default()
+        };
+        let variants = [
+            ("kinematics only", none, 0),
+            ("8 spheres", none, 8),
+            ("+ ground, ceiling", ShieldSettings { ground: true, ceiling: true, ..none }, 8),
+            ("+ walls", ShieldSettings { ground: true, ceiling: true, walls: true, ..none }, 8),
+            ("+ tilt", ShieldSettings { rate_max: None, yaw_rate_max: None, ..ShieldSettings::default() }, 8),
+            ("default", ShieldSettings::default(), 8),
+        ];
+        let mut qp = ShieldQp::new();
+        for (name, set, k) in variants {
+            let sh = Shield::new(set).unwrap();
+            let reps = 300_000;
+            let mut a = 0.0;
+            let w = World::of(&f, &sp[..k]);
+            let mut best = f64::INFINITY;
+            for _ in 0..5 {
+                let t = Instant::now();
+                for _ in 0..reps {
+                    sh.build_qp(p, &w, x, u, &mut qp);
+                    a += qp.barrier_min;
+                }
+                best = best.min(t.elapsed().as_nanos() as f64 / reps as f64);
+            }
+            println!("build part: {name}: {best:.0} ns ({} rows) [{a:.1}]", qp.rows.len());
+        }
+    }
     let m = cases.len() as f64;
     let mut qp = ShieldQp::new();
     let (mut tb, mut ts, mut tf) = (vec![], vec![], vec![]);
     let mut acc = 0.0;
     let mut stats = [0usize; 4];
-    for _ in 0..15 {
+    for _ in 0..40 {
         let t = Instant::now();
         for (x, p, sp, u) in &cases {
             shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
@@ -531,7 +574,7 @@ fn split() {
     }
     println!("infeasible hard iterations -> count {hh:?}\nrelaxed (solved, iterations) -> count {rh:?}");
     println!(
-        "split ({} cases, fastest of 15 passes): build {:.0} ns, build + dense solve {:.0} ns, \
+        "split ({} cases, fastest of 40 passes): build {:.0} ns, build + dense solve {:.0} ns, \
          whole filter {:.0} ns per vehicle-step; {:.2} rows, {:.2} iterations, {:.1}% \
          infeasible [{acc:.1}]",
         cases.len(),
@@ -539,9 +582,55 @@ fn split() {
         ts.iter().cloned().fold(f64::INFINITY, f64::min),
         tf.iter().cloned().fold(f64::INFINITY, f64::min),
         stats[2] as f64 / m,
-        stats[0] as f64 / (15.0 * m),
-        100.0 * stats[1] as f64 / (15.0 * m)
+        stats[0] as f64 / (40.0 * m),
+        100.0 * stats[1] as f64 / (40.0 * m)
     );
+}
+
+/// Batches of 4096 vehicles on one thread, fastest of 20 blocks of 20 steps (a steadier figure
+/// on a shared machine than a median): hover and random policy, with and without the shield.
+fn batch_min() {
+    let mut f = field(8, 8);
+    f.start_position = [1.0, 0.0, 2.0];
+    f.start_noise = 0.3;
+    let n = 4096;
+    let hv = QuadParams::default().input_to_action(QuadParams::default().hover_input());
+    for hover in [true, false] {
+        let mut ns = [0.0; 2];
+        for (k, shielded) in [false, true].into_iter().enumerate() {
+            let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, Some(1)).unwrap();
+            if shielded {
+                b.set_shield(Some(ShieldSettings::default())).unwrap();
+            }
+            let d = b.obs_dim();
+            let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
+            let mut rep = vec![StepReport::default(); n];
+            b.reset(Some(&(0..n as u64).collect::<Vec<_>>()), None, None, &mut obs)
+                .unwrap();
+            let mut rng = Rng::new(1);
+            let mut acts = vec![hv as f32; n * 4];
+            let mut best = f64::INFINITY;
+            for _ in 0..20 {
+                let t = Instant::now();
+                for _ in 0..20 {
+                    if !hover {
+                        acts.iter_mut()
+                            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+                    }
+                    b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+                }
+                best = best.min(t.elapsed().as_nanos() as f64 / (20 * n) as f64);
+            }
+            ns[k] = best;
+        }
+        println!(
+            "batch ({}): unshielded {:.0} ns, shielded {:.0} ns per vehicle-step, ratio {:.2}",
+            if hover { "hover" } else { "random" },
+            ns[0],
+            ns[1],
+            ns[0] / ns[1]
+        );
+    }
 }
 
 fn shield_params() -> QuadParams {
@@ -554,13 +643,30 @@ fn throughput() {
     f.start_noise = 0.3;
     let n = 4096;
     let steps = 200;
-    for threads in [Some(1), None] {
+    // The issue's configuration (8 spheres, the ground and the tilt limit) and the default
+    // (which adds the ceiling, the walls and the rate rows).
+    let issue = ShieldSettings {
+        ceiling: false,
+        walls: false,
+        rate_max: None,
+        yaw_rate_max: None,
+        ..ShieldSettings::default()
+    };
+    let h = QuadParams::default().input_to_action(QuadParams::default().hover_input());
+    for (name, settings, threads, hover) in [
+        ("default, random, 1 thread", ShieldSettings::default(), Some(1), false),
+        ("default, hover, 1 thread", ShieldSettings::default(), Some(1), true),
+        ("spheres + ground + tilt, random, 1 thread", issue, Some(1), false),
+        ("default, random, all threads", ShieldSettings::default(), None, false),
+        ("default, hover, all threads", ShieldSettings::default(), None, true),
+        ("spheres + ground + tilt, random, all threads", issue, None, false),
+    ] {
         let mut res = [vec![], vec![]];
         for _ in 0..3 {
             for (k, shielded) in [false, true].into_iter().enumerate() {
                 let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, threads).unwrap();
                 if shielded {
-                    b.set_shield(Some(ShieldSettings::default())).unwrap();
+                    b.set_shield(Some(settings)).unwrap();
                 }
                 let d = b.obs_dim();
                 let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
@@ -576,8 +682,12 @@ fn throughput() {
                 let mut acts = vec![0f32; n * 4];
                 let t = Instant::now();
                 for _ in 0..steps {
-                    acts.iter_mut()
-                        .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+                    if hover {
+                        acts.iter_mut().for_each(|a| *a = h as f32);
+                    } else {
+                        acts.iter_mut()
+                            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+                    }
                     b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
                 }
                 res[k].push(t.elapsed().as_secs_f64() / (steps * n) as f64);
@@ -585,9 +695,8 @@ fn throughput() {
         }
         let (u, s) = (median(res[0].clone()), median(res[1].clone()));
         println!(
-            "throughput ({}): unshielded {:.2} M vehicle-steps/s, shielded {:.2} M/s, \
+            "throughput ({name}): unshielded {:.2} M vehicle-steps/s, shielded {:.2} M/s, \
              ratio {:.2} (shield {:.0} ns/vehicle-step)",
-            threads.map_or("all threads".to_string(), |t| format!("{t} thread")),
             1e-6 / u,
             1e-6 / s,
             u / s,
@@ -628,7 +737,13 @@ fn main() {
         qp_bench();
     }
     if args.iter().any(|a| a == "split") {
-        split();
+        split(false);
+    }
+    if args.iter().any(|a| a == "batch") {
+        batch_min();
+    }
+    if args.iter().any(|a| a == "split-hover") {
+        split(true);
     }
     if want("throughput") {
         throughput();

@@ -54,11 +54,30 @@ pub struct QpResult<const N: usize> {
 /// Iteration cap (each iteration adds or drops one constraint).
 pub const MAX_ITERATIONS: usize = 200;
 
-/// General rows `a_jᵀ x ≥ b_j` in structure-of-arrays form: `col[d][j]` is coordinate d of row j.
+/// Rows per block of [`Rows`].
+const BLOCK: usize = 4;
+
+/// Four rows, coordinate-major: `a[d][l]` is coordinate `d` of row `l`. Lanes past the end of
+/// [`Rows`] are zero rows with a zero right-hand side.
+#[derive(Debug, Clone, Copy)]
+struct RowBlock<const N: usize> {
+    a: [[f64; BLOCK]; N],
+    b: [f64; BLOCK],
+}
+
+impl<const N: usize> RowBlock<N> {
+    const ZERO: Self = RowBlock {
+        a: [[0.0; BLOCK]; N],
+        b: [0.0; BLOCK],
+    };
+}
+
+/// General rows `a_jᵀ x ≥ b_j`, stored in blocks of four rows, coordinate-major: the layout the
+/// solver scans with straight-line code over fixed-width lanes.
 #[derive(Debug, Clone)]
 pub struct Rows<const N: usize> {
-    pub col: [Vec<f64>; N],
-    pub rhs: Vec<f64>,
+    blocks: Vec<RowBlock<N>>,
+    len: usize,
 }
 
 impl<const N: usize> Default for Rows<N> {
@@ -70,36 +89,64 @@ impl<const N: usize> Default for Rows<N> {
 impl<const N: usize> Rows<N> {
     pub fn new() -> Self {
         Rows {
-            col: std::array::from_fn(|_| Vec::new()),
-            rhs: Vec::new(),
+            blocks: Vec::new(),
+            len: 0,
         }
     }
     pub fn with_capacity(n: usize) -> Self {
         Rows {
-            col: std::array::from_fn(|_| Vec::with_capacity(n)),
-            rhs: Vec::with_capacity(n),
+            blocks: Vec::with_capacity(n.div_ceil(BLOCK)),
+            len: 0,
         }
     }
     pub fn len(&self) -> usize {
-        self.rhs.len()
+        self.len
     }
     pub fn is_empty(&self) -> bool {
-        self.rhs.is_empty()
+        self.len == 0
     }
     pub fn clear(&mut self) {
-        self.col.iter_mut().for_each(Vec::clear);
-        self.rhs.clear();
+        self.len = 0;
     }
     #[inline]
     pub fn push(&mut self, a: &[f64; N], b: f64) {
-        for d in 0..N {
-            self.col[d].push(a[d]);
+        let (i, l) = (self.len / BLOCK, self.len % BLOCK);
+        if l == 0 {
+            // A fresh block: its unused lanes stay zero rows.
+            if i == self.blocks.len() {
+                self.blocks.push(RowBlock::ZERO);
+            } else {
+                self.blocks[i] = RowBlock::ZERO;
+            }
         }
-        self.rhs.push(b);
+        let blk = &mut self.blocks[i];
+        for d in 0..N {
+            blk.a[d][l] = a[d];
+        }
+        blk.b[l] = b;
+        self.len += 1;
     }
+    /// Row `j`'s normal.
     #[inline]
     pub fn row(&self, j: usize) -> [f64; N] {
-        std::array::from_fn(|d| self.col[d][j])
+        assert!(j < self.len, "row {j} of {}", self.len);
+        let blk = &self.blocks[j / BLOCK];
+        std::array::from_fn(|d| blk.a[d][j % BLOCK])
+    }
+    /// Row `j`'s right-hand side.
+    #[inline]
+    pub fn rhs(&self, j: usize) -> f64 {
+        assert!(j < self.len, "row {j} of {}", self.len);
+        self.blocks[j / BLOCK].b[j % BLOCK]
+    }
+    /// Every right-hand side, in order.
+    pub fn rhs_vec(&self) -> Vec<f64> {
+        (0..self.len).map(|j| self.rhs(j)).collect()
+    }
+    /// The blocks in use (the last one padded with zero rows).
+    #[inline]
+    fn blocks(&self) -> &[RowBlock<N>] {
+        &self.blocks[..self.len.div_ceil(BLOCK)]
     }
     /// Rows from an array-of-rows description.
     pub fn from_rows(a: &[[f64; N]], b: &[f64]) -> Self {
@@ -203,39 +250,16 @@ pub fn solve<const N: usize>(x0: &[f64; N], a: &[[f64; N]], b: &[f64]) -> QpResu
     DenseQp::<N>::new().solve(x0, &rows, &[f64::NEG_INFINITY; N], &[f64::INFINITY; N])
 }
 
-/// Rows per block of the solver's workspace.
-const BLOCK: usize = 4;
-
-/// Four rows of the workspace, coordinate-major, so that the scan for the most violated row is
-/// straight-line code over fixed-width lanes. Padding rows are zero rows with `inv_sq = 0`: their
-/// key is 0, never below the (negative) threshold.
-#[derive(Debug, Clone, Copy)]
-struct Block<const N: usize> {
-    a: [[f64; BLOCK]; N],
-    b: [f64; BLOCK],
-    /// `1 / ‖a_j‖²` (0 for a zero row): violations are compared as `v |v| / ‖a‖²`, the signed
-    /// square of the violation along the normal, which orders rows as `v / ‖a‖` does without a
-    /// square root per row.
-    inv_sq: [f64; BLOCK],
-    /// 0 for rows outside the active set, +inf for rows in it (added to the key).
-    mask: [f64; BLOCK],
-}
-
-impl<const N: usize> Default for Block<N> {
-    fn default() -> Self {
-        Block {
-            a: [[0.0; BLOCK]; N],
-            b: [0.0; BLOCK],
-            inv_sq: [0.0; BLOCK],
-            mask: [0.0; BLOCK],
-        }
-    }
-}
-
-/// The solver's reusable workspace.
+/// The solver's reusable workspace: per block of rows, the squared norms and the mask.
 #[derive(Debug, Clone, Default)]
 pub struct DenseQp<const N: usize> {
-    blocks: Vec<Block<N>>,
+    /// `‖a_j‖²`: violations `v` are compared as `v |v| / ‖a‖²`, the signed square of the
+    /// violation along the normal, which orders rows as `v / ‖a‖` does without a square root
+    /// per row.
+    inv_sq: Vec<[f64; BLOCK]>,
+    /// 0 for rows outside the active set, +inf for rows in it, for zero rows and for padding
+    /// (added to the key: such a row is never selected).
+    mask: Vec<[f64; BLOCK]>,
 }
 
 /// A constraint of the active set: general row `j < m`, lower bound `m + d`, upper bound
@@ -249,7 +273,7 @@ fn constraint<const N: usize>(
 ) -> ([f64; N], f64) {
     let m = rows.len();
     if c < m {
-        (rows.row(c), rows.rhs[c])
+        (rows.row(c), rows.rhs(c))
     } else if c < m + N {
         let d = c - m;
         let mut e = [0.0; N];
@@ -265,7 +289,10 @@ fn constraint<const N: usize>(
 
 impl<const N: usize> DenseQp<N> {
     pub fn new() -> Self {
-        DenseQp { blocks: Vec::new() }
+        DenseQp {
+            inv_sq: Vec::new(),
+            mask: Vec::new(),
+        }
     }
 
     /// Minimises `½‖x − x0‖²` subject to the `rows` and `lo ≤ x ≤ hi` (infinite bounds allowed).
@@ -287,33 +314,30 @@ impl<const N: usize> DenseQp<N> {
             active_set: [usize::MAX; N],
             multipliers: [0.0; N],
         };
-        if rows.col.iter().any(|c| c.len() != m) {
-            return fail(QpStatus::MaxIterations);
-        }
         for d in 0..N {
             if lo[d] > hi[d] {
                 return fail(QpStatus::Infeasible);
             }
         }
-        // Copy into padded blocks with the squared norms (zero rows checked once).
-        let nb = m.div_ceil(BLOCK);
-        self.blocks.clear();
-        self.blocks.resize(nb, Block::default());
-        for (j, &bj) in rows.rhs.iter().enumerate() {
-            let blk = &mut self.blocks[j / BLOCK];
-            let l = j % BLOCK;
-            let mut sq = 0.0;
+        // Squared norms and masks per block (vectorisable); zero rows are checked once.
+        let blocks = rows.blocks();
+        self.inv_sq.resize(blocks.len(), [0.0; BLOCK]);
+        self.mask.resize(blocks.len(), [0.0; BLOCK]);
+        for (i, blk) in blocks.iter().enumerate() {
+            let mut sq = [0.0; BLOCK];
             for d in 0..N {
-                let v = rows.col[d][j];
-                blk.a[d][l] = v;
-                sq += v * v;
+                for l in 0..BLOCK {
+                    sq[l] += blk.a[d][l] * blk.a[d][l];
+                }
             }
-            blk.b[l] = bj;
-            if sq > 0.0 {
-                blk.inv_sq[l] = 1.0 / sq;
-            } else if bj > 1e-12 {
-                // 0 ≥ b_j with b_j > 0: no point at all.
-                return fail(QpStatus::Infeasible);
+            for l in 0..BLOCK {
+                let zero = !(sq[l] > 0.0);
+                self.inv_sq[i][l] = if zero { 0.0 } else { 1.0 / sq[l] };
+                self.mask[i][l] = if zero { f64::INFINITY } else { 0.0 };
+                if zero && BLOCK * i + l < m && blk.b[l] > 1e-12 {
+                    // 0 ≥ b_j with b_j > 0: no point at all.
+                    return fail(QpStatus::Infeasible);
+                }
             }
         }
         self.run(x0, rows, lo, hi)
@@ -336,7 +360,13 @@ impl<const N: usize> DenseQp<N> {
         let floor = -tol * tol;
         let mut lane_v = [floor; BLOCK];
         let mut lane_j = [usize::MAX; BLOCK];
-        for (i, blk) in self.blocks.iter().enumerate() {
+        for (i, ((blk, inv), mask)) in rows
+            .blocks()
+            .iter()
+            .zip(&self.inv_sq)
+            .zip(&self.mask)
+            .enumerate()
+        {
             let mut v = [0.0; BLOCK];
             for l in 0..BLOCK {
                 v[l] = -blk.b[l];
@@ -348,7 +378,7 @@ impl<const N: usize> DenseQp<N> {
                 }
             }
             for l in 0..BLOCK {
-                let key = v[l] * v[l].abs() * blk.inv_sq[l] + blk.mask[l];
+                let key = v[l] * v[l].abs() * inv[l] + mask[l];
                 let better = key < lane_v[l];
                 lane_v[l] = if better { key } else { lane_v[l] };
                 lane_j[l] = if better { BLOCK * i + l } else { lane_j[l] };
@@ -551,13 +581,13 @@ impl<const N: usize> DenseQp<N> {
 
     #[inline]
     fn inv_sq(&self, j: usize) -> f64 {
-        self.blocks[j / BLOCK].inv_sq[j % BLOCK]
+        self.inv_sq[j / BLOCK][j % BLOCK]
     }
 
     #[inline]
     fn set_active(&mut self, m: usize, c: usize, bound_active: &mut [bool; N], on: bool) {
         if c < m {
-            self.blocks[c / BLOCK].mask[c % BLOCK] = if on { f64::INFINITY } else { 0.0 };
+            self.mask[c / BLOCK][c % BLOCK] = if on { f64::INFINITY } else { 0.0 };
         } else {
             // A variable cannot have both bounds active (they are parallel), so one flag does.
             bound_active[(c - m) % N] = on;

@@ -181,7 +181,7 @@ fn assert_kkt<const N: usize>(
         if c < m {
             let a = rows.row(c);
             let n = a.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let s = (0..N).map(|k| a[k] * r.x[k]).sum::<f64>() - rows.rhs[c];
+            let s = (0..N).map(|k| a[k] * r.x[k]).sum::<f64>() - rows.rhs(c);
             (a, s / n.max(1e-300))
         } else if c < m + N {
             let mut e = [0.0; N];
@@ -236,13 +236,13 @@ fn dense_solver_agrees_with_clarabel_and_satisfies_kkt() {
             let obj = |x: &[f64; 4]| (0..4).map(|k| (x[k] - x0[k]).powi(2)).sum::<f64>();
             let viol = |x: &[f64; 4]| {
                 (0..rows.len())
-                    .map(|j| rows.rhs[j] - (0..4).map(|k| rows.row(j)[k] * x[k]).sum::<f64>())
+                    .map(|j| rows.rhs(j) - (0..4).map(|k| rows.row(j)[k] * x[k]).sum::<f64>())
                     .fold(f64::NEG_INFINITY, f64::max)
             };
             panic!(
                 "dense {:?} (obj {}, max viol {}) vs Clarabel {:?} (obj {}, max viol {}) rows {:?} lo {lo:?} hi {hi:?} x0 {x0:?}",
                 d.x, obj(&d.x), viol(&d.x), c.x, obj(&c.x), viol(&c.x),
-                (0..rows.len()).map(|j| (rows.row(j), rows.rhs[j])).collect::<Vec<_>>()
+                (0..rows.len()).map(|j| (rows.row(j), rows.rhs(j))).collect::<Vec<_>>()
             );
         }
     }

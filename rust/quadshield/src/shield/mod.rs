@@ -687,7 +687,7 @@ impl ShieldQp {
     /// The rows of the hard QP with the motor limits as rows (for checks and other solvers).
     pub fn all_rows(&self) -> (Vec<[f64; INPUT_DIM]>, Vec<f64>) {
         let mut a: Vec<[f64; INPUT_DIM]> = (0..self.rows.len()).map(|j| self.rows.row(j)).collect();
-        let mut b = self.rows.rhs.clone();
+        let mut b = self.rows.rhs_vec();
         for k in 0..INPUT_DIM {
             let mut e = [0.0; INPUT_DIM];
             e[k] = 1.0;
@@ -734,7 +734,7 @@ impl ShieldQp {
                 (0.0, ca)
             };
             self.relaxed
-                .push(&[r[0], r[1], r[2], r[3], sp, sa], self.rows.rhs[j]);
+                .push(&[r[0], r[1], r[2], r[3], sp, sa], self.rows.rhs(j));
         }
         let n = &self.nominal;
         let x0 = [n[0], n[1], n[2], n[3], 0.0, 0.0];
@@ -774,7 +774,7 @@ pub fn clarabel_solve_tol<const N: usize>(
         DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
     };
     let mut a: Vec<[f64; N]> = (0..rows.len()).map(|j| rows.row(j)).collect();
-    let mut b = rows.rhs.clone();
+    let mut b = rows.rhs_vec();
     for d in 0..N {
         let mut e = [0.0; N];
         if lo[d].is_finite() {
