@@ -417,39 +417,6 @@ fn split(hover: bool) {
         }
         b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
     }
-    // Warm-start potential: how often a vehicle's final active set equals its last step's.
-    {
-        let mut qp = ShieldQp::new();
-        let mut prev: Vec<Vec<u32>> = vec![vec![]; n];
-        let (mut same, mut subset, mut total) = (0usize, 0usize, 0usize);
-        for _ in 0..50 {
-            acts.iter_mut()
-                .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
-            for (i, v) in b.vehicles().iter().enumerate() {
-                let u: Input =
-                    std::array::from_fn(|k| v.params.action_to_input(acts[4 * i + k] as f64));
-                shield.build_qp(&v.params, &World::of(&f, &v.obstacles), &v.state, &u, &mut qp);
-                let r = qp.solve_dense();
-                let m = qp.rows.len();
-                let mut ids: Vec<u32> = r.active_set[..r.active]
-                    .iter()
-                    .map(|&c| if c < m { qp.row_ids[c] } else { 1000 + (c - m) as u32 })
-                    .collect();
-                ids.sort();
-                total += 1;
-                same += (ids == prev[i]) as usize;
-                subset += prev[i].iter().all(|x| ids.contains(x)) as usize;
-                prev[i] = ids;
-            }
-            b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
-        }
-        println!(
-            "warm start: active set unchanged on {:.1}% of steps, previous set contained in the \
-             new one on {:.1}%",
-            100.0 * same as f64 / total as f64,
-            100.0 * subset as f64 / total as f64
-        );
-    }
     // Hot loop: the same QP solved again and again (no memory traffic), by iteration count.
     {
         let mut qp = ShieldQp::new();
@@ -633,6 +600,30 @@ fn batch_min() {
     }
 }
 
+/// 100 000 builds and solves of one recorded QP (for instruction-count profiling).
+fn hot_one() {
+    let mut f = field(8, 8);
+    f.start_position = [1.0, 0.0, 2.0];
+    f.start_noise = 0.3;
+    let shield = Shield::new(ShieldSettings::default()).unwrap();
+    let mut b = Batch::new(f.clone(), 64, Autoreset::NextStep, Some(1)).unwrap();
+    b.set_shield(Some(*shield.settings())).unwrap();
+    let d = b.obs_dim();
+    let mut obs = vec![0f32; 64 * d];
+    b.reset(Some(&(0..64u64).collect::<Vec<_>>()), None, None, &mut obs)
+        .unwrap();
+    let v = &b.vehicles()[3];
+    let u = [0.3, 1.9, 0.2, 1.4];
+    let mut qp = ShieldQp::new();
+    let w = World::of(&f, &v.obstacles);
+    let mut a = 0.0;
+    for _ in 0..100_000 {
+        shield.build_qp(&v.params, &w, &v.state, &u, &mut qp);
+        a += qp.solve_dense().x[0];
+    }
+    println!("hot one: {} rows [{a:.1}]", qp.rows.len());
+}
+
 fn shield_params() -> QuadParams {
     QuadParams::default()
 }
@@ -738,6 +729,9 @@ fn main() {
     }
     if args.iter().any(|a| a == "split") {
         split(false);
+    }
+    if args.iter().any(|a| a == "hot-one") {
+        hot_one();
     }
     if args.iter().any(|a| a == "batch") {
         batch_min();

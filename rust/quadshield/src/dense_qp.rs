@@ -58,7 +58,7 @@ pub const MAX_ITERATIONS: usize = 200;
 const BLOCK: usize = 4;
 
 /// Four rows, coordinate-major: `a[d][l]` is coordinate `d` of row `l`. Lanes past the end of
-/// [`Rows`] are zero rows with a zero right-hand side.
+/// [`Rows`] hold stale values (the solver masks them).
 #[derive(Debug, Clone, Copy)]
 struct RowBlock<const N: usize> {
     a: [[f64; BLOCK]; N],
@@ -108,16 +108,19 @@ impl<const N: usize> Rows<N> {
     pub fn clear(&mut self) {
         self.len = 0;
     }
+    /// Makes room for `n` more rows (then [`Rows::push`] does not grow the storage).
+    #[inline]
+    pub fn reserve(&mut self, n: usize) {
+        let need = (self.len + n).div_ceil(BLOCK);
+        if self.blocks.len() < need {
+            self.blocks.resize(need, RowBlock::ZERO);
+        }
+    }
     #[inline]
     pub fn push(&mut self, a: &[f64; N], b: f64) {
         let (i, l) = (self.len / BLOCK, self.len % BLOCK);
-        if l == 0 {
-            // A fresh block: its unused lanes stay zero rows.
-            if i == self.blocks.len() {
-                self.blocks.push(RowBlock::ZERO);
-            } else {
-                self.blocks[i] = RowBlock::ZERO;
-            }
+        if i == self.blocks.len() {
+            self.blocks.push(RowBlock::ZERO);
         }
         let blk = &mut self.blocks[i];
         for d in 0..N {
@@ -143,7 +146,7 @@ impl<const N: usize> Rows<N> {
     pub fn rhs_vec(&self) -> Vec<f64> {
         (0..self.len).map(|j| self.rhs(j)).collect()
     }
-    /// The blocks in use (the last one padded with zero rows).
+    /// The blocks in use (lanes of the last one past the end are stale).
     #[inline]
     fn blocks(&self) -> &[RowBlock<N>] {
         &self.blocks[..self.len.div_ceil(BLOCK)]
@@ -332,9 +335,10 @@ impl<const N: usize> DenseQp<N> {
             }
             for l in 0..BLOCK {
                 let zero = !(sq[l] > 0.0);
+                let past = BLOCK * i + l >= m;
                 self.inv_sq[i][l] = if zero { 0.0 } else { 1.0 / sq[l] };
-                self.mask[i][l] = if zero { f64::INFINITY } else { 0.0 };
-                if zero && BLOCK * i + l < m && blk.b[l] > 1e-12 {
+                self.mask[i][l] = if zero || past { f64::INFINITY } else { 0.0 };
+                if zero && !past && blk.b[l] > 1e-12 {
                     // 0 ≥ b_j with b_j > 0: no point at all.
                     return fail(QpStatus::Infeasible);
                 }

@@ -366,11 +366,6 @@ pub struct ShieldQp {
     pub position_rows: usize,
     /// Smallest plain barrier value at the state (see [`ShieldReport::barrier_min`]).
     pub barrier_min: f64,
-    /// Which barrier each row comes from, stable across steps: sphere `i` is `i`, then with `S`
-    /// spheres the ground `S`, the ceiling `S + 1`, the walls `S + 2 ..= S + 5` (+x, −x, +y, −y),
-    /// the tilt limit `S + 6` and the rate rows `S + 7 ..= S + 12` (upper then lower limit of roll,
-    /// pitch, yaw).
-    pub row_ids: Vec<u32>,
     dense: DenseQp<INPUT_DIM>,
     dense_relaxed: DenseQp<6>,
     relaxed: Rows<6>,

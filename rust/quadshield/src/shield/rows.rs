@@ -25,11 +25,6 @@ fn redundant(lo: f64, span: f64, a: &[f64; INPUT_DIM], b: f64) -> bool {
     lo * sum + span * neg >= b + 1e-9 * (1.0 + b.abs())
 }
 
-/// Row id of the tilt limit after the spheres (see [`ShieldQp::row_ids`]).
-const TILT_ID: usize = 6;
-/// Row id of the first rate row after the spheres.
-const RATE_ID: usize = 7;
-
 impl Shield {
     /// Builds the QP of one vehicle-step into `qp` (buffers reused, no allocation once warm).
     pub fn build_qp(
@@ -44,17 +39,16 @@ impl Shield {
         let (lo, hi) = (p.motor_min, p.motor_max);
         let span = hi - lo;
         qp.rows.clear();
-        qp.row_ids.clear();
         qp.nominal = *u_nom;
         qp.lower = [lo; INPUT_DIM];
         qp.upper = [hi; INPUT_DIM];
         let kin = Kinematics::new(p, x);
-        let (rows, ids) = (&mut qp.rows, &mut qp.row_ids);
-        let mut push = |id: usize, a: [f64; INPUT_DIM], b: f64| {
+        let rows = &mut qp.rows;
+        rows.reserve(world.spheres.len() + 13);
+        let mut push = |a: [f64; INPUT_DIM], b: f64| {
             let keep = !redundant(lo, span, &a, b);
             if keep {
                 rows.push(&a, b);
-                ids.push(id as u32);
             }
             keep as usize
         };
@@ -77,7 +71,7 @@ impl Shield {
         // Spheres: h = ‖σ‖² − R², σ = s − c.
         let [k1, k2] = s.sphere_gains;
         let sdot_sq2 = 2.0 * la.s_dot_sq;
-        for (i, sp) in world.spheres.iter().enumerate() {
+        for sp in world.spheres {
             let c = Vector3::from(sp.center);
             let plain_r = sp.radius + world.vehicle_radius;
             let d = pos - c;
@@ -91,38 +85,39 @@ impl Shield {
             let t0 = 2.0 * lambda * ay * sigma.dot(&q0);
             let t1 = 2.0 * lambda * ax * sigma.dot(&q1);
             let a = [axial - t0, axial - t1, axial + t0, axial + t1];
-            position_rows += push(i, a, -k1 * h - k2 * lf - lf2);
+            position_rows += push(a, -k1 * h - k2 * lf - lf2);
         }
 
         // Half-spaces νᵀ s − d ≥ 0: the ground and the ceiling on the position itself, the walls
         // on the look-ahead point.
-        let base = world.spheres.len();
+        // Every plane is axis-aligned, ν = ±e_i: the dot products are one signed component.
         let [k1, k2] = s.plane_gains;
-        let w = -world.arena_half_width;
-        let planes = [
-            (s.ground, Vector3::z(), world.ground_height, s.ground_margin, false),
-            (s.ceiling, -Vector3::z(), -world.ceiling, s.arena_margin, false),
-            (s.walls, Vector3::x(), w, s.arena_margin, true),
-            (s.walls, -Vector3::x(), w, s.arena_margin, true),
-            (s.walls, Vector3::y(), w, s.arena_margin, true),
-            (s.walls, -Vector3::y(), w, s.arena_margin, true),
-        ];
-        for (j, &(on, nu, offset, margin, lookahead)) in planes.iter().enumerate() {
-            if !on {
-                continue;
-            }
-            bmin = bmin.min(nu.dot(&pos) - offset);
+        let mut plane = |i: usize, sign: f64, offset: f64, margin: f64, lookahead: bool| {
+            bmin = bmin.min(sign * pos[i] - offset);
             let (l, inf, pt, vel, acc) = if lookahead {
                 (lambda, infl, la.s, la.s_dot, la.s_ddot_drift)
             } else {
                 (0.0, 0.0, pos, kin.vel_world, kin.gravity)
             };
-            let h = nu.dot(&pt) - offset - margin - inf;
-            let axial = kt * nu.dot(&n);
-            let t0 = l * ay * nu.dot(&q0);
-            let t1 = l * ax * nu.dot(&q1);
+            let h = sign * pt[i] - offset - margin - inf;
+            let axial = sign * kt * n[i];
+            let t0 = sign * l * ay * q0[i];
+            let t1 = sign * l * ax * q1[i];
             let a = [axial - t0, axial - t1, axial + t0, axial + t1];
-            position_rows += push(base + j, a, -k1 * h - k2 * nu.dot(&vel) - nu.dot(&acc));
+            push(a, -k1 * h - k2 * sign * vel[i] - sign * acc[i])
+        };
+        if s.ground {
+            position_rows += plane(2, 1.0, world.ground_height, s.ground_margin, false);
+        }
+        if s.ceiling {
+            position_rows += plane(2, -1.0, -world.ceiling, s.arena_margin, false);
+        }
+        if s.walls {
+            let (w, m) = (-world.arena_half_width, s.arena_margin);
+            position_rows += plane(0, 1.0, w, m, true);
+            position_rows += plane(0, -1.0, w, m, true);
+            position_rows += plane(1, 1.0, w, m, true);
+            position_rows += plane(1, -1.0, w, m, true);
         }
 
         // Tilt: h = n_z − cos θ_max; with z_b = Qᵀ e3 and a = e3 × z_b (body frame, a_z = 0),
@@ -136,7 +131,7 @@ impl Shield {
             let lf = w.dot(&axis);
             let lf2 = kin.rate_dot_drift.dot(&axis) + w.dot(&Vector3::z().cross(&zb.cross(w)));
             let (ra, rb) = (axis[0] * ax, axis[1] * ay);
-            push(base + TILT_ID, [-rb, ra, rb, -ra], -k1 * h - k2 * lf - lf2);
+            push([-rb, ra, rb, -ra], -k1 * h - k2 * lf - lf2);
         }
 
         // Rate rows on the predicted rates ω + dt (drift + J⁻¹M u) at the next step.
@@ -147,8 +142,8 @@ impl Shield {
                 let free = kin.rate_body[i] + dt * kin.rate_dot_drift[i];
                 let row = kin.rate_dot_input[i].map(|v| dt * v);
                 // free + row·u ≤ wmax  and  free + row·u ≥ −wmax
-                push(base + RATE_ID + 2 * i, row.map(|v| -v), free - wmax);
-                push(base + RATE_ID + 2 * i + 1, row, -wmax - free);
+                push(row.map(|v| -v), free - wmax);
+                push(row, -wmax - free);
             }
         }
         qp.position_rows = position_rows;
@@ -174,7 +169,6 @@ impl Shield {
         let kin = Kinematics::new(p, x);
         let mut bmin = f64::INFINITY;
         let mut position_rows = 0;
-        qp.row_ids.clear();
         let rows = &mut qp.rows;
         let mut push = |a: [f64; INPUT_DIM], b: f64| {
             let keep = !redundant(lo, span, &a, b);
