@@ -563,39 +563,43 @@ fn batch_min() {
     let n = 4096;
     let hv = QuadParams::default().input_to_action(QuadParams::default().hover_input());
     for hover in [true, false] {
-        let mut ns = [0.0; 2];
-        for (k, shielded) in [false, true].into_iter().enumerate() {
-            let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, Some(1)).unwrap();
-            if shielded {
-                b.set_shield(Some(ShieldSettings::default())).unwrap();
-            }
-            let d = b.obs_dim();
-            let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
-            let mut rep = vec![StepReport::default(); n];
-            b.reset(Some(&(0..n as u64).collect::<Vec<_>>()), None, None, &mut obs)
-                .unwrap();
-            let mut rng = Rng::new(1);
-            let mut acts = vec![hv as f32; n * 4];
-            let mut best = f64::INFINITY;
-            for _ in 0..20 {
+        // Both batches step in alternating blocks, so that both meet the same machine load.
+        let mut batches: Vec<_> = [false, true]
+            .into_iter()
+            .map(|shielded| {
+                let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, Some(1)).unwrap();
+                if shielded {
+                    b.set_shield(Some(ShieldSettings::default())).unwrap();
+                }
+                let d = b.obs_dim();
+                let mut obs = vec![0f32; n * d];
+                b.reset(Some(&(0..n as u64).collect::<Vec<_>>()), None, None, &mut obs)
+                    .unwrap();
+                (b, obs, vec![0f32; n * d], vec![StepReport::default(); n], Rng::new(1))
+            })
+            .collect();
+        let mut acts = vec![hv as f32; n * 4];
+        let mut best = [f64::INFINITY; 2];
+        for _ in 0..20 {
+            for (k, (b, obs, fo, rep, rng)) in batches.iter_mut().enumerate() {
                 let t = Instant::now();
-                for _ in 0..20 {
+                for _ in 0..10 {
                     if !hover {
                         acts.iter_mut()
                             .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
                     }
-                    b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+                    b.step(&acts, obs, rep, fo).unwrap();
                 }
-                best = best.min(t.elapsed().as_nanos() as f64 / (20 * n) as f64);
+                best[k] = best[k].min(t.elapsed().as_nanos() as f64 / (10 * n) as f64);
             }
-            ns[k] = best;
         }
         println!(
-            "batch ({}): unshielded {:.0} ns, shielded {:.0} ns per vehicle-step, ratio {:.2}",
+            "batch ({}): unshielded {:.0} ns, shielded {:.0} ns per vehicle-step (1 thread, \
+             fastest of 20 interleaved blocks), ratio {:.2}",
             if hover { "hover" } else { "random" },
-            ns[0],
-            ns[1],
-            ns[0] / ns[1]
+            best[0],
+            best[1],
+            best[0] / best[1]
         );
     }
 }

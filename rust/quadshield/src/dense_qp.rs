@@ -130,14 +130,14 @@ impl<const N: usize> Rows<N> {
         self.len += 1;
     }
     /// Row `j`'s normal.
-    #[inline]
+    #[inline(always)]
     pub fn row(&self, j: usize) -> [f64; N] {
         assert!(j < self.len, "row {j} of {}", self.len);
         let blk = &self.blocks[j / BLOCK];
         std::array::from_fn(|d| blk.a[d][j % BLOCK])
     }
     /// Row `j`'s right-hand side.
-    #[inline]
+    #[inline(always)]
     pub fn rhs(&self, j: usize) -> f64 {
         assert!(j < self.len, "row {j} of {}", self.len);
         self.blocks[j / BLOCK].b[j % BLOCK]
@@ -147,7 +147,7 @@ impl<const N: usize> Rows<N> {
         (0..self.len).map(|j| self.rhs(j)).collect()
     }
     /// The blocks in use (lanes of the last one past the end are stale).
-    #[inline]
+    #[inline(always)]
     fn blocks(&self) -> &[RowBlock<N>] {
         &self.blocks[..self.len.div_ceil(BLOCK)]
     }
@@ -161,7 +161,7 @@ impl<const N: usize> Rows<N> {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
     let mut s = 0.0;
     for i in 0..N {
@@ -188,7 +188,7 @@ impl<const N: usize> Cholesky<N> {
     }
 
     /// `L⁻¹ c`.
-    #[inline]
+    #[inline(always)]
     fn forward(&self, c: &[f64; N]) -> [f64; N] {
         let mut t = [0.0; N];
         for i in 0..self.k {
@@ -202,7 +202,7 @@ impl<const N: usize> Cholesky<N> {
     }
 
     /// `L⁻ᵀ t`.
-    #[inline]
+    #[inline(always)]
     fn backward(&self, t: &[f64; N]) -> [f64; N] {
         let mut y = [0.0; N];
         for i in (0..self.k).rev() {
@@ -216,7 +216,7 @@ impl<const N: usize> Cholesky<N> {
     }
 
     /// Appends the row `(t, √d)` (the new constraint's `L⁻¹ N_Wᵀ a` and `‖z‖²`).
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, t: &[f64; N], d: f64) {
         let k = self.k;
         self.l[k][..k].copy_from_slice(&t[..k]);
@@ -227,7 +227,7 @@ impl<const N: usize> Cholesky<N> {
     }
 
     /// Factors the Gram matrix of the first `k` rows anew. False when not positive definite.
-    #[inline]
+    #[inline(always)]
     fn refactor(&mut self, rows: &[[f64; N]; N], k: usize) -> bool {
         self.k = 0;
         for i in 0..k {
@@ -267,7 +267,7 @@ pub struct DenseQp<const N: usize> {
 
 /// A constraint of the active set: general row `j < m`, lower bound `m + d`, upper bound
 /// `m + N + d`.
-#[inline]
+#[inline(always)]
 fn constraint<const N: usize>(
     rows: &Rows<N>,
     lo: &[f64; N],
@@ -302,6 +302,38 @@ impl<const N: usize> DenseQp<N> {
     /// Rows with a zero normal are allowed (they are satisfied or prove infeasibility); rows
     /// need not be normalised.
     pub fn solve(
+        &mut self,
+        x0: &[f64; N],
+        rows: &Rows<N>,
+        lo: &[f64; N],
+        hi: &[f64; N],
+    ) -> QpResult<N> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor supports AVX2, checked just above.
+                return unsafe { self.solve_avx2(x0, rows, lo, hi) };
+            }
+        }
+        self.solve_portable(x0, rows, lo, hi)
+    }
+
+    /// [`DenseQp::solve`] compiled for AVX2: a block of four rows is one register. No fused
+    /// multiply-add is formed, so the results are bit-identical to the portable build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn solve_avx2(
+        &mut self,
+        x0: &[f64; N],
+        rows: &Rows<N>,
+        lo: &[f64; N],
+        hi: &[f64; N],
+    ) -> QpResult<N> {
+        self.solve_portable(x0, rows, lo, hi)
+    }
+
+    #[inline(always)]
+    fn solve_portable(
         &mut self,
         x0: &[f64; N],
         rows: &Rows<N>,
@@ -349,7 +381,7 @@ impl<const N: usize> DenseQp<N> {
 
     /// The most violated constraint at `x` beyond the tolerance, among those outside the active
     /// set (`bound_active` flags the bounds in it). Violations are measured along the normal.
-    #[inline]
+    #[inline(always)]
     fn most_violated(
         &mut self,
         rows: &Rows<N>,
@@ -416,7 +448,7 @@ impl<const N: usize> DenseQp<N> {
         (best != usize::MAX).then_some(best)
     }
 
-    #[inline]
+    #[inline(always)]
     fn run(&mut self, x0: &[f64; N], rows: &Rows<N>, lo: &[f64; N], hi: &[f64; N]) -> QpResult<N> {
         let m = rows.len();
         // Tolerances scale with the ℓ1 norm of the iterate (no square root).
@@ -583,12 +615,12 @@ impl<const N: usize> DenseQp<N> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn inv_sq(&self, j: usize) -> f64 {
         self.inv_sq[j / BLOCK][j % BLOCK]
     }
 
-    #[inline]
+    #[inline(always)]
     fn set_active(&mut self, m: usize, c: usize, bound_active: &mut [bool; N], on: bool) {
         if c < m {
             self.mask[c / BLOCK][c % BLOCK] = if on { f64::INFINITY } else { 0.0 };

@@ -17,17 +17,55 @@ use crate::barrier::{lookahead_length, Barrier, Kinematics};
 use crate::model::{Input, State, INPUT_DIM};
 use crate::params::QuadParams;
 
+/// Spheres whose rows are computed together (SIMD lanes).
+const SPHERE_LANES: usize = 4;
+
 /// `min_{lo ≤ u ≤ hi} a · u ≥ b` (with a relative tolerance): the row holds on the whole box.
 #[inline(always)]
 fn redundant(lo: f64, span: f64, a: &[f64; INPUT_DIM], b: f64) -> bool {
     let sum = a[0] + a[1] + a[2] + a[3];
-    let neg = a[0].min(0.0) + a[1].min(0.0) + a[2].min(0.0) + a[3].min(0.0);
+    let neg0 = |v: f64| if v < 0.0 { v } else { 0.0 };
+    let neg = neg0(a[0]) + neg0(a[1]) + neg0(a[2]) + neg0(a[3]);
     lo * sum + span * neg >= b + 1e-9 * (1.0 + b.abs())
 }
 
 impl Shield {
     /// Builds the QP of one vehicle-step into `qp` (buffers reused, no allocation once warm).
+    /// On x86-64 processors with AVX2 the same code is compiled for the wider registers (four
+    /// spheres per register; no fused multiply-add, so the rows are bit-identical).
     pub fn build_qp(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
+        qp: &mut ShieldQp,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor supports AVX2, checked just above.
+                return unsafe { self.build_qp_avx2(p, world, x, u_nom, qp) };
+            }
+        }
+        self.build_qp_portable(p, world, x, u_nom, qp)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn build_qp_avx2(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
+        qp: &mut ShieldQp,
+    ) {
+        self.build_qp_portable(p, world, x, u_nom, qp)
+    }
+
+    #[inline(always)]
+    fn build_qp_portable(
         &self,
         p: &QuadParams,
         world: &World<'_>,
@@ -45,13 +83,6 @@ impl Shield {
         let kin = Kinematics::new(p, x);
         let rows = &mut qp.rows;
         rows.reserve(world.spheres.len() + 13);
-        let mut push = |a: [f64; INPUT_DIM], b: f64| {
-            let keep = !redundant(lo, span, &a, b);
-            if keep {
-                rows.push(&a, b);
-            }
-            keep as usize
-        };
         let lambda = lookahead_length(p, s.lookahead_time);
         let infl = lambda * self.axis_offset_max;
         let la = kin.lookahead(lambda);
@@ -68,25 +99,60 @@ impl Shield {
         let mut bmin = f64::INFINITY;
         let mut position_rows = 0;
 
-        // Spheres: h = ‖σ‖² − R², σ = s − c.
+        // Spheres: h = ‖σ‖² − R², σ = s − c; four spheres at a time across SIMD lanes.
         let [k1, k2] = s.sphere_gains;
         let sdot_sq2 = 2.0 * la.s_dot_sq;
-        for sp in world.spheres {
-            let c = Vector3::from(sp.center);
-            let plain_r = sp.radius + world.vehicle_radius;
-            let d = pos - c;
-            bmin = bmin.min(d.norm_squared() - plain_r * plain_r);
-            let r = plain_r + s.sphere_margin + infl;
-            let sigma = la.s - c;
-            let h = sigma.norm_squared() - r * r;
-            let lf = 2.0 * sigma.dot(&la.s_dot);
-            let lf2 = sdot_sq2 + 2.0 * sigma.dot(&la.s_ddot_drift);
-            let axial = 2.0 * kt * sigma.dot(&n);
-            let t0 = 2.0 * lambda * ay * sigma.dot(&q0);
-            let t1 = 2.0 * lambda * ax * sigma.dot(&q1);
-            let a = [axial - t0, axial - t1, axial + t0, axial + t1];
-            position_rows += push(a, -k1 * h - k2 * lf - lf2);
+        let (c0, c1, ca) = (2.0 * lambda * ay, 2.0 * lambda * ax, 2.0 * kt);
+        let (sv, vv, dv) = (la.s, la.s_dot, la.s_ddot_drift);
+        for chunk in world.spheres.chunks(SPHERE_LANES) {
+            // Lanes past the chunk repeat its first sphere (computed, never pushed).
+            let sphere = |l: usize| chunk.get(l).unwrap_or(&chunk[0]);
+            let c: [[f64; SPHERE_LANES]; 3] =
+                std::array::from_fn(|i| std::array::from_fn(|l| sphere(l).center[i]));
+            let rp: [f64; SPHERE_LANES] =
+                std::array::from_fn(|l| sphere(l).radius + world.vehicle_radius);
+            let mut a = [[0.0; SPHERE_LANES]; INPUT_DIM];
+            let mut b = [0.0; SPHERE_LANES];
+            let mut plain = [0.0; SPHERE_LANES];
+            let mut keep = [false; SPHERE_LANES];
+            for l in 0..SPHERE_LANES {
+                let (dx, dy, dz) = (pos[0] - c[0][l], pos[1] - c[1][l], pos[2] - c[2][l]);
+                plain[l] = dx * dx + dy * dy + dz * dz - rp[l] * rp[l];
+                let r = rp[l] + s.sphere_margin + infl;
+                let (x, y, z) = (sv[0] - c[0][l], sv[1] - c[1][l], sv[2] - c[2][l]);
+                let h = x * x + y * y + z * z - r * r;
+                let lf = 2.0 * (x * vv[0] + y * vv[1] + z * vv[2]);
+                let lf2 = sdot_sq2 + 2.0 * (x * dv[0] + y * dv[1] + z * dv[2]);
+                let axial = ca * (x * n[0] + y * n[1] + z * n[2]);
+                let t0 = c0 * (x * q0[0] + y * q0[1] + z * q0[2]);
+                let t1 = c1 * (x * q1[0] + y * q1[1] + z * q1[2]);
+                let row = [axial - t0, axial - t1, axial + t0, axial + t1];
+                for k in 0..INPUT_DIM {
+                    a[k][l] = row[k];
+                }
+                b[l] = -k1 * h - k2 * lf - lf2;
+            }
+            for l in 0..SPHERE_LANES {
+                let row = [a[0][l], a[1][l], a[2][l], a[3][l]];
+                keep[l] = !redundant(lo, span, &row, b[l]);
+            }
+            for l in 0..chunk.len() {
+                if plain[l] < bmin {
+                    bmin = plain[l];
+                }
+                if keep[l] {
+                    rows.push(&[a[0][l], a[1][l], a[2][l], a[3][l]], b[l]);
+                    position_rows += 1;
+                }
+            }
         }
+        let mut push = |a: [f64; INPUT_DIM], b: f64| {
+            let keep = !redundant(lo, span, &a, b);
+            if keep {
+                rows.push(&a, b);
+            }
+            keep as usize
+        };
 
         // Half-spaces νᵀ s − d ≥ 0: the ground and the ceiling on the position itself, the walls
         // on the look-ahead point.
