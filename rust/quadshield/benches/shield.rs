@@ -395,8 +395,13 @@ fn split(hover: bool) {
     let d = b.obs_dim();
     let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
     let mut rep = vec![StepReport::default(); n];
-    b.reset(Some(&(0..n as u64).collect::<Vec<_>>()), None, None, &mut obs)
-        .unwrap();
+    b.reset(
+        Some(&(0..n as u64).collect::<Vec<_>>()),
+        None,
+        None,
+        &mut obs,
+    )
+    .unwrap();
     let mut rng = Rng::new(1);
     let mut acts = vec![0f32; n * 4];
     let mut cases: Vec<(State, QuadParams, Vec<Sphere>, Input)> = Vec::new();
@@ -462,9 +467,34 @@ fn split(hover: bool) {
         let variants = [
             ("kinematics only", none, 0),
             ("8 spheres", none, 8),
-            ("+ ground, ceiling", ShieldSettings { ground: true, ceiling: true, ..none }, 8),
-            ("+ walls", ShieldSettings { ground: true, ceiling: true, walls: true, ..none }, 8),
-            ("+ tilt", ShieldSettings { rate_max: None, yaw_rate_max: None, ..ShieldSettings::default() }, 8),
+            (
+                "+ ground, ceiling",
+                ShieldSettings {
+                    ground: true,
+                    ceiling: true,
+                    ..none
+                },
+                8,
+            ),
+            (
+                "+ walls",
+                ShieldSettings {
+                    ground: true,
+                    ceiling: true,
+                    walls: true,
+                    ..none
+                },
+                8,
+            ),
+            (
+                "+ tilt",
+                ShieldSettings {
+                    rate_max: None,
+                    yaw_rate_max: None,
+                    ..ShieldSettings::default()
+                },
+                8,
+            ),
             ("default", ShieldSettings::default(), 8),
         ];
         let mut qp = ShieldQp::new();
@@ -482,7 +512,10 @@ fn split(hover: bool) {
                 }
                 best = best.min(t.elapsed().as_nanos() as f64 / reps as f64);
             }
-            println!("build part: {name}: {best:.0} ns ({} rows) [{a:.1}]", qp.rows.len());
+            println!(
+                "build part: {name}: {best:.0} ns ({} rows) [{a:.1}]",
+                qp.rows.len()
+            );
         }
     }
     let m = cases.len() as f64;
@@ -522,24 +555,39 @@ fn split(hover: bool) {
         let nrate = 6.min(m);
         let mut key = [0u8; 4];
         for &c in &r.active_set[..r.active] {
-            let cat = if c >= m { 3 } else if c >= m - nrate { 2 } else if c < qp.position_rows { 0 } else { 1 };
+            let cat = if c >= m {
+                3
+            } else if c >= m - nrate {
+                2
+            } else if c < qp.position_rows {
+                0
+            } else {
+                1
+            };
             key[cat] += 1;
         }
-        *comp.entry((r.status == QpStatus::Solved, key)).or_insert(0usize) += 1;
+        *comp
+            .entry((r.status == QpStatus::Solved, key))
+            .or_insert(0usize) += 1;
     }
     let mut rh = std::collections::BTreeMap::new();
     let mut hh = std::collections::BTreeMap::new();
     for (x, p, sp, u) in &cases {
         shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
         let h = qp.solve_dense();
-        if h.status == QpStatus::Solved { continue; }
+        if h.status == QpStatus::Solved {
+            continue;
+        }
         *hh.entry(h.iterations).or_insert(0usize) += 1;
         let (x0, lo, hi) = qp.relaxed_problem(1e6, 1e3);
         let rows = qp.relaxed_rows().clone();
         let r = DenseQp::<6>::new().solve(&x0, &rows, &lo, &hi);
-        *rh.entry((r.status == QpStatus::Solved, r.iterations)).or_insert(0usize) += 1;
+        *rh.entry((r.status == QpStatus::Solved, r.iterations))
+            .or_insert(0usize) += 1;
     }
-    println!("infeasible hard iterations -> count {hh:?}\nrelaxed (solved, iterations) -> count {rh:?}");
+    println!(
+        "infeasible hard iterations -> count {hh:?}\nrelaxed (solved, iterations) -> count {rh:?}"
+    );
     println!(
         "split ({} cases, fastest of 40 passes): build {:.0} ns, build + dense solve {:.0} ns, \
          whole filter {:.0} ns per vehicle-step; {:.2} rows, {:.2} iterations, {:.1}% \
@@ -573,9 +621,20 @@ fn batch_min() {
                 }
                 let d = b.obs_dim();
                 let mut obs = vec![0f32; n * d];
-                b.reset(Some(&(0..n as u64).collect::<Vec<_>>()), None, None, &mut obs)
-                    .unwrap();
-                (b, obs, vec![0f32; n * d], vec![StepReport::default(); n], Rng::new(1))
+                b.reset(
+                    Some(&(0..n as u64).collect::<Vec<_>>()),
+                    None,
+                    None,
+                    &mut obs,
+                )
+                .unwrap();
+                (
+                    b,
+                    obs,
+                    vec![0f32; n * d],
+                    vec![StepReport::default(); n],
+                    Rng::new(1),
+                )
             })
             .collect();
         let mut acts = vec![hv as f32; n * 4];
@@ -649,12 +708,42 @@ fn throughput() {
     };
     let h = QuadParams::default().input_to_action(QuadParams::default().hover_input());
     for (name, settings, threads, hover) in [
-        ("default, random, 1 thread", ShieldSettings::default(), Some(1), false),
-        ("default, hover, 1 thread", ShieldSettings::default(), Some(1), true),
-        ("spheres + ground + tilt, random, 1 thread", issue, Some(1), false),
-        ("default, random, all threads", ShieldSettings::default(), None, false),
-        ("default, hover, all threads", ShieldSettings::default(), None, true),
-        ("spheres + ground + tilt, random, all threads", issue, None, false),
+        (
+            "default, random, 1 thread",
+            ShieldSettings::default(),
+            Some(1),
+            false,
+        ),
+        (
+            "default, hover, 1 thread",
+            ShieldSettings::default(),
+            Some(1),
+            true,
+        ),
+        (
+            "spheres + ground + tilt, random, 1 thread",
+            issue,
+            Some(1),
+            false,
+        ),
+        (
+            "default, random, all threads",
+            ShieldSettings::default(),
+            None,
+            false,
+        ),
+        (
+            "default, hover, all threads",
+            ShieldSettings::default(),
+            None,
+            true,
+        ),
+        (
+            "spheres + ground + tilt, random, all threads",
+            issue,
+            None,
+            false,
+        ),
     ] {
         let mut res = [vec![], vec![]];
         for _ in 0..3 {

@@ -354,21 +354,50 @@ impl<const N: usize> DenseQp<N> {
                 return fail(QpStatus::Infeasible);
             }
         }
-        // Squared norms and masks per block (vectorisable); zero rows are checked once.
+        // Squared norms per block (vectorisable), and whether x0 violates any constraint beyond
+        // the tolerance of `run` (`v / ‖a‖ < −tol`, i.e. `v < 0` and `v² > tol² ‖a‖²`): if not,
+        // x0 is the solution and no division is spent.
+        let tol = 1e-10 * (1.0 + x0.iter().map(|e| e.abs()).sum::<f64>());
+        let mut violated = (0..N).any(|d| x0[d] - lo[d] < -tol || hi[d] - x0[d] < -tol);
         let blocks = rows.blocks();
         self.inv_sq.resize(blocks.len(), [0.0; BLOCK]);
         self.mask.resize(blocks.len(), [0.0; BLOCK]);
+        let tol2 = tol * tol;
         for (i, blk) in blocks.iter().enumerate() {
             let mut sq = [0.0; BLOCK];
+            let mut v = [0.0; BLOCK];
+            for l in 0..BLOCK {
+                v[l] = -blk.b[l];
+            }
             for d in 0..N {
                 for l in 0..BLOCK {
                     sq[l] += blk.a[d][l] * blk.a[d][l];
+                    v[l] += blk.a[d][l] * x0[d];
                 }
             }
             for l in 0..BLOCK {
-                let zero = !(sq[l] > 0.0);
+                let live = BLOCK * i + l < m;
+                violated |= live && v[l] < 0.0 && v[l] * v[l] > tol2 * sq[l];
+            }
+            self.inv_sq[i] = sq;
+        }
+        if !violated {
+            return QpResult {
+                status: QpStatus::Solved,
+                x: *x0,
+                iterations: 0,
+                active: 0,
+                active_set: [usize::MAX; N],
+                multipliers: [0.0; N],
+            };
+        }
+        // Reciprocal norms and masks; zero rows are checked once.
+        for (i, blk) in blocks.iter().enumerate() {
+            for l in 0..BLOCK {
+                let sq = self.inv_sq[i][l];
+                let zero = sq.is_nan() || sq <= 0.0;
                 let past = BLOCK * i + l >= m;
-                self.inv_sq[i][l] = if zero { 0.0 } else { 1.0 / sq[l] };
+                self.inv_sq[i][l] = if zero { 0.0 } else { 1.0 / sq };
                 self.mask[i][l] = if zero || past { f64::INFINITY } else { 0.0 };
                 if zero && !past && blk.b[l] > 1e-12 {
                     // 0 ≥ b_j with b_j > 0: no point at all.
@@ -634,6 +663,39 @@ impl<const N: usize> DenseQp<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_build_is_bit_identical_to_the_portable_one() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut rng = crate::rng::Rng::new(4);
+        let (mut a, mut b) = (DenseQp::<4>::new(), DenseQp::<4>::new());
+        let mut solved = 0;
+        for _ in 0..5000 {
+            let m = rng.int_inclusive(0, 25);
+            let rows: Vec<[f64; 4]> = (0..m)
+                .map(|_| std::array::from_fn(|_| rng.normal()))
+                .collect();
+            let rhs: Vec<f64> = (0..m).map(|_| rng.range(-3.0, 0.5)).collect();
+            let rows = Rows::from_rows(&rows, &rhs);
+            let x0: [f64; 4] = std::array::from_fn(|_| rng.range(-2.0, 2.0));
+            let (lo, hi) = ([-1.5; 4], [1.5; 4]);
+            let p = a.solve_portable(&x0, &rows, &lo, &hi);
+            // SAFETY: AVX2 checked above.
+            let q = unsafe { b.solve_avx2(&x0, &rows, &lo, &hi) };
+            assert_eq!(p.status, q.status);
+            assert_eq!(p.iterations, q.iterations);
+            assert_eq!(p.x.map(f64::to_bits), q.x.map(f64::to_bits));
+            assert_eq!(
+                p.multipliers.map(f64::to_bits),
+                q.multipliers.map(f64::to_bits)
+            );
+            solved += (p.status == QpStatus::Solved) as usize;
+        }
+        assert!(solved > 1000);
+    }
 
     #[test]
     fn unconstrained_and_single_row() {

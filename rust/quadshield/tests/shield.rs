@@ -275,6 +275,69 @@ fn shield_world(spheres: &[Sphere]) -> World<'_> {
 }
 
 #[test]
+fn fast_qp_build_matches_the_generic_barriers() {
+    // The hot build writes each barrier kind out by hand; the reference goes through
+    // Barrier::eval (checked against finite differences above). Same rows, same order, to
+    // round-off, for every setting that changes the rows.
+    let p = QuadParams::default();
+    let mut rng = Rng::new(11);
+    let variants = [
+        ShieldSettings::default(),
+        ShieldSettings::paper(),
+        ShieldSettings {
+            walls: false,
+            tilt_max: None,
+            ..ShieldSettings::default()
+        },
+        ShieldSettings {
+            ceiling: false,
+            rate_max: None,
+            lookahead_time: 0.35,
+            ..ShieldSettings::default()
+        },
+    ];
+    let (mut fast, mut slow) = (ShieldQp::new(), ShieldQp::new());
+    let mut rows_seen = 0;
+    for case in 0..4000 {
+        let count = case % 11;
+        let spheres: Vec<Sphere> = (0..count)
+            .map(|_| Sphere {
+                center: [
+                    rng.range(-3.0, 3.0),
+                    rng.range(-3.0, 3.0),
+                    rng.range(0.0, 4.0),
+                ],
+                radius: rng.range(0.1, 1.0),
+            })
+            .collect();
+        let world = shield_world(&spheres);
+        let shield = Shield::new(variants[case % variants.len()]).unwrap();
+        let x = random_state(&mut rng);
+        let u: Input = std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max));
+        shield.build_qp(&p, &world, &x, &u, &mut fast);
+        shield.build_qp_reference(&p, &world, &x, &u, &mut slow);
+        assert_eq!(fast.rows.len(), slow.rows.len(), "case {case}");
+        assert_eq!(fast.position_rows, slow.position_rows, "case {case}");
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()));
+        assert!(close(fast.barrier_min, slow.barrier_min) || fast.barrier_min == slow.barrier_min);
+        for j in 0..fast.rows.len() {
+            let (a, b) = (fast.rows.row(j), slow.rows.row(j));
+            for k in 0..4 {
+                assert!(close(a[k], b[k]), "case {case} row {j}: {a:?} vs {b:?}");
+            }
+            assert!(
+                close(fast.rows.rhs(j), slow.rows.rhs(j)),
+                "case {case} row {j}: rhs {} vs {}",
+                fast.rows.rhs(j),
+                slow.rows.rhs(j)
+            );
+        }
+        rows_seen += fast.rows.len();
+    }
+    assert!(rows_seen > 20_000, "only {rows_seen} rows compared");
+}
+
+#[test]
 fn shield_actions_stay_within_motor_limits_and_status_is_reported() {
     let p = QuadParams::default();
     let mut rng = Rng::new(5);

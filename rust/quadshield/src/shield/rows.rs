@@ -146,44 +146,55 @@ impl Shield {
                 }
             }
         }
-        let mut push = |a: [f64; INPUT_DIM], b: f64| {
-            let keep = !redundant(lo, span, &a, b);
-            if keep {
-                rows.push(&a, b);
-            }
-            keep as usize
-        };
+        // Macros rather than closures: they are inlined into the AVX2 build too.
+        macro_rules! push {
+            ($a:expr, $b:expr) => {{
+                let (a, b): ([f64; INPUT_DIM], f64) = ($a, $b);
+                let keep = !redundant(lo, span, &a, b);
+                if keep {
+                    rows.push(&a, b);
+                }
+                keep as usize
+            }};
+        }
 
         // Half-spaces νᵀ s − d ≥ 0: the ground and the ceiling on the position itself, the walls
         // on the look-ahead point.
         // Every plane is axis-aligned, ν = ±e_i: the dot products are one signed component.
         let [k1, k2] = s.plane_gains;
-        let mut plane = |i: usize, sign: f64, offset: f64, margin: f64, lookahead: bool| {
-            bmin = bmin.min(sign * pos[i] - offset);
-            let (l, inf, pt, vel, acc) = if lookahead {
-                (lambda, infl, la.s, la.s_dot, la.s_ddot_drift)
-            } else {
-                (0.0, 0.0, pos, kin.vel_world, kin.gravity)
-            };
-            let h = sign * pt[i] - offset - margin - inf;
-            let axial = sign * kt * n[i];
-            let t0 = sign * l * ay * q0[i];
-            let t1 = sign * l * ax * q1[i];
-            let a = [axial - t0, axial - t1, axial + t0, axial + t1];
-            push(a, -k1 * h - k2 * sign * vel[i] - sign * acc[i])
-        };
+        macro_rules! plane {
+            ($i:expr, $sign:expr, $offset:expr, $margin:expr, $lookahead:expr) => {{
+                let (i, sign, offset, margin): (usize, f64, f64, f64) =
+                    ($i, $sign, $offset, $margin);
+                let plain = sign * pos[i] - offset;
+                if plain < bmin {
+                    bmin = plain;
+                }
+                let (l, inf, pt, vel, acc) = if $lookahead {
+                    (lambda, infl, la.s, la.s_dot, la.s_ddot_drift)
+                } else {
+                    (0.0, 0.0, pos, kin.vel_world, kin.gravity)
+                };
+                let h = sign * pt[i] - offset - margin - inf;
+                let axial = sign * kt * n[i];
+                let t0 = sign * l * ay * q0[i];
+                let t1 = sign * l * ax * q1[i];
+                let a = [axial - t0, axial - t1, axial + t0, axial + t1];
+                push!(a, -k1 * h - k2 * sign * vel[i] - sign * acc[i])
+            }};
+        }
         if s.ground {
-            position_rows += plane(2, 1.0, world.ground_height, s.ground_margin, false);
+            position_rows += plane!(2, 1.0, world.ground_height, s.ground_margin, false);
         }
         if s.ceiling {
-            position_rows += plane(2, -1.0, -world.ceiling, s.arena_margin, false);
+            position_rows += plane!(2, -1.0, -world.ceiling, s.arena_margin, false);
         }
         if s.walls {
             let (w, m) = (-world.arena_half_width, s.arena_margin);
-            position_rows += plane(0, 1.0, w, m, true);
-            position_rows += plane(0, -1.0, w, m, true);
-            position_rows += plane(1, 1.0, w, m, true);
-            position_rows += plane(1, -1.0, w, m, true);
+            position_rows += plane!(0, 1.0, w, m, true);
+            position_rows += plane!(0, -1.0, w, m, true);
+            position_rows += plane!(1, 1.0, w, m, true);
+            position_rows += plane!(1, -1.0, w, m, true);
         }
 
         // Tilt: h = n_z − cos θ_max; with z_b = Qᵀ e3 and a = e3 × z_b (body frame, a_z = 0),
@@ -197,7 +208,7 @@ impl Shield {
             let lf = w.dot(&axis);
             let lf2 = kin.rate_dot_drift.dot(&axis) + w.dot(&Vector3::z().cross(&zb.cross(w)));
             let (ra, rb) = (axis[0] * ax, axis[1] * ay);
-            push([-rb, ra, rb, -ra], -k1 * h - k2 * lf - lf2);
+            push!([-rb, ra, rb, -ra], -k1 * h - k2 * lf - lf2);
         }
 
         // Rate rows on the predicted rates ω + dt (drift + J⁻¹M u) at the next step.
@@ -208,8 +219,8 @@ impl Shield {
                 let free = kin.rate_body[i] + dt * kin.rate_dot_drift[i];
                 let row = kin.rate_dot_input[i].map(|v| dt * v);
                 // free + row·u ≤ wmax  and  free + row·u ≥ −wmax
-                push(row.map(|v| -v), free - wmax);
-                push(row, -wmax - free);
+                push!(row.map(|v| -v), free - wmax);
+                push!(row, -wmax - free);
             }
         }
         qp.position_rows = position_rows;
@@ -270,5 +281,56 @@ impl Shield {
         }
         qp.position_rows = position_rows;
         qp.barrier_min = bmin;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+    use crate::scenario::Sphere;
+    use crate::settings::EnvSettings;
+    use crate::shield::ShieldSettings;
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_build_is_bit_identical_to_the_portable_one() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let p = QuadParams::default();
+        let settings = EnvSettings::default();
+        let shield = Shield::new(ShieldSettings::default()).unwrap();
+        let mut rng = Rng::new(8);
+        let (mut a, mut b) = (ShieldQp::new(), ShieldQp::new());
+        for case in 0..2000 {
+            let spheres: Vec<Sphere> = (0..case % 10)
+                .map(|_| Sphere {
+                    center: [
+                        rng.range(-3.0, 3.0),
+                        rng.range(-3.0, 3.0),
+                        rng.range(0.0, 4.0),
+                    ],
+                    radius: rng.range(0.1, 1.0),
+                })
+                .collect();
+            let world = World::of(&settings, &spheres);
+            let mut x = [0.0; crate::model::STATE_DIM];
+            x.iter_mut().for_each(|v| *v = rng.range(-2.0, 2.0));
+            crate::model::normalize_quaternion(&mut x);
+            let u: Input = std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max));
+            shield.build_qp_portable(&p, &world, &x, &u, &mut a);
+            // SAFETY: AVX2 checked above.
+            unsafe { shield.build_qp_avx2(&p, &world, &x, &u, &mut b) };
+            assert_eq!(a.rows.len(), b.rows.len());
+            assert_eq!(a.barrier_min.to_bits(), b.barrier_min.to_bits());
+            for j in 0..a.rows.len() {
+                assert_eq!(
+                    a.rows.row(j).map(f64::to_bits),
+                    b.rows.row(j).map(f64::to_bits)
+                );
+                assert_eq!(a.rows.rhs(j).to_bits(), b.rows.rhs(j).to_bits());
+            }
+        }
     }
 }
