@@ -9,6 +9,17 @@
 //!   to 8 spheres, with the collision and ground-contact counts (and the unshielded counts).
 //! - `exp`: the measurement matrix behind the shield's design (module docs of `shield.rs`): shield
 //!   variants × scenarios (random policy, PD tracking, paper scenario), counting unsafe events.
+//!
+//! Not in the default set (profiling aids for the shield's speed):
+//! - `split`: where the shield's time goes on the states of the `throughput` run (random policy):
+//!   the QP build alone, build + dense solve and the whole filter, median and fastest of 40
+//!   passes; plus the build cost by barrier kind and the iteration counts of the infeasible and
+//!   relaxed solves. `split-hover`: the same with a hover policy.
+//! - `batch`: 4096 vehicles on one thread, with and without the shield in alternating blocks,
+//!   hover and random policy (fastest block: a lower bound that is steadier than a median on a
+//!   shared machine; for the random policy it favours the early, easier steps).
+//! - `hot-one`: one QP built, solved and filtered 100 000 times, for instruction counts
+//!   (`valgrind --tool=callgrind`).
 
 use std::time::Instant;
 
@@ -589,12 +600,15 @@ fn split(hover: bool) {
         "infeasible hard iterations -> count {hh:?}\nrelaxed (solved, iterations) -> count {rh:?}"
     );
     println!(
-        "split ({} cases, fastest of 40 passes): build {:.0} ns, build + dense solve {:.0} ns, \
-         whole filter {:.0} ns per vehicle-step; {:.2} rows, {:.2} iterations, {:.1}% \
-         infeasible [{acc:.1}]",
+        "split ({} cases, median [fastest] of 40 passes): build {:.0} [{:.0}] ns, build + dense \
+         solve {:.0} [{:.0}] ns, whole filter {:.0} [{:.0}] ns per vehicle-step; {:.2} rows, \
+         {:.2} iterations, {:.1}% infeasible [{acc:.1}]",
         cases.len(),
+        median(tb.clone()),
         tb.iter().cloned().fold(f64::INFINITY, f64::min),
+        median(ts.clone()),
         ts.iter().cloned().fold(f64::INFINITY, f64::min),
+        median(tf.clone()),
         tf.iter().cloned().fold(f64::INFINITY, f64::min),
         stats[2] as f64 / m,
         stats[0] as f64 / (40.0 * m),
@@ -683,6 +697,11 @@ fn hot_one() {
     for _ in 0..100_000 {
         shield.build_qp(&v.params, &w, &v.state, &u, &mut qp);
         a += qp.solve_dense().x[0];
+    }
+    let hv = [v.params.hover_input(); 4];
+    for _ in 0..100_000 {
+        let (u, r) = shield.filter(&v.params, &w, &v.state, &hv);
+        a += u[0] + r.correction;
     }
     println!("hot one: {} rows [{a:.1}]", qp.rows.len());
 }
