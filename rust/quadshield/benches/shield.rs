@@ -43,6 +43,60 @@ fn field(count_min: usize, count_max: usize) -> EnvSettings {
     f
 }
 
+/// Fields of 8 spheres with the start amid them: the states of the speed benchmarks.
+fn mid_air_field() -> EnvSettings {
+    let mut f = field(8, 8);
+    f.start_position = [1.0, 0.0, 2.0];
+    f.start_noise = 0.3;
+    f
+}
+
+/// A batch of `n` vehicles (seeds 0..n) after reset, with its step buffers.
+struct Ready {
+    b: Batch,
+    obs: Vec<f32>,
+    final_obs: Vec<f32>,
+    reports: Vec<StepReport>,
+}
+
+impl Ready {
+    fn new(
+        f: &EnvSettings,
+        n: usize,
+        threads: Option<usize>,
+        shield: Option<ShieldSettings>,
+    ) -> Self {
+        let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, threads).unwrap();
+        b.set_shield(shield).unwrap();
+        let d = b.obs_dim();
+        let mut obs = vec![0f32; n * d];
+        b.reset(
+            Some(&(0..n as u64).collect::<Vec<_>>()),
+            None,
+            None,
+            &mut obs,
+        )
+        .unwrap();
+        Ready {
+            b,
+            obs,
+            final_obs: vec![0f32; n * d],
+            reports: vec![StepReport::default(); n],
+        }
+    }
+
+    fn step(&mut self, actions: &[f32]) {
+        self.b
+            .step(
+                actions,
+                &mut self.obs,
+                &mut self.reports,
+                &mut self.final_obs,
+            )
+            .unwrap();
+    }
+}
+
 /// PD position tracking of the reference through [`track_acceleration`].
 fn pd_actions(b: &Batch, out: &mut [f32], kp: f64, kd: f64) {
     let s = b.settings();
@@ -275,21 +329,8 @@ fn exp() {
 
 /// The QPs a random policy meets in fields of 8 spheres, started amid the spheres.
 fn record_qps(shield: &Shield, n: usize, steps: usize) -> (EnvSettings, Vec<ShieldQp>) {
-    let mut f = field(8, 8);
-    f.start_position = [1.0, 0.0, 2.0];
-    f.start_noise = 0.3;
-    let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, Some(1)).unwrap();
-    b.set_shield(Some(*shield.settings())).unwrap();
-    let d = b.obs_dim();
-    let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
-    let mut rep = vec![StepReport::default(); n];
-    b.reset(
-        Some(&(0..n as u64).collect::<Vec<_>>()),
-        None,
-        None,
-        &mut obs,
-    )
-    .unwrap();
+    let f = mid_air_field();
+    let mut r = Ready::new(&f, n, Some(1), Some(*shield.settings()));
     let mut rng = Rng::new(5);
     let mut acts = vec![0f32; n * 4];
     let mut qps = Vec::new();
@@ -297,7 +338,7 @@ fn record_qps(shield: &Shield, n: usize, steps: usize) -> (EnvSettings, Vec<Shie
         acts.iter_mut()
             .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
         if step % 5 == 4 {
-            for (i, v) in b.vehicles().iter().enumerate() {
+            for (i, v) in r.b.vehicles().iter().enumerate() {
                 let u: Input =
                     std::array::from_fn(|k| v.params.action_to_input(acts[4 * i + k] as f64));
                 let mut qp = ShieldQp::new();
@@ -311,7 +352,7 @@ fn record_qps(shield: &Shield, n: usize, steps: usize) -> (EnvSettings, Vec<Shie
                 qps.push(qp);
             }
         }
-        b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+        r.step(&acts);
     }
     (f, qps)
 }
@@ -396,23 +437,10 @@ fn qp_bench() {
 /// Where the shield's time goes on the states of the `throughput` run (1 thread): the QP build
 /// alone, build + dense solve, and the whole filter (with relaxation), per vehicle-step.
 fn split(hover: bool) {
-    let mut f = field(8, 8);
-    f.start_position = [1.0, 0.0, 2.0];
-    f.start_noise = 0.3;
+    let f = mid_air_field();
     let shield = Shield::new(ShieldSettings::default()).unwrap();
     let n = 4096;
-    let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, Some(1)).unwrap();
-    b.set_shield(Some(*shield.settings())).unwrap();
-    let d = b.obs_dim();
-    let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
-    let mut rep = vec![StepReport::default(); n];
-    b.reset(
-        Some(&(0..n as u64).collect::<Vec<_>>()),
-        None,
-        None,
-        &mut obs,
-    )
-    .unwrap();
+    let mut r = Ready::new(&f, n, Some(1), Some(*shield.settings()));
     let mut rng = Rng::new(1);
     let mut acts = vec![0f32; n * 4];
     let mut cases: Vec<(State, QuadParams, Vec<Sphere>, Input)> = Vec::new();
@@ -425,13 +453,13 @@ fn split(hover: bool) {
                 .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
         }
         if step % 40 == 20 {
-            for (i, v) in b.vehicles().iter().enumerate() {
+            for (i, v) in r.b.vehicles().iter().enumerate() {
                 let u: Input =
                     std::array::from_fn(|k| v.params.action_to_input(acts[4 * i + k] as f64));
                 cases.push((v.state, v.params, v.obstacles.clone(), u));
             }
         }
-        b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+        r.step(&acts);
     }
     // Hot loop: the same QP solved again and again (no memory traffic), by iteration count.
     {
@@ -619,49 +647,26 @@ fn split(hover: bool) {
 /// Batches of 4096 vehicles on one thread, fastest of 20 blocks of 20 steps (a steadier figure
 /// on a shared machine than a median): hover and random policy, with and without the shield.
 fn batch_min() {
-    let mut f = field(8, 8);
-    f.start_position = [1.0, 0.0, 2.0];
-    f.start_noise = 0.3;
+    let f = mid_air_field();
     let n = 4096;
     let hv = QuadParams::default().input_to_action(QuadParams::default().hover_input());
     for hover in [true, false] {
         // Both batches step in alternating blocks, so that both meet the same machine load.
-        let mut batches: Vec<_> = [false, true]
+        let mut batches: Vec<_> = [None, Some(ShieldSettings::default())]
             .into_iter()
-            .map(|shielded| {
-                let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, Some(1)).unwrap();
-                if shielded {
-                    b.set_shield(Some(ShieldSettings::default())).unwrap();
-                }
-                let d = b.obs_dim();
-                let mut obs = vec![0f32; n * d];
-                b.reset(
-                    Some(&(0..n as u64).collect::<Vec<_>>()),
-                    None,
-                    None,
-                    &mut obs,
-                )
-                .unwrap();
-                (
-                    b,
-                    obs,
-                    vec![0f32; n * d],
-                    vec![StepReport::default(); n],
-                    Rng::new(1),
-                )
-            })
+            .map(|shield| (Ready::new(&f, n, Some(1), shield), Rng::new(1)))
             .collect();
         let mut acts = vec![hv as f32; n * 4];
         let mut best = [f64::INFINITY; 2];
         for _ in 0..20 {
-            for (k, (b, obs, fo, rep, rng)) in batches.iter_mut().enumerate() {
+            for (k, (r, rng)) in batches.iter_mut().enumerate() {
                 let t = Instant::now();
                 for _ in 0..10 {
                     if !hover {
                         acts.iter_mut()
                             .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
                     }
-                    b.step(&acts, obs, rep, fo).unwrap();
+                    r.step(&acts);
                 }
                 best[k] = best[k].min(t.elapsed().as_nanos() as f64 / (10 * n) as f64);
             }
@@ -679,16 +684,10 @@ fn batch_min() {
 
 /// 100 000 builds and solves of one recorded QP (for instruction-count profiling).
 fn hot_one() {
-    let mut f = field(8, 8);
-    f.start_position = [1.0, 0.0, 2.0];
-    f.start_noise = 0.3;
+    let f = mid_air_field();
     let shield = Shield::new(ShieldSettings::default()).unwrap();
-    let mut b = Batch::new(f.clone(), 64, Autoreset::NextStep, Some(1)).unwrap();
-    b.set_shield(Some(*shield.settings())).unwrap();
-    let d = b.obs_dim();
-    let mut obs = vec![0f32; 64 * d];
-    b.reset(Some(&(0..64u64).collect::<Vec<_>>()), None, None, &mut obs)
-        .unwrap();
+    let r = Ready::new(&f, 64, Some(1), Some(*shield.settings()));
+    let b = &r.b;
     let v = &b.vehicles()[3];
     let u = [0.3, 1.9, 0.2, 1.4];
     let mut qp = ShieldQp::new();
@@ -711,9 +710,7 @@ fn shield_params() -> QuadParams {
 }
 
 fn throughput() {
-    let mut f = field(8, 8);
-    f.start_position = [1.0, 0.0, 2.0];
-    f.start_noise = 0.3;
+    let f = mid_air_field();
     let n = 4096;
     let steps = 200;
     // The configuration (8 spheres, the ground and the tilt limit) and the default
@@ -766,21 +763,8 @@ fn throughput() {
     ] {
         let mut res = [vec![], vec![]];
         for _ in 0..3 {
-            for (k, shielded) in [false, true].into_iter().enumerate() {
-                let mut b = Batch::new(f.clone(), n, Autoreset::NextStep, threads).unwrap();
-                if shielded {
-                    b.set_shield(Some(settings)).unwrap();
-                }
-                let d = b.obs_dim();
-                let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
-                let mut rep = vec![StepReport::default(); n];
-                b.reset(
-                    Some(&(0..n as u64).collect::<Vec<_>>()),
-                    None,
-                    None,
-                    &mut obs,
-                )
-                .unwrap();
+            for (k, shield) in [None, Some(settings)].into_iter().enumerate() {
+                let mut r = Ready::new(&f, n, threads, shield);
                 let mut rng = Rng::new(1);
                 let mut acts = vec![0f32; n * 4];
                 let t = Instant::now();
@@ -791,7 +775,7 @@ fn throughput() {
                         acts.iter_mut()
                             .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
                     }
-                    b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+                    r.step(&acts);
                 }
                 res[k].push(t.elapsed().as_secs_f64() / (steps * n) as f64);
             }

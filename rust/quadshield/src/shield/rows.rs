@@ -14,6 +14,7 @@ use nalgebra::Vector3;
 
 use super::{Shield, ShieldQp, World};
 use crate::barrier::{lookahead_length, Barrier, Kinematics};
+use crate::dense_qp::Rows;
 use crate::model::{Input, State, INPUT_DIM};
 use crate::params::QuadParams;
 
@@ -27,6 +28,52 @@ fn redundant(lo: f64, span: f64, a: &[f64; INPUT_DIM], b: f64) -> bool {
     let neg0 = |v: f64| if v < 0.0 { v } else { 0.0 };
     let neg = neg0(a[0]) + neg0(a[1]) + neg0(a[2]) + neg0(a[3]);
     lo * sum + span * neg >= b + 1e-9 * (1.0 + b.abs())
+}
+
+/// Appends `a · u ≥ b` unless it holds on the whole motor box; returns 1 if appended.
+#[inline(always)]
+fn push_row(rows: &mut Rows<INPUT_DIM>, lo: f64, span: f64, a: [f64; INPUT_DIM], b: f64) -> usize {
+    let keep = !redundant(lo, span, &a, b);
+    if keep {
+        rows.push(&a, b);
+    }
+    keep as usize
+}
+
+impl ShieldQp {
+    /// Starts the QP of a vehicle-step: no rows yet, the nominal input and the motor box.
+    #[inline(always)]
+    fn start(&mut self, p: &QuadParams, u_nom: &Input) {
+        self.rows.clear();
+        self.nominal = *u_nom;
+        self.lower = [p.motor_min; INPUT_DIM];
+        self.upper = [p.motor_max; INPUT_DIM];
+    }
+}
+
+impl Shield {
+    /// The rate rows on the predicted rates `ω + dt (drift + J⁻¹M u)` at the next step:
+    /// `−ω_max ≤ ω⁺_i ≤ ω_max` (roll, pitch, then yaw), shared by both builds.
+    #[inline(always)]
+    fn push_rate_rows(
+        &self,
+        kin: &Kinematics,
+        dt: f64,
+        lo: f64,
+        span: f64,
+        rows: &mut Rows<INPUT_DIM>,
+    ) {
+        let s = &self.settings;
+        let limits = [s.rate_max, s.rate_max, s.yaw_rate_max];
+        for (i, limit) in limits.iter().enumerate() {
+            if let Some(wmax) = *limit {
+                let free = kin.rate_body[i] + dt * kin.rate_dot_drift[i];
+                let row = kin.rate_dot_input[i].map(|v| dt * v);
+                push_row(rows, lo, span, row.map(|v| -v), free - wmax);
+                push_row(rows, lo, span, row, -wmax - free);
+            }
+        }
+    }
 }
 
 impl Shield {
@@ -74,12 +121,8 @@ impl Shield {
         qp: &mut ShieldQp,
     ) {
         let s = &self.settings;
-        let (lo, hi) = (p.motor_min, p.motor_max);
-        let span = hi - lo;
-        qp.rows.clear();
-        qp.nominal = *u_nom;
-        qp.lower = [lo; INPUT_DIM];
-        qp.upper = [hi; INPUT_DIM];
+        let (lo, span) = (p.motor_min, p.motor_max - p.motor_min);
+        qp.start(p, u_nom);
         let kin = Kinematics::new(p, x);
         let rows = &mut qp.rows;
         rows.reserve(world.spheres.len() + 13);
@@ -146,16 +189,11 @@ impl Shield {
                 }
             }
         }
-        // Macros rather than closures: they are inlined into the AVX2 build too.
+        // A macro rather than a closure: it is inlined into the AVX2 build too.
         macro_rules! push {
-            ($a:expr, $b:expr) => {{
-                let (a, b): ([f64; INPUT_DIM], f64) = ($a, $b);
-                let keep = !redundant(lo, span, &a, b);
-                if keep {
-                    rows.push(&a, b);
-                }
-                keep as usize
-            }};
+            ($a:expr, $b:expr) => {
+                push_row(rows, lo, span, $a, $b)
+            };
         }
 
         // Half-spaces νᵀ s − d ≥ 0: the ground and the ceiling on the position itself, the walls
@@ -211,18 +249,7 @@ impl Shield {
             push!([-rb, ra, rb, -ra], -k1 * h - k2 * lf - lf2);
         }
 
-        // Rate rows on the predicted rates ω + dt (drift + J⁻¹M u) at the next step.
-        let dt = world.dt;
-        let limits = [s.rate_max, s.rate_max, s.yaw_rate_max];
-        for (i, limit) in limits.iter().enumerate() {
-            if let Some(wmax) = *limit {
-                let free = kin.rate_body[i] + dt * kin.rate_dot_drift[i];
-                let row = kin.rate_dot_input[i].map(|v| dt * v);
-                // free + row·u ≤ wmax  and  free + row·u ≥ −wmax
-                push!(row.map(|v| -v), free - wmax);
-                push!(row, -wmax - free);
-            }
-        }
+        self.push_rate_rows(&kin, world.dt, lo, span, rows);
         qp.position_rows = position_rows;
         qp.barrier_min = bmin;
     }
@@ -237,23 +264,12 @@ impl Shield {
         u_nom: &Input,
         qp: &mut ShieldQp,
     ) {
-        let (lo, hi) = (p.motor_min, p.motor_max);
-        let span = hi - lo;
-        qp.rows.clear();
-        qp.nominal = *u_nom;
-        qp.lower = [lo; INPUT_DIM];
-        qp.upper = [hi; INPUT_DIM];
+        let (lo, span) = (p.motor_min, p.motor_max - p.motor_min);
+        qp.start(p, u_nom);
         let kin = Kinematics::new(p, x);
         let mut bmin = f64::INFINITY;
         let mut position_rows = 0;
         let rows = &mut qp.rows;
-        let mut push = |a: [f64; INPUT_DIM], b: f64| {
-            let keep = !redundant(lo, span, &a, b);
-            if keep {
-                rows.push(&a, b);
-            }
-            keep as usize
-        };
         self.for_each_barrier(p, world, |plain, used, k| {
             let is_tilt = matches!(used, Barrier::Tilt { .. });
             if !is_tilt {
@@ -261,24 +277,18 @@ impl Shield {
             }
             let e = used.eval(&kin);
             // L_f²h + L_gL_fh u ≥ −k1 h − k2 ḣ
-            let kept = push(e.lg_lf_h, -k[0] * e.h - k[1] * e.lf_h - e.lf2_h);
+            let kept = push_row(
+                rows,
+                lo,
+                span,
+                e.lg_lf_h,
+                -k[0] * e.h - k[1] * e.lf_h - e.lf2_h,
+            );
             if !is_tilt {
                 position_rows += kept;
             }
         });
-        let limits = [
-            self.settings.rate_max,
-            self.settings.rate_max,
-            self.settings.yaw_rate_max,
-        ];
-        for (i, limit) in limits.iter().enumerate() {
-            if let Some(wmax) = *limit {
-                let free = kin.rate_body[i] + world.dt * kin.rate_dot_drift[i];
-                let row = kin.rate_dot_input[i].map(|v| world.dt * v);
-                push(row.map(|v| -v), free - wmax);
-                push(row, -wmax - free);
-            }
-        }
+        self.push_rate_rows(&kin, world.dt, lo, span, rows);
         qp.position_rows = position_rows;
         qp.barrier_min = bmin;
     }
