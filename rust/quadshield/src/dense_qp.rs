@@ -14,10 +14,13 @@
 //! the active normals). The active set holds at most N linearly independent constraints and every
 //! linear-algebra step is a tiny Gram solve on the stack.
 //!
-//! For speed the rows are held in structure-of-arrays form (one array per coordinate, see
-//! [`Rows`]) so that the scan for the most violated row is a branch-free loop, and the bounds are
-//! handled as implicit unit rows. A [`DenseQp`] keeps its buffers between solves: once warm, solving
-//! allocates nothing.
+//! For speed the rows are held in blocks of four, coordinate-major (see [`Rows`]), so that the
+//! scan for the most violated row is straight-line code over fixed-width lanes (one AVX2 register
+//! per coordinate of a block, where the processor has AVX2: detected at run time, no fused
+//! multiply-add, bit-identical to the portable build); violations are compared as `v |v| / ‖a‖²`
+//! (no square root per row); an `x0` that violates nothing is returned before any division; the
+//! bounds are implicit unit rows. A [`DenseQp`] keeps its buffers between solves: once warm,
+//! solving allocates nothing.
 
 // Index loops read best in the linear algebra below.
 #![allow(clippy::needless_range_loop)]
