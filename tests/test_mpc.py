@@ -149,7 +149,6 @@ def test_batch_equals_single_solves_bit_for_bit():
 def test_bad_settings_raise_value_error_naming_the_key():
     for key, value in [
         ("horizon", 0),
-        ("horizon", 2.5),
         ("q_diag", [1.0, 2.0]),
         ("q_diag", -1.0),
         ("q_scale", 0.0),
@@ -158,9 +157,19 @@ def test_bad_settings_raise_value_error_naming_the_key():
         ("max_iter", 0),
         ("tolerance", 1.0),
         ("mode", "fast"),
-        ("unconstrained_first", "yes"),
     ]:
         with pytest.raises(ValueError, match=f"`{key}"):
+            _core.Mpc({key: value})
+    # A value of the wrong type is a TypeError, as for the env settings.
+    for key, value in [
+        ("horizon", 2.5),
+        ("q_scale", "big"),
+        ("r_diag", "1 1 1 1"),
+        ("terminal", [1.0]),
+        ("mode", 3),
+        ("unconstrained_first", "yes"),
+    ]:
+        with pytest.raises(TypeError, match=f"`{key}"):
             _core.Mpc({key: value})
     with pytest.raises(ValueError, match="unknown MPC setting `horizn`"):
         _core.Mpc({"horizn": 10})

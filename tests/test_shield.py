@@ -136,8 +136,6 @@ def test_settings_mirror_the_engine():
         ({"lookahead_time": -0.1}, "lookahead_time"),
         ({"solver": "osqp"}, "solver"),
         ({"on_infeasible": "pray"}, "on_infeasible"),
-        ({"ground": "yes"}, "ground"),
-        ({"sphere_margin": "big"}, "sphere_margin"),
         ({"slack_penalty": float("nan")}, "slack_penalty"),
         ({"not_a_setting": 1}, "not_a_setting"),
     ],
@@ -149,14 +147,29 @@ def test_bad_settings_raise_value_error_naming_the_key(settings, key):
         Shield(settings=settings)
 
 
-def test_bad_dataclass_settings_raise_value_error():
+@pytest.mark.parametrize(
+    ("settings", "key"),
+    [
+        ({"ground": "yes"}, "shield.ground"),
+        ({"sphere_margin": "big"}, "shield.sphere_margin"),
+        ({"tilt_gains": 2.0}, "shield.tilt_gains"),
+        ({"solver": 1}, "shield.solver"),
+        ({"rate_max": [3.0]}, "shield.rate_max"),
+    ],
+)
+def test_settings_of_the_wrong_type_raise_type_error_naming_the_key(settings, key):
+    with pytest.raises(TypeError, match=key):
+        _core.Batch(2, "paper", {}, shield=settings)
+
+
+def test_bad_dataclass_settings_raise_clear_errors():
     with pytest.raises(ValueError, match="tilt_gains"):
         ShieldSettings(tilt_gains=(-1.0, 2.0)).validate()
     with pytest.raises(ValueError, match="nope"):
         ShieldSettings.from_dict({"nope": 1})
     with pytest.raises(ValueError, match="obstacles"):
         Shield(obstacles=[((0.0, 0.0, 1.0), -0.5)])
-    with pytest.raises(ValueError, match="shield"):
+    with pytest.raises(TypeError, match="shield"):
         shield_settings_dict(3)
 
 

@@ -57,7 +57,8 @@ class MPCPolicy:
     **settings:
         Overrides of the mode's preset: ``horizon``, ``q_diag`` (12 or a number), ``q_scale``,
         ``r_diag`` (4 or a number), ``terminal`` (``"riccati"`` or a multiple of Q), ``max_iter``,
-        ``tolerance``, ``unconstrained_first``. A bad value raises ``ValueError`` naming it.
+        ``tolerance``, ``unconstrained_first``. A value of the wrong type raises ``TypeError``, a value
+        out of range ``ValueError``, naming the setting.
     """
 
     def __init__(

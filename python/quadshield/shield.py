@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from quadshield import _core
+from quadshield.settings import shield_dict
 
 __all__ = ["STATUS_NAMES", "Shield", "ShieldSettings", "shield_settings_dict"]
 
@@ -108,7 +109,8 @@ class ShieldSettings:
         return d
 
     def validate(self) -> ShieldSettings:
-        """Checks the settings in the engine; raises ``ValueError`` naming the bad key."""
+        """Checks the settings in the engine: a value out of range raises ``ValueError``, a value
+        of the wrong type ``TypeError``, naming the bad key."""
         _core.Shield(settings=self.to_dict())
         return self
 
@@ -117,20 +119,9 @@ class ShieldSettings:
         return dataclasses.replace(self, **changes)
 
 
-def shield_settings_dict(shield: Any) -> dict[str, Any] | None:
-    """``shield=`` as the engine reads it: ``None``/``False`` → off, ``True`` → the defaults, a
-    dict (engine keys) or a :class:`ShieldSettings`."""
-    if shield is None or shield is False:
-        return None
-    if shield is True:
-        return {}
-    if isinstance(shield, ShieldSettings):
-        return shield.to_dict()
-    if isinstance(shield, Mapping):
-        return dict(shield)
-    raise ValueError(
-        f"`shield` must be a bool, a dict or a ShieldSettings, got {type(shield).__name__}"
-    )
+#: ``shield=`` as the engine reads it: ``None``/``False`` → off, ``True`` → the defaults, a dict
+#: (engine keys) or a :class:`ShieldSettings`; anything else is a ``TypeError``.
+shield_settings_dict = shield_dict
 
 
 Sphere = tuple[Sequence[float], float]

@@ -5,62 +5,9 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
+use crate::extract::{bool_of, f64_of, key_of, type_err, usize_of, vec_of};
+
 use quadshield::{CircleReference, EnvSettings, ObstacleField, Obstacles, QuadParams, Sphere};
-
-fn type_err(key: &str, expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
-    let tn = got
-        .get_type()
-        .name()
-        .map(|n| n.to_string())
-        .unwrap_or_else(|_| "?".into());
-    PyTypeError::new_err(format!("`{key}` must be {expected}, got {tn}"))
-}
-
-fn f64_of(key: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
-    if v.is_instance_of::<pyo3::types::PyBool>() || v.is_instance_of::<PyString>() {
-        return Err(type_err(key, "a real number", v));
-    }
-    v.extract::<f64>()
-        .map_err(|_| type_err(key, "a real number", v))
-}
-
-fn usize_of(key: &str, v: &Bound<'_, PyAny>) -> PyResult<usize> {
-    if v.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(type_err(key, "a non-negative integer", v));
-    }
-    match v.extract::<i64>() {
-        Ok(i) if i >= 0 => Ok(i as usize),
-        Ok(i) => Err(PyValueError::new_err(format!(
-            "`{key}` must be a non-negative integer, got {i}"
-        ))),
-        Err(_) => Err(type_err(key, "a non-negative integer", v)),
-    }
-}
-
-/// A dict key as a string, or a TypeError naming the dict.
-fn key_of(dict_name: &str, k: &Bound<'_, PyAny>) -> PyResult<String> {
-    k.extract::<String>()
-        .map_err(|_| type_err(dict_name, "a dict with string keys", k))
-}
-
-fn bool_of(key: &str, v: &Bound<'_, PyAny>) -> PyResult<bool> {
-    v.extract::<bool>().map_err(|_| type_err(key, "a bool", v))
-}
-
-fn vec_of<const N: usize>(key: &str, v: &Bound<'_, PyAny>) -> PyResult<[f64; N]> {
-    if v.is_instance_of::<PyString>() {
-        return Err(type_err(key, &format!("a sequence of {N} numbers"), v));
-    }
-    let items: Vec<f64> = v
-        .extract()
-        .map_err(|_| type_err(key, &format!("a sequence of {N} numbers"), v))?;
-    items.try_into().map_err(|items: Vec<f64>| {
-        PyValueError::new_err(format!(
-            "`{key}` must have {N} entries, got {}",
-            items.len()
-        ))
-    })
-}
 
 fn sphere_of(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Sphere> {
     // Accepts {"center": [x, y, z], "radius": r} or (center, radius).

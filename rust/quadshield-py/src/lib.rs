@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 mod batch;
 mod convert;
 mod errors;
+mod extract;
 mod model;
 mod mpc;
 mod shield;

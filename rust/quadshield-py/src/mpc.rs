@@ -12,6 +12,7 @@ use quadshield::{
 
 use crate::batch::PyBatch;
 use crate::errors::to_py;
+use crate::extract::{bool_of, choice_of, f64_of, i64_of, key_of, type_err, vec_of};
 
 /// Keys understood by [`mpc_settings_from_dict`].
 pub const MPC_SETTING_KEYS: &[&str] = &[
@@ -26,48 +27,26 @@ pub const MPC_SETTING_KEYS: &[&str] = &[
     "unconstrained_first",
 ];
 
-fn bad(key: &str, expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
-    let shown = got
-        .repr()
-        .map(|r| r.to_string())
-        .unwrap_or_else(|_| "?".into());
-    PyValueError::new_err(format!(
-        "invalid value for `{key}`: expected {expected}, got {shown}"
-    ))
-}
-
-fn real(key: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
-    if v.is_instance_of::<PyBool>() || v.is_instance_of::<PyString>() {
-        return Err(bad(key, "a real number", v));
-    }
-    v.extract::<f64>().map_err(|_| bad(key, "a real number", v))
-}
-
-fn integer(key: &str, v: &Bound<'_, PyAny>) -> PyResult<i64> {
-    if v.is_instance_of::<PyBool>() {
-        return Err(bad(key, "an integer", v));
-    }
-    v.extract::<i64>().map_err(|_| bad(key, "an integer", v))
-}
-
 /// A number (broadcast) or a sequence of exactly `N` numbers.
 fn reals<const N: usize>(key: &str, v: &Bound<'_, PyAny>) -> PyResult<[f64; N]> {
-    let expected = format!("a number or a sequence of {N} numbers");
-    if v.is_instance_of::<PyString>() || v.is_instance_of::<PyBool>() {
-        return Err(bad(key, &expected, v));
+    if !v.is_instance_of::<PyString>() && !v.is_instance_of::<PyBool>() {
+        if let Ok(x) = v.extract::<f64>() {
+            return Ok([x; N]);
+        }
     }
-    if let Ok(x) = v.extract::<f64>() {
-        return Ok([x; N]);
-    }
-    let items: Vec<f64> = v.extract().map_err(|_| bad(key, &expected, v))?;
-    items.try_into().map_err(|_| bad(key, &expected, v))
+    vec_of::<N>(key, v).map_err(|e| {
+        if e.is_instance_of::<pyo3::exceptions::PyTypeError>(v.py()) {
+            type_err(key, &format!("a number or a sequence of {N} numbers"), v)
+        } else {
+            e
+        }
+    })
 }
 
 fn mode_of(v: &Bound<'_, PyAny>) -> PyResult<MpcMode> {
-    match v.extract::<String>().ok().as_deref() {
-        Some("paper") => Ok(MpcMode::Paper),
-        Some("preview") => Ok(MpcMode::Preview),
-        _ => Err(bad("mode", "'paper' or 'preview'", v)),
+    match choice_of("mode", v, &["paper", "preview"])? {
+        "paper" => Ok(MpcMode::Paper),
+        _ => Ok(MpcMode::Preview),
     }
 }
 
@@ -79,7 +58,8 @@ fn mode_name(m: MpcMode) -> &'static str {
 }
 
 /// MPC settings from a dict: `mode` chooses the preset (default "preview"), the other keys of
-/// [`MPC_SETTING_KEYS`] override it. Every problem is a `ValueError` naming the key.
+/// [`MPC_SETTING_KEYS`] override it. A value of the wrong type is a `TypeError`, an unknown key or
+/// a value out of range a `ValueError`, naming the key.
 pub fn mpc_settings_from_dict(d: Option<&Bound<'_, PyDict>>) -> PyResult<MpcSettings> {
     let mode = match d.map(|d| d.get_item("mode")).transpose()?.flatten() {
         Some(v) => mode_of(&v)?,
@@ -88,42 +68,39 @@ pub fn mpc_settings_from_dict(d: Option<&Bound<'_, PyDict>>) -> PyResult<MpcSett
     let mut s = MpcSettings::for_mode(mode);
     if let Some(d) = d {
         for (k, v) in d.iter() {
-            let key: String = k
-                .extract()
-                .map_err(|_| PyValueError::new_err("MPC setting names must be strings"))?;
+            let key = key_of("mpc", &k)?;
+            let at_least_one = |n: i64| {
+                if n >= 1 {
+                    Ok(n)
+                } else {
+                    Err(PyValueError::new_err(format!(
+                        "`{key}` must be an integer >= 1, got {n}"
+                    )))
+                }
+            };
             match key.as_str() {
                 "mode" => {}
-                "horizon" => {
-                    let h = integer(&key, &v)?;
-                    s.horizon = usize::try_from(h).map_err(|_| bad(&key, "an integer >= 1", &v))?;
-                }
+                "horizon" => s.horizon = at_least_one(i64_of(&key, &v)?)? as usize,
                 "q_diag" => s.q_diag = reals::<12>(&key, &v)?,
-                "q_scale" => s.q_scale = real(&key, &v)?,
+                "q_scale" => s.q_scale = f64_of(&key, &v)?,
                 "r_diag" => s.r_diag = reals::<4>(&key, &v)?,
                 "terminal" => {
                     s.terminal = if v.is_instance_of::<PyString>() {
-                        match v.extract::<String>()?.as_str() {
-                            "riccati" => TerminalCost::Riccati,
-                            _ => return Err(bad(&key, "'riccati' or a multiple of Q", &v)),
-                        }
+                        choice_of(&key, &v, &["riccati"])?;
+                        TerminalCost::Riccati
                     } else {
-                        TerminalCost::StageMultiple(
-                            real(&key, &v)
-                                .map_err(|_| bad(&key, "'riccati' or a multiple of Q", &v))?,
-                        )
+                        TerminalCost::StageMultiple(f64_of(&key, &v).map_err(|_| {
+                            type_err(&key, "'riccati' or a multiple of Q (a number)", &v)
+                        })?)
                     }
                 }
                 "max_iter" => {
-                    let m = integer(&key, &v)?;
-                    s.max_iter = u32::try_from(m).map_err(|_| bad(&key, "an integer >= 1", &v))?;
+                    let m = at_least_one(i64_of(&key, &v)?)?;
+                    s.max_iter = u32::try_from(m)
+                        .map_err(|_| PyValueError::new_err(format!("`{key}` is too large: {m}")))?;
                 }
-                "tolerance" => s.tolerance = real(&key, &v)?,
-                "unconstrained_first" => {
-                    s.unconstrained_first = v
-                        .cast::<PyBool>()
-                        .map_err(|_| bad(&key, "a bool", &v))?
-                        .is_true()
-                }
+                "tolerance" => s.tolerance = f64_of(&key, &v)?,
+                "unconstrained_first" => s.unconstrained_first = bool_of(&key, &v)?,
                 _ => {
                     return Err(PyValueError::new_err(format!(
                         "unknown MPC setting `{key}`; expected one of {}",

@@ -5,7 +5,7 @@
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyList, PyString};
+use pyo3::types::{PyDict, PyList};
 
 use quadshield::{
     InfeasibleMode, Shield, ShieldReport, ShieldSettings, ShieldSolver, Sphere, World, INPUT_DIM,
@@ -14,6 +14,7 @@ use quadshield::{
 
 use crate::convert::params_from_dict;
 use crate::errors::to_py;
+use crate::extract::{bool_of, choice_of, f64_of, key_of, optional_f64_of, vec_of};
 
 /// The keys of a shield settings dict (`quadshield.ShieldSettings.to_dict()`).
 pub const SHIELD_SETTING_KEYS: &[&str] = &[
@@ -37,101 +38,48 @@ pub const SHIELD_SETTING_KEYS: &[&str] = &[
     "intervention_tol",
 ];
 
-fn bad(key: &str, expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
-    let tn = got
-        .get_type()
-        .name()
-        .map(|n| n.to_string())
-        .unwrap_or_else(|_| "?".into());
-    PyValueError::new_err(format!("`shield.{key}` must be {expected}, got {tn}"))
+/// The key as the user sees it in messages: `shield.<key>`.
+fn qualified(key: &str) -> String {
+    format!("shield.{key}")
 }
 
-fn real(key: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
-    if v.is_instance_of::<PyBool>() || v.is_instance_of::<PyString>() {
-        return Err(bad(key, "a real number", v));
-    }
-    v.extract::<f64>().map_err(|_| bad(key, "a real number", v))
-}
-
-fn optional_real(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {
-    if v.is_none() {
-        Ok(None)
-    } else {
-        real(key, v).map(Some)
-    }
-}
-
-fn flag(key: &str, v: &Bound<'_, PyAny>) -> PyResult<bool> {
-    if !v.is_instance_of::<PyBool>() {
-        return Err(bad(key, "a bool", v));
-    }
-    v.extract::<bool>().map_err(|_| bad(key, "a bool", v))
-}
-
-fn gains(key: &str, v: &Bound<'_, PyAny>) -> PyResult<[f64; 2]> {
-    if v.is_instance_of::<PyString>() {
-        return Err(bad(key, "a pair of numbers [k1, k2]", v));
-    }
-    let items: Vec<f64> = v
-        .extract()
-        .map_err(|_| bad(key, "a pair of numbers [k1, k2]", v))?;
-    items.try_into().map_err(|items: Vec<f64>| {
-        PyValueError::new_err(format!(
-            "`shield.{key}` must have 2 entries, got {}",
-            items.len()
-        ))
-    })
-}
-
-fn choice<'a>(key: &str, v: &Bound<'_, PyAny>, options: &[&'a str]) -> PyResult<&'a str> {
-    let s: String = v
-        .extract()
-        .map_err(|_| bad(key, &format!("one of {}", options.join(", ")), v))?;
-    options.iter().copied().find(|o| *o == s).ok_or_else(|| {
-        PyValueError::new_err(format!(
-            "`shield.{key}` must be one of {}, got '{s}'",
-            options.join(", ")
-        ))
-    })
-}
-
-/// Shield settings from a dict: absent keys keep the engine's defaults (`ShieldSettings::default`),
-/// an unknown key or a bad value is a `ValueError` naming the key (as `shield.<key>`).
+/// Shield settings from a dict: absent keys keep the engine's defaults (`ShieldSettings::default`);
+/// a value of the wrong type is a `TypeError`, an unknown key or a value out of range a
+/// `ValueError`, naming the key (as `shield.<key>`).
 pub fn shield_settings_from_dict(d: &Bound<'_, PyDict>) -> PyResult<ShieldSettings> {
     let mut s = ShieldSettings::default();
     for (k, v) in d.iter() {
-        let key: String = k
-            .extract()
-            .map_err(|_| PyValueError::new_err("shield setting names must be strings"))?;
+        let key = key_of("shield", &k)?;
+        let q = qualified(&key);
         match key.as_str() {
             "solver" => {
-                s.solver = match choice(&key, &v, &["dense", "clarabel"])? {
+                s.solver = match choice_of(&q, &v, &["dense", "clarabel"])? {
                     "dense" => ShieldSolver::Dense,
                     _ => ShieldSolver::Clarabel,
                 }
             }
-            "sphere_gains" => s.sphere_gains = gains(&key, &v)?,
-            "sphere_margin" => s.sphere_margin = real(&key, &v)?,
-            "ground" => s.ground = flag(&key, &v)?,
-            "plane_gains" => s.plane_gains = gains(&key, &v)?,
-            "ground_margin" => s.ground_margin = real(&key, &v)?,
-            "ceiling" => s.ceiling = flag(&key, &v)?,
-            "walls" => s.walls = flag(&key, &v)?,
-            "arena_margin" => s.arena_margin = real(&key, &v)?,
-            "tilt_max" => s.tilt_max = optional_real(&key, &v)?,
-            "tilt_gains" => s.tilt_gains = gains(&key, &v)?,
-            "rate_max" => s.rate_max = optional_real(&key, &v)?,
-            "yaw_rate_max" => s.yaw_rate_max = optional_real(&key, &v)?,
-            "lookahead_time" => s.lookahead_time = real(&key, &v)?,
-            "slack_penalty" => s.slack_penalty = real(&key, &v)?,
-            "attitude_slack_penalty" => s.attitude_slack_penalty = real(&key, &v)?,
+            "sphere_gains" => s.sphere_gains = vec_of::<2>(&q, &v)?,
+            "sphere_margin" => s.sphere_margin = f64_of(&q, &v)?,
+            "ground" => s.ground = bool_of(&q, &v)?,
+            "plane_gains" => s.plane_gains = vec_of::<2>(&q, &v)?,
+            "ground_margin" => s.ground_margin = f64_of(&q, &v)?,
+            "ceiling" => s.ceiling = bool_of(&q, &v)?,
+            "walls" => s.walls = bool_of(&q, &v)?,
+            "arena_margin" => s.arena_margin = f64_of(&q, &v)?,
+            "tilt_max" => s.tilt_max = optional_f64_of(&q, &v)?,
+            "tilt_gains" => s.tilt_gains = vec_of::<2>(&q, &v)?,
+            "rate_max" => s.rate_max = optional_f64_of(&q, &v)?,
+            "yaw_rate_max" => s.yaw_rate_max = optional_f64_of(&q, &v)?,
+            "lookahead_time" => s.lookahead_time = f64_of(&q, &v)?,
+            "slack_penalty" => s.slack_penalty = f64_of(&q, &v)?,
+            "attitude_slack_penalty" => s.attitude_slack_penalty = f64_of(&q, &v)?,
             "on_infeasible" => {
-                s.on_infeasible = match choice(&key, &v, &["relax", "backup"])? {
+                s.on_infeasible = match choice_of(&q, &v, &["relax", "backup"])? {
                     "relax" => InfeasibleMode::Relax,
                     _ => InfeasibleMode::Backup,
                 }
             }
-            "intervention_tol" => s.intervention_tol = real(&key, &v)?,
+            "intervention_tol" => s.intervention_tol = f64_of(&q, &v)?,
             _ => {
                 return Err(PyValueError::new_err(format!(
                     "unknown shield setting `{key}`; expected one of {}",
