@@ -87,6 +87,30 @@ def test_bench_throughput_mode(tmp_path: Path):
         )
 
 
+def test_bench_shield_mode(tmp_path: Path, capsys):
+    out = tmp_path / "shield"
+    args = ["bench", "--mode", "shield", "--num-envs", "64", "--steps", "5", "--qp-cases", "300"]
+    args += ["--long-steps", "2000", "--long-envs", "4", "--runs", "1", "--out", str(out)]
+    assert main(args) == 0
+    result = json.loads((out / "bench_shield.json").read_text())
+    assert result["qp"]["cases"] == 300 and result["qp"]["dense_ns_per_vehicle_step"] > 0
+    assert result["qp"]["clarabel_over_dense"] > 1
+    rows = {(r["shield"], r["policy"]): r for r in result["throughput"]}
+    assert set(rows) == {
+        (s, p) for s in ("default", "spheres_ground_tilt") for p in ("random", "hover")
+    }
+    for r in rows.values():
+        assert len(r["ratios"]) == 1 and r["median_ratio"] == r["ratios"][0] > 0
+    shielded = result["long_run"]["shielded"]
+    assert shielded["vehicle_steps"] >= 2000
+    # A random policy in obstacle fields: the shield keeps it off the ground and out of the
+    # spheres, and without it the same policy crashes.
+    assert shielded["collisions"] == 0 and shielded["ground_contacts"] == 0
+    unshielded = result["long_run"]["unshielded"]
+    assert unshielded["collisions"] + unshielded["ground_contacts"] > 0
+    assert "median ratio" in capsys.readouterr().out
+
+
 def test_train_then_bench_the_saved_model(tmp_path: Path):
     out = tmp_path / "ppo"
     args = ["train", "--out", str(out), "--timesteps", "600", "--num-envs", "4", "--shield", "on"]

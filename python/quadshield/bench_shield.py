@@ -17,7 +17,7 @@ import numpy as np
 from quadshield import _core
 from quadshield.shield import Shield, ShieldSettings
 
-__all__ = ["bench_shield"]
+__all__ = ["THROUGHPUT_SHIELDS", "bench_shield", "format_summary", "throughput_table"]
 
 FIELD_8 = {"obstacle_field": {"count_min": 8, "count_max": 8}}
 FIELD_1_8 = {"obstacle_field": {"count_min": 1, "count_max": 8}}
@@ -55,9 +55,29 @@ def _time_filter(shield: Shield, states: np.ndarray, actions: np.ndarray, repeat
     return float(np.median(times))
 
 
+#: The shield configurations of the throughput figures: the default shield, and the issue's
+#: benchmark configuration (8 spheres, the ground and the tilt limit: no ceiling, walls or rate
+#: rows).
+THROUGHPUT_SHIELDS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "spheres_ground_tilt": {
+        "ceiling": False,
+        "walls": False,
+        "rate_max": None,
+        "yaw_rate_max": None,
+    },
+}
+
+
 def _throughput(
-    num_envs: int, steps: int, policy: str, seed: int, num_threads: int | None, repeats: int = 3
-) -> dict[str, float]:
+    num_envs: int,
+    steps: int,
+    policy: str,
+    seed: int,
+    num_threads: int | None,
+    shield: dict[str, Any] | None = None,
+    repeats: int = 3,
+) -> dict[str, Any]:
     params = _core.resolve_params()
     hover = (
         2
@@ -73,9 +93,9 @@ def _throughput(
     settings = dict(FIELD_8, start_position=[1.0, 0.0, 2.0], start_noise=0.3)
     rates: dict[str, list[float]] = {"off": [], "on": []}
     for _ in range(repeats):
-        for key, shield in (("off", None), ("on", {})):
+        for key, sh in (("off", None), ("on", shield if shield is not None else {})):
             b = _core.Batch(
-                num_envs, "obstacle_field", settings, num_threads=num_threads, shield=shield
+                num_envs, "obstacle_field", settings, num_threads=num_threads, shield=sh
             )
             b.reset(seeds=np.arange(num_envs, dtype=np.uint64) + seed)
             t0 = time.perf_counter()
@@ -90,6 +110,45 @@ def _throughput(
         "ratio": on / off,
         "shield_ns_per_vehicle_step": 1e9 * (1 / on - 1 / off),
     }
+
+
+def throughput_table(
+    num_envs: int = 4096,
+    steps: int = 100,
+    seed: int = 0,
+    runs: int = 5,
+    num_threads: int | None = None,
+) -> list[dict[str, Any]]:
+    """Shielded against unshielded throughput, ``runs`` independent measurements (each the median
+    of 3 alternating repeats) per policy (random, hover) and shield configuration
+    (:data:`THROUGHPUT_SHIELDS`); each row has the per-run ratios and their median."""
+    rows = []
+    for name, shield in THROUGHPUT_SHIELDS.items():
+        for policy in ("random", "hover"):
+            per_run = [
+                _throughput(num_envs, steps, policy, seed, num_threads, shield) for _ in range(runs)
+            ]
+            ratios = [r["ratio"] for r in per_run]
+            rows.append(
+                {
+                    "shield": name,
+                    "policy": policy,
+                    "num_envs": num_envs,
+                    "num_threads": num_threads,
+                    "ratios": ratios,
+                    "median_ratio": float(np.median(ratios)),
+                    "median_unshielded_steps_per_s": float(
+                        np.median([r["unshielded_steps_per_s"] for r in per_run])
+                    ),
+                    "median_shielded_steps_per_s": float(
+                        np.median([r["shielded_steps_per_s"] for r in per_run])
+                    ),
+                    "median_shield_ns_per_vehicle_step": float(
+                        np.median([r["shield_ns_per_vehicle_step"] for r in per_run])
+                    ),
+                }
+            )
+    return rows
 
 
 def _long_run(num_envs: int, total: int, seed: int, shield: dict | None) -> dict[str, Any]:
@@ -155,6 +214,7 @@ def bench_shield(
     long_envs: int = 1024,
     num_threads: int | None = None,
     repeats: int = 5,
+    runs: int = 5,
 ) -> dict[str, Any]:
     """Runs the shield benchmark and returns its figures.
 
@@ -163,7 +223,8 @@ def bench_shield(
       filter (rows + solve, sequential) with the dense solver and with Clarabel on the same
       states and actions (``clarabel_cases`` of them), and the ratio.
     - ``throughput``: ``num_envs`` vehicles × ``steps`` steps in fields of 8 spheres, with and
-      without the shield in the same run (medians of 3), for a random policy and a hover policy;
+      without the shield in the same run, for a random policy and a hover policy, with the default
+      shield and the issue's configuration (:func:`throughput_table`, ``runs`` runs each);
       ``num_threads`` as for ``_core.Batch``.
     - ``long_run``: at least ``long_steps`` shielded vehicle-steps of a random policy in fields of
       1 to 8 spheres (``long_envs`` vehicles, so whole 1000-step episodes with resets), with the
@@ -197,9 +258,7 @@ def bench_shield(
             )
         },
     }
-    throughput = [
-        _throughput(num_envs, steps, policy, seed, num_threads) for policy in ("random", "hover")
-    ]
+    throughput = throughput_table(num_envs, steps, seed, runs, num_threads)
     shielded = _long_run(long_envs, long_steps, seed, {})
     unshielded = _long_run(long_envs, long_steps, seed, None)
     return {
@@ -207,6 +266,35 @@ def bench_shield(
         "throughput": throughput,
         "long_run": {"shielded": shielded, "unshielded": unshielded},
     }
+
+
+def format_summary(result: dict[str, Any]) -> str:
+    """A short markdown summary of :func:`bench_shield`'s result."""
+    qp, lr = result["qp"], result["long_run"]
+    lines = [
+        f"dense solver: {qp['dense_ns_per_vehicle_step']:.0f} ns per vehicle-step "
+        f"({qp['cases']} states of a shielded random policy, {qp['spheres']} spheres); "
+        f"Clarabel {qp['clarabel_ns_per_vehicle_step']:.0f} ns on {qp['clarabel_cases']} of them "
+        f"({qp['clarabel_over_dense']:.0f}x the dense solver's time there)",
+        "",
+        "| shield | policy | median ratio shielded/unshielded | runs | shield ns per vehicle-step |",
+        "|---|---|---:|---|---:|",
+    ]
+    for r in result["throughput"]:
+        runs = ", ".join(f"{x:.2f}" for x in r["ratios"])
+        lines.append(
+            f"| {r['shield']} | {r['policy']} | {r['median_ratio']:.2f} | {runs} | "
+            f"{r['median_shield_ns_per_vehicle_step']:.0f} |"
+        )
+    sh, un = lr["shielded"], lr["unshielded"]
+    lines += [
+        "",
+        f"long run: {sh['vehicle_steps']} shielded random-policy vehicle-steps: "
+        f"{sh['collisions']} collisions, {sh['ground_contacts']} ground contacts, "
+        f"{sh['out_of_bounds']} out of the arena; unshielded {un['vehicle_steps']}: "
+        f"{un['collisions']} collisions, {un['ground_contacts']} ground contacts",
+    ]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":  # pragma: no cover

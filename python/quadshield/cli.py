@@ -3,6 +3,7 @@
 quadshield paper --out DIR        the paper scenario: MPC without and with the shield, figures, table
 quadshield bench [--mode matrix]  policies × shield off/on × scenarios × seeds on the Rust batch
 quadshield bench --mode throughput  environment steps per second against a NumPy SyncVectorEnv
+quadshield bench --mode shield    the shield's cost, dense vs Clarabel, throughput, 1M-step safety run
 quadshield train --out DIR        SB3 PPO or SAC, shield on or off, with the safety cost of learning
 """
 
@@ -23,6 +24,25 @@ def _paper(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.mode == "shield":
+        from quadshield import bench_shield
+
+        result = bench_shield.bench_shield(
+            num_envs=args.num_envs or 4096,
+            steps=args.steps or 100,
+            num_threads=args.threads,
+            qp_cases=args.qp_cases,
+            clarabel_cases=min(2000, args.qp_cases),
+            long_steps=args.long_steps,
+            long_envs=args.long_envs,
+            runs=args.runs,
+        )
+        print(bench_shield.format_summary(result))
+        if args.out:
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "bench_shield.json").write_text(json.dumps(result, indent=1))
+        return 0
     if args.mode == "throughput":
         from quadshield import throughput
 
@@ -47,8 +67,8 @@ def _bench(args: argparse.Namespace) -> int:
         shields=shields,
         scenarios=args.scenarios.split(","),
         seeds=[int(s) for s in args.seeds.split(",")],
-        num_envs=args.num_envs,
-        steps=args.steps,
+        num_envs=args.num_envs or 64,
+        steps=args.steps or 1000,
         out=Path(args.out) if args.out else None,
         show_progress=not args.no_progress,
     )
@@ -87,17 +107,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_paper)
 
     b = sub.add_parser("bench", help="benchmarks")
-    b.add_argument("--mode", choices=["matrix", "throughput"], default="matrix")
+    b.add_argument("--mode", choices=["matrix", "throughput", "shield"], default="matrix")
     b.add_argument("--policies", default="random,hover,mpc", help="random,hover,mpc,sb3:<path>")
     b.add_argument("--shield", choices=["off", "on", "both"], default="both")
     b.add_argument("--scenarios", default="paper,obstacle_field")
     b.add_argument("--seeds", default="0")
-    b.add_argument("--num-envs", type=int, default=64)
-    b.add_argument("--steps", type=int, default=1000)
+    b.add_argument("--num-envs", type=int, default=None, help="vehicles (matrix 64, shield 4096)")
+    b.add_argument("--steps", type=int, default=None, help="steps (matrix 1000, shield 100)")
     b.add_argument("--sizes", default="1,64,1024,4096", help="throughput: batch sizes")
     b.add_argument("--vehicle-steps", type=int, default=2_000_000, help="throughput")
     b.add_argument("--baseline-vehicle-steps", type=int, default=20_000, help="throughput")
-    b.add_argument("--threads", type=int, default=None, help="throughput: rayon threads")
+    b.add_argument("--threads", type=int, default=None, help="throughput, shield: rayon threads")
+    b.add_argument("--qp-cases", type=int, default=20_000, help="shield: states timed")
+    b.add_argument("--long-steps", type=int, default=1_000_000, help="shield: safety run length")
+    b.add_argument("--long-envs", type=int, default=1024, help="shield: vehicles of the safety run")
+    b.add_argument("--runs", type=int, default=5, help="shield: throughput runs per row")
     b.add_argument("--out", default=None, help="output folder (CSV, JSON, PNG)")
     b.add_argument("--no-progress", action="store_true")
     b.set_defaults(func=_bench)
