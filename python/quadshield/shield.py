@@ -42,7 +42,7 @@ class ShieldSettings:
     """Settings of the shield; the defaults are the engine's (``_core.shield_defaults()``).
 
     Every barrier enforces ``ḧ ≥ −k1 h − k2 ḣ`` (gains ``[k1, k2]``, real poles needed: k2² ≥ 4 k1).
-    See the module documentation of ``rust/quadshield/src/shield.rs`` for why each default.
+    See the module documentation of ``rust/quadshield/src/shield/mod.rs`` for why each default.
     """
 
     #: ``"dense"`` (exact active-set solver, the default) or ``"clarabel"`` (for comparison).
