@@ -311,14 +311,30 @@ impl<const N: usize> DenseQp<N> {
         lo: &[f64; N],
         hi: &[f64; N],
     ) -> QpResult<N> {
+        self.solve_from(x0, rows, lo, hi, &[])
+    }
+
+    /// [`DenseQp::solve`] started from a guess of the active set: the constraints of `start`
+    /// (numbered as in [`QpResult::active_set`], at most N) join at once if the projection of
+    /// `x0` on them has non-negative multipliers (then it is a valid start of the dual method);
+    /// otherwise the guess is ignored. The optimum is the same (up to round-off); a good guess
+    /// saves the iterations that would bring its constraints in one by one.
+    pub fn solve_from(
+        &mut self,
+        x0: &[f64; N],
+        rows: &Rows<N>,
+        lo: &[f64; N],
+        hi: &[f64; N],
+        start: &[usize],
+    ) -> QpResult<N> {
         #[cfg(target_arch = "x86_64")]
         {
             if std::is_x86_feature_detected!("avx2") {
                 // SAFETY: the processor supports AVX2, checked just above.
-                return unsafe { self.solve_avx2(x0, rows, lo, hi) };
+                return unsafe { self.solve_avx2(x0, rows, lo, hi, start) };
             }
         }
-        self.solve_portable(x0, rows, lo, hi)
+        self.solve_portable(x0, rows, lo, hi, start)
     }
 
     /// [`DenseQp::solve`] compiled for AVX2: a block of four rows is one register. No fused
@@ -331,8 +347,9 @@ impl<const N: usize> DenseQp<N> {
         rows: &Rows<N>,
         lo: &[f64; N],
         hi: &[f64; N],
+        start: &[usize],
     ) -> QpResult<N> {
-        self.solve_portable(x0, rows, lo, hi)
+        self.solve_portable(x0, rows, lo, hi, start)
     }
 
     #[inline(always)]
@@ -342,6 +359,7 @@ impl<const N: usize> DenseQp<N> {
         rows: &Rows<N>,
         lo: &[f64; N],
         hi: &[f64; N],
+        start: &[usize],
     ) -> QpResult<N> {
         let m = rows.len();
         let fail = |status| QpResult {
@@ -408,7 +426,7 @@ impl<const N: usize> DenseQp<N> {
                 }
             }
         }
-        self.run(x0, rows, lo, hi)
+        self.run(x0, rows, lo, hi, start)
     }
 
     /// The most violated constraint at `x` beyond the tolerance, among those outside the active
@@ -481,7 +499,14 @@ impl<const N: usize> DenseQp<N> {
     }
 
     #[inline(always)]
-    fn run(&mut self, x0: &[f64; N], rows: &Rows<N>, lo: &[f64; N], hi: &[f64; N]) -> QpResult<N> {
+    fn run(
+        &mut self,
+        x0: &[f64; N],
+        rows: &Rows<N>,
+        lo: &[f64; N],
+        hi: &[f64; N],
+        start: &[usize],
+    ) -> QpResult<N> {
         let m = rows.len();
         // Tolerances scale with the ℓ1 norm of the iterate (no square root).
         let l1 = |v: &[f64; N]| v.iter().map(|e| e.abs()).sum::<f64>();
@@ -523,6 +548,44 @@ impl<const N: usize> DenseQp<N> {
             }};
         }
 
+        // The guess: projected on at once when that is dual feasible.
+        let guess = &start[..start.len().min(N)];
+        if !guess.is_empty() && guess.iter().all(|&c| c < m + 2 * N) {
+            for (i, &c) in guess.iter().enumerate() {
+                let (mut a, mut b) = constraint(rows, lo, hi, c);
+                if c < m {
+                    let s = self.inv_sq(c).sqrt();
+                    a = a.map(|v| v * s);
+                    b *= s;
+                }
+                act[i] = c;
+                act_rows[i] = a;
+                act_rhs[i] = b;
+            }
+            let k = guess.len();
+            let mut ok = chol.refactor(&act_rows, k);
+            if ok {
+                let mut c = [0.0; N];
+                for i in 0..k {
+                    c[i] = act_rhs[i] - dot(&act_rows[i], x0);
+                }
+                let l = chol.backward(&chol.forward(&c));
+                ok = (0..k).all(|i| l[i] >= 0.0);
+                if ok {
+                    for i in 0..k {
+                        for d in 0..N {
+                            x[d] += l[i] * act_rows[i][d];
+                        }
+                        lam[i] = l[i];
+                        self.set_active(m, act[i], &mut bound_active, true);
+                    }
+                    tol = 1e-10 * (1.0 + x0_norm.max(l1(&x)));
+                }
+            }
+            if !ok {
+                chol.k = 0;
+            }
+        }
         let mut polished = 0;
         loop {
             // Step 1: the most violated constraint.
@@ -685,9 +748,9 @@ mod tests {
             let rows = Rows::from_rows(&rows, &rhs);
             let x0: [f64; 4] = std::array::from_fn(|_| rng.range(-2.0, 2.0));
             let (lo, hi) = ([-1.5; 4], [1.5; 4]);
-            let p = a.solve_portable(&x0, &rows, &lo, &hi);
+            let p = a.solve_portable(&x0, &rows, &lo, &hi, &[]);
             // SAFETY: AVX2 checked above.
-            let q = unsafe { b.solve_avx2(&x0, &rows, &lo, &hi) };
+            let q = unsafe { b.solve_avx2(&x0, &rows, &lo, &hi, &[]) };
             assert_eq!(p.status, q.status);
             assert_eq!(p.iterations, q.iterations);
             assert_eq!(p.x.map(f64::to_bits), q.x.map(f64::to_bits));

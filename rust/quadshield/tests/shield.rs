@@ -440,8 +440,14 @@ fn relaxed_problem_matches_between_solvers() {
                 cr.x
             );
         }
+        // The shield's relaxed solve starts from the hard solve's active set: the same optimum.
         for k in 0..4 {
-            assert_eq!(d.0[k], dr.x[k]);
+            assert!(
+                (d.0[k] - dr.x[k]).abs() < 1e-9 * scale,
+                "warm {:?} vs cold {:?}",
+                d.0,
+                dr.x
+            );
         }
         compared += 1;
         if compared == 200 {

@@ -366,6 +366,11 @@ pub struct ShieldQp {
     pub position_rows: usize,
     /// Smallest plain barrier value at the state (see [`ShieldReport::barrier_min`]).
     pub barrier_min: f64,
+    /// The active set where the last dense hard solve of these rows ended (its first
+    /// `hard_active` entries; numbered as in [`QpResult::active_set`]): the relaxed problem
+    /// starts from it.
+    hard_active_set: [usize; INPUT_DIM],
+    hard_active: usize,
     dense: DenseQp<INPUT_DIM>,
     dense_relaxed: DenseQp<6>,
     relaxed: Rows<6>,
@@ -670,8 +675,12 @@ impl ShieldQp {
 
     /// Solves the hard QP with the dense solver.
     pub fn solve_dense(&mut self) -> QpResult<INPUT_DIM> {
-        self.dense
-            .solve(&self.nominal, &self.rows, &self.lower, &self.upper)
+        let r = self
+            .dense
+            .solve(&self.nominal, &self.rows, &self.lower, &self.upper);
+        self.hard_active_set = r.active_set;
+        self.hard_active = r.active;
+        r
     }
 
     /// Solves the hard QP with Clarabel.
@@ -707,7 +716,24 @@ impl ShieldQp {
     ) -> (Input, f64, f64, QpStatus) {
         let (x0, lo, hi) = self.relaxed_problem(rho_p, rho_a);
         let r = match solver {
-            ShieldSolver::Dense => self.dense_relaxed.solve(&x0, &self.relaxed, &lo, &hi),
+            ShieldSolver::Dense => {
+                // Start from where the hard solve gave up (its rows keep their numbers; the
+                // motor bounds are renumbered for six variables): that active set is usually
+                // still dual feasible once the slacks are there.
+                let m = self.rows.len();
+                let start: [usize; INPUT_DIM] = std::array::from_fn(|i| {
+                    let c = self.hard_active_set[i];
+                    match c {
+                        c if c < m => c,
+                        c if c < m + INPUT_DIM => c,
+                        c if c < m + 2 * INPUT_DIM => c - INPUT_DIM + 6,
+                        _ => usize::MAX,
+                    }
+                });
+                let k = self.hard_active.min(INPUT_DIM);
+                self.dense_relaxed
+                    .solve_from(&x0, &self.relaxed, &lo, &hi, &start[..k])
+            }
             ShieldSolver::Clarabel => clarabel_solve(&x0, &self.relaxed, &lo, &hi),
         };
         let u = [r.x[0], r.x[1], r.x[2], r.x[3]];

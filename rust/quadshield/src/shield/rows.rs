@@ -45,6 +45,7 @@ impl ShieldQp {
     #[inline(always)]
     fn start(&mut self, p: &QuadParams, u_nom: &Input) {
         self.rows.clear();
+        self.hard_active = 0;
         self.nominal = *u_nom;
         self.lower = [p.motor_min; INPUT_DIM];
         self.upper = [p.motor_max; INPUT_DIM];
@@ -74,9 +75,7 @@ impl Shield {
             }
         }
     }
-}
 
-impl Shield {
     /// Builds the QP of one vehicle-step into `qp` (buffers reused, no allocation once warm).
     /// On x86-64 processors with AVX2 the same code is compiled for the wider registers (four
     /// spheres per register; no fused multiply-add, so the rows are bit-identical).
@@ -125,7 +124,7 @@ impl Shield {
         qp.start(p, u_nom);
         let kin = Kinematics::new(p, x);
         let rows = &mut qp.rows;
-        rows.reserve(world.spheres.len() + 13);
+        rows.reserve(world.spheres.len() + 13); // + 6 planes, the tilt limit, 6 rate rows
         let lambda = lookahead_length(p, s.lookahead_time);
         let infl = lambda * self.axis_offset_max;
         let la = kin.lookahead(lambda);
