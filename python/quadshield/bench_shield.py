@@ -213,15 +213,16 @@ def bench_shield(
     long_steps: int = 1_000_000,
     long_envs: int = 1024,
     num_threads: int | None = None,
-    repeats: int = 5,
+    repeats: int = 15,
     runs: int = 5,
 ) -> dict[str, Any]:
     """Runs the shield benchmark and returns its figures.
 
     - ``qp``: the shield on ``qp_cases`` states met by a shielded random policy among 8 spheres
       (with the ground, ceiling, walls, tilt and rate rows): time per vehicle-step of the whole
-      filter (rows + solve, sequential) with the dense solver and with Clarabel on the same
-      states and actions (``clarabel_cases`` of them), and the ratio.
+      filter (rows + solve, sequential; median of ``repeats`` passes) with the dense solver and
+      with Clarabel on the same states and actions (``clarabel_cases`` of them, ``repeats // 5``
+      passes), and the ratio.
     - ``throughput``: ``num_envs`` vehicles × ``steps`` steps in fields of 8 spheres, with and
       without the shield in the same run, for a random policy and a hover policy, with the default
       shield and the issue's configuration (:func:`throughput_table`, ``runs`` runs each);
@@ -236,7 +237,7 @@ def bench_shield(
     m = min(clarabel_cases, len(states))
     t_dense = _time_filter(dense, states, actions, repeats)
     t_dense_sub = _time_filter(dense, states[:m], actions[:m], repeats)
-    t_clar = _time_filter(clar, states[:m], actions[:m], max(1, repeats // 2))
+    t_clar = _time_filter(clar, states[:m], actions[:m], max(1, repeats // 5))
     _, info = dense.filter(states, actions)
     st = info["shield_status"]
     qp = {
