@@ -23,6 +23,14 @@ def _paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _write_json(folder: str | None, name: str, data: object) -> None:
+    """Writes `data` as `folder/name` (nothing without a folder)."""
+    if folder:
+        out = Path(folder)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text(json.dumps(data, indent=1))
+
+
 def _bench(args: argparse.Namespace) -> int:
     if args.mode == "shield":
         from quadshield import bench_shield
@@ -38,10 +46,7 @@ def _bench(args: argparse.Namespace) -> int:
             runs=args.runs,
         )
         print(bench_shield.format_summary(result))
-        if args.out:
-            out = Path(args.out)
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "bench_shield.json").write_text(json.dumps(result, indent=1))
+        _write_json(args.out, "bench_shield.json", result)
         return 0
     if args.mode == "throughput":
         from quadshield import throughput
@@ -54,10 +59,7 @@ def _bench(args: argparse.Namespace) -> int:
             num_threads=args.threads,
         )
         print(throughput.format_table(rows))
-        if args.out:
-            out = Path(args.out)
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "throughput.json").write_text(json.dumps(rows, indent=2))
+        _write_json(args.out, "throughput.json", rows)
         return 0
     from quadshield import bench
 
