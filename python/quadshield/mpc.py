@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from quadshield import _core
-from quadshield.policies import core_of
+from quadshield.policies import core_of, observation_rows
 
 __all__ = ["MODES", "STATUS_NAMES", "MPCPolicy"]
 
@@ -102,12 +102,7 @@ class MPCPolicy:
         """Normalised actions in [-1, 1]: shape (4,) for one observation of shape (obs_dim,),
         (N, 4) for a batch of N. ``state``, ``episode_start`` and ``deterministic`` are accepted
         for SB3 compatibility and ignored (the MPC is deterministic and keeps no memory)."""
-        obs = np.asarray(observation)
-        n = self.core.num_envs
-        single = obs.ndim == 1
-        rows = 1 if single else obs.shape[0]
-        if rows != n:
-            raise ValueError(f"`observation` holds {rows} vehicles, the environment {n}")
+        single, _ = observation_rows(observation, self.core.num_envs)
         inputs, actions, status = self.mpc.compute(self.core)
         self.last_inputs = inputs
         self.last_status = status

@@ -23,19 +23,23 @@ def core_of(env: Any):
     raise TypeError(f"{type(env).__name__} is not a quadshield environment (no `core`)")
 
 
+def observation_rows(observation: Any, num_envs: int) -> tuple[bool, int]:
+    """Whether `observation` is a single one (shape (obs_dim,)) and how many vehicles it holds;
+    a `ValueError` unless that is the environment's `num_envs`."""
+    obs = np.asarray(observation)
+    single = obs.ndim == 1
+    n = 1 if single else obs.shape[0]
+    if n != num_envs:
+        raise ValueError(f"`observation` holds {n} vehicles, the environment {num_envs}")
+    return single, n
+
+
 class _BatchPolicy:
     def __init__(self, env: Any):
         self.core = core_of(env)
 
     def _shape(self, observation: Any) -> tuple[bool, int]:
-        obs = np.asarray(observation)
-        single = obs.ndim == 1
-        n = 1 if single else obs.shape[0]
-        if n != self.core.num_envs:
-            raise ValueError(
-                f"`observation` holds {n} vehicles, the environment {self.core.num_envs}"
-            )
-        return single, n
+        return observation_rows(observation, self.core.num_envs)
 
     def predict(
         self,

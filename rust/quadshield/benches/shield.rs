@@ -23,9 +23,8 @@
 
 use std::time::Instant;
 
-use nalgebra::Vector3;
 use quadshield::rng::Rng;
-use quadshield::shield::track_acceleration;
+use quadshield::shield::pd_tracking_actions;
 use quadshield::*;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -94,21 +93,6 @@ impl Ready {
                 &mut self.final_obs,
             )
             .unwrap();
-    }
-}
-
-/// PD position tracking of the reference through [`track_acceleration`].
-fn pd_actions(b: &Batch, out: &mut [f32], kp: f64, kd: f64) {
-    let s = b.settings();
-    for (i, v) in b.vehicles().iter().enumerate() {
-        let t = v.steps as f64 * s.dt;
-        let (r, rv) = (s.reference.position(t), s.reference.velocity(t));
-        let w = model::rotation(&v.state) * model::vel_body(&v.state);
-        let a = Vector3::from_fn(|k, _| kp * (r[k] - v.state[k]) + kd * (rv[k] - w[k]));
-        let u = track_acceleration(&v.params, &v.state, &a, s.dt, 0.5);
-        for k in 0..4 {
-            out[4 * i + k] = v.params.input_to_action(u[k]) as f32;
-        }
     }
 }
 
@@ -181,7 +165,7 @@ fn run(
             Policy::Random => acts
                 .iter_mut()
                 .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
-            Policy::Pd(kp, kd) => pd_actions(&b, &mut acts, kp, kd),
+            Policy::Pd(kp, kd) => pd_tracking_actions(&b, kp, kd, &mut acts),
         }
         b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
         for (r, v) in rep.iter().zip(b.vehicles()) {
@@ -222,7 +206,7 @@ fn paper_run(shield: Option<ShieldSettings>, kp: f64, kd: f64) {
     let mut acts = vec![0.0f32; 4];
     let (mut min_d, mut inter, mut relaxed, mut max_err) = (f64::INFINITY, 0, 0, 0.0f64);
     for k in 0..1000 {
-        pd_actions(&b, &mut acts, kp, kd);
+        pd_tracking_actions(&b, kp, kd, &mut acts);
         b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
         let r = &rep[0];
         min_d = min_d.min(r.min_distance);

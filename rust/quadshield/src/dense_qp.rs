@@ -164,6 +164,19 @@ impl<const N: usize> Rows<N> {
     }
 }
 
+/// The ℓ1 norm.
+#[inline(always)]
+fn l1<const N: usize>(v: &[f64; N]) -> f64 {
+    v.iter().map(|e| e.abs()).sum()
+}
+
+/// The feasibility tolerance: it scales with the ℓ1 norms of `x0` and of the iterate (round-off
+/// grows with them; the ℓ1 norm needs no square root).
+#[inline(always)]
+fn tolerance(x0_norm: f64, x_norm: f64) -> f64 {
+    1e-10 * (1.0 + x0_norm.max(x_norm))
+}
+
 #[inline(always)]
 fn dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
     let mut s = 0.0;
@@ -362,7 +375,8 @@ impl<const N: usize> DenseQp<N> {
         start: &[usize],
     ) -> QpResult<N> {
         let m = rows.len();
-        let fail = |status| QpResult {
+        // An answer at x0 itself (no iteration).
+        let at_x0 = |status| QpResult {
             status,
             x: *x0,
             iterations: 0,
@@ -372,13 +386,14 @@ impl<const N: usize> DenseQp<N> {
         };
         for d in 0..N {
             if lo[d] > hi[d] {
-                return fail(QpStatus::Infeasible);
+                return at_x0(QpStatus::Infeasible);
             }
         }
         // Squared norms per block (vectorisable), and whether x0 violates any constraint beyond
         // the tolerance of `run` (`v / ‖a‖ < −tol`, i.e. `v < 0` and `v² > tol² ‖a‖²`): if not,
         // x0 is the solution and no division is spent.
-        let tol = 1e-10 * (1.0 + x0.iter().map(|e| e.abs()).sum::<f64>());
+        let x0_norm = l1(x0);
+        let tol = tolerance(x0_norm, x0_norm);
         let mut violated = (0..N).any(|d| x0[d] - lo[d] < -tol || hi[d] - x0[d] < -tol);
         let blocks = rows.blocks();
         self.inv_sq.resize(blocks.len(), [0.0; BLOCK]);
@@ -403,14 +418,7 @@ impl<const N: usize> DenseQp<N> {
             self.inv_sq[i] = sq;
         }
         if !violated {
-            return QpResult {
-                status: QpStatus::Solved,
-                x: *x0,
-                iterations: 0,
-                active: 0,
-                active_set: [usize::MAX; N],
-                multipliers: [0.0; N],
-            };
+            return at_x0(QpStatus::Solved);
         }
         // Reciprocal norms and masks; zero rows are checked once.
         for (i, blk) in blocks.iter().enumerate() {
@@ -422,11 +430,11 @@ impl<const N: usize> DenseQp<N> {
                 self.mask[i][l] = if zero || past { f64::INFINITY } else { 0.0 };
                 if zero && !past && blk.b[l] > 1e-12 {
                     // 0 ≥ b_j with b_j > 0: no point at all.
-                    return fail(QpStatus::Infeasible);
+                    return at_x0(QpStatus::Infeasible);
                 }
             }
         }
-        self.run(x0, rows, lo, hi, start)
+        self.run(x0, x0_norm, rows, lo, hi, start)
     }
 
     /// The most violated constraint at `x` beyond the tolerance, among those outside the active
@@ -502,16 +510,14 @@ impl<const N: usize> DenseQp<N> {
     fn run(
         &mut self,
         x0: &[f64; N],
+        x0_norm: f64,
         rows: &Rows<N>,
         lo: &[f64; N],
         hi: &[f64; N],
         start: &[usize],
     ) -> QpResult<N> {
         let m = rows.len();
-        // Tolerances scale with the ℓ1 norm of the iterate (no square root).
-        let l1 = |v: &[f64; N]| v.iter().map(|e| e.abs()).sum::<f64>();
-        let x0_norm = l1(x0);
-        let mut tol = 1e-10 * (1.0 + x0_norm);
+        let mut tol = tolerance(x0_norm, x0_norm);
         let mut x = *x0;
         // Active set: constraint indices, their normals, their multipliers and the Cholesky
         // factor L (lower, with reciprocal diagonal) of their Gram matrix N_Wᵀ N_W.
@@ -579,7 +585,7 @@ impl<const N: usize> DenseQp<N> {
                         lam[i] = l[i];
                         self.set_active(m, act[i], &mut bound_active, true);
                     }
-                    tol = 1e-10 * (1.0 + x0_norm.max(l1(&x)));
+                    tol = tolerance(x0_norm, l1(&x));
                 }
             }
             if !ok {
@@ -658,7 +664,7 @@ impl<const N: usize> DenseQp<N> {
                         chol.push(&t, zz);
                         self.set_active(m, p, &mut bound_active, true);
                         // Round-off grows with the iterate.
-                        tol = 1e-10 * (1.0 + x0_norm.max(l1(&x)));
+                        tol = tolerance(x0_norm, l1(&x));
                         break;
                     }
                     // Partial step: drop the blocking constraint l and refactor.

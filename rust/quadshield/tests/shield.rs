@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 use quadshield::dense_qp::{DenseQp, Rows};
 use quadshield::model::{self, state_at_rest, STATE_DIM};
 use quadshield::rng::Rng;
-use quadshield::shield::{clarabel_solve, clarabel_solve_tol, track_acceleration};
+use quadshield::shield::{clarabel_solve, clarabel_solve_tol, pd_tracking_actions};
 use quadshield::*;
 
 fn random_state(rng: &mut Rng) -> State {
@@ -505,21 +505,6 @@ fn bad_settings_name_the_field() {
     assert!(Shield::new(ShieldSettings::paper()).is_ok());
 }
 
-/// PD position tracking of the reference, as a nominal controller.
-fn pd_actions(b: &Batch, out: &mut [f32], kp: f64, kd: f64) {
-    let s = b.settings();
-    for (i, v) in b.vehicles().iter().enumerate() {
-        let t = v.steps as f64 * s.dt;
-        let (r, rv) = (s.reference.position(t), s.reference.velocity(t));
-        let w = model::rotation(&v.state) * model::vel_body(&v.state);
-        let a = Vector3::from_fn(|k, _| kp * (r[k] - v.state[k]) + kd * (rv[k] - w[k]));
-        let u = track_acceleration(&v.params, &v.state, &a, s.dt, 0.5);
-        for k in 0..4 {
-            out[4 * i + k] = v.params.input_to_action(u[k]) as f32;
-        }
-    }
-}
-
 struct Run {
     steps: u64,
     collisions: u64,
@@ -557,7 +542,7 @@ fn run(
             acts.iter_mut()
                 .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
         } else {
-            pd_actions(&b, &mut acts, 16.0, 8.0);
+            pd_tracking_actions(&b, 16.0, 8.0, &mut acts);
         }
         b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
         for (r, v) in rep.iter().zip(b.vehicles()) {
@@ -601,7 +586,7 @@ fn paper_scenario_shield_keeps_out_of_the_sphere_and_completes_the_circle() {
         };
         let (mut min_h, mut angle, mut last) = (f64::INFINITY, 0.0, 0.0f64);
         for _ in 0..1000 {
-            pd_actions(&b, &mut acts, 16.0, 8.0);
+            pd_tracking_actions(&b, 16.0, 8.0, &mut acts);
             b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
             assert!(!rep[0].terminated, "{:?}", rep[0]);
             let x = b.vehicles()[0].state;

@@ -42,7 +42,7 @@ use nalgebra::SVector;
 use rayon::prelude::*;
 
 use crate::batch::Batch;
-use crate::error::{Error, Result};
+use crate::error::{positive, Error, Result};
 use crate::model::{Input, State, INPUT_DIM};
 use crate::params::QuadParams;
 use crate::scenario::CircleReference;
@@ -169,26 +169,11 @@ impl MpcSettings {
             ));
         }
         for (i, &v) in self.q_diag.iter().enumerate() {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(
-                    format!("q_diag[{i}]"),
-                    format!("expected a finite number > 0, got {v}"),
-                ));
-            }
+            positive(&format!("q_diag[{i}]"), v)?;
         }
-        if !(self.q_scale.is_finite() && self.q_scale > 0.0) {
-            return Err(Error::invalid(
-                "q_scale",
-                format!("expected a finite number > 0, got {}", self.q_scale),
-            ));
-        }
+        positive("q_scale", self.q_scale)?;
         for (i, &v) in self.r_diag.iter().enumerate() {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(
-                    format!("r_diag[{i}]"),
-                    format!("expected a finite number > 0, got {v}"),
-                ));
-            }
+            positive(&format!("r_diag[{i}]"), v)?;
         }
         if let TerminalCost::StageMultiple(f) = self.terminal {
             if !(f.is_finite() && f >= 0.0) {
@@ -373,12 +358,7 @@ const MAX_CACHED_PLANTS: usize = 512;
 
 impl PlantCache {
     fn new(w: &Weights, nominal: &QuadParams, dt: f64) -> Result<Self> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(Error::invalid(
-                "dt",
-                format!("expected a finite number > 0, got {dt}"),
-            ));
-        }
+        positive("dt", dt)?;
         let nominal = Arc::new(Plant::new(nominal, dt, w)?);
         let mut plants = HashMap::new();
         plants.insert(key_of(&nominal.params), nominal.clone());

@@ -87,7 +87,8 @@ use std::cell::RefCell;
 
 use nalgebra::Vector3;
 
-use crate::barrier::{lookahead_length, Barrier, Kinematics};
+use crate::barrier::{lookahead_length, Barrier};
+use crate::batch::Batch;
 use crate::dense_qp::{DenseQp, QpResult, QpStatus, Rows};
 use crate::error::{finite, non_negative, positive, Error, Result};
 use crate::model::{self, Input, State, INPUT_DIM};
@@ -467,18 +468,6 @@ impl Shield {
             };
             f(b, b, s.tilt_gains);
         }
-    }
-
-    /// Smallest plain position barrier value at `x` (see [`ShieldReport::barrier_min`]).
-    pub fn barrier_min(&self, p: &QuadParams, world: &World<'_>, x: &State) -> f64 {
-        let kin = Kinematics::new(p, x);
-        let mut m = f64::INFINITY;
-        self.for_each_barrier(p, world, |plain, _, _| {
-            if !matches!(plain, Barrier::Tilt { .. }) {
-                m = m.min(plain.value(&kin));
-            }
-        });
-        m
     }
 
     /// Filters one nominal input: returns the input to apply (always within the motor limits) and
@@ -986,6 +975,23 @@ pub fn track_acceleration(
     let j = Vector3::new(p.inertia[0], p.inertia[1], p.inertia[2]);
     let tau = j.component_mul(&alpha) + w.cross(&j.component_mul(&w));
     mix(p, sum_u, &tau)
+}
+
+/// PD tracking of the batch's reference through [`track_acceleration`] (tilt within 0.5 rad):
+/// the nominal controller of the shield's tests and benchmarks. Writes the normalised actions
+/// (N × 4) of every vehicle of `batch` into `out`; it reads the true states.
+pub fn pd_tracking_actions(batch: &Batch, kp: f64, kd: f64, out: &mut [f32]) {
+    let s = batch.settings();
+    for (v, o) in batch.vehicles().iter().zip(out.chunks_mut(INPUT_DIM)) {
+        let t = v.steps as f64 * s.dt;
+        let (r, rv) = (s.reference.position(t), s.reference.velocity(t));
+        let w = model::rotation(&v.state) * model::vel_body(&v.state);
+        let a = Vector3::from_fn(|k, _| kp * (r[k] - v.state[k]) + kd * (rv[k] - w[k]));
+        let u = track_acceleration(&v.params, &v.state, &a, s.dt, 0.5);
+        for k in 0..INPUT_DIM {
+            o[k] = v.params.input_to_action(u[k]) as f32;
+        }
+    }
 }
 
 /// The backup policy: level off and brake to a hover (`r̈ = −2 w`), climbing away from the ground
