@@ -413,12 +413,14 @@ fn relaxed_problem_matches_between_solvers() {
         let x = random_state(&mut rng);
         let u_nom: Input = std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max));
         shield.build_qp(&p, &world, &x, &u_nom, &mut qp);
-        if qp.solve_dense().status != QpStatus::Infeasible {
+        let hard = qp.solve_dense();
+        if hard.status != QpStatus::Infeasible {
             continue;
         }
         let (rp, ra) = (1e4, 1e2);
-        let d = qp.solve_relaxed(ShieldSolver::Dense, rp, ra);
-        let c = qp.solve_relaxed(ShieldSolver::Clarabel, rp, ra);
+        let start = &hard.active_set[..hard.active];
+        let d = qp.solve_relaxed(ShieldSolver::Dense, rp, ra, start);
+        let c = qp.solve_relaxed(ShieldSolver::Clarabel, rp, ra, start);
         assert_eq!(d.3, QpStatus::Solved);
         assert_eq!(c.3, QpStatus::Solved);
         // The dense solution of the relaxed problem is a KKT point and agrees with a tight

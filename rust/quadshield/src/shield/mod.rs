@@ -367,11 +367,6 @@ pub struct ShieldQp {
     pub position_rows: usize,
     /// Smallest plain barrier value at the state (see [`ShieldReport::barrier_min`]).
     pub barrier_min: f64,
-    /// The active set where the last dense hard solve of these rows ended (its first
-    /// `hard_active` entries; numbered as in [`QpResult::active_set`]): the relaxed problem
-    /// starts from it.
-    hard_active_set: [usize; INPUT_DIM],
-    hard_active: usize,
     dense: DenseQp<INPUT_DIM>,
     dense_relaxed: DenseQp<6>,
     relaxed: Rows<6>,
@@ -619,8 +614,12 @@ impl Shield {
         } else {
             match s.on_infeasible {
                 InfeasibleMode::Relax => {
-                    let (u, sp, sa, st) =
-                        qp.solve_relaxed(s.solver, s.slack_penalty, s.attitude_slack_penalty);
+                    let (u, sp, sa, st) = qp.solve_relaxed(
+                        s.solver,
+                        s.slack_penalty,
+                        s.attitude_slack_penalty,
+                        &hard.active_set[..hard.active],
+                    );
                     if st == QpStatus::Solved {
                         report.status = ShieldStatus::Relaxed;
                         report.slack = sp;
@@ -664,12 +663,8 @@ impl ShieldQp {
 
     /// Solves the hard QP with the dense solver.
     pub fn solve_dense(&mut self) -> QpResult<INPUT_DIM> {
-        let r = self
-            .dense
-            .solve(&self.nominal, &self.rows, &self.lower, &self.upper);
-        self.hard_active_set = r.active_set;
-        self.hard_active = r.active;
-        r
+        self.dense
+            .solve(&self.nominal, &self.rows, &self.lower, &self.upper)
     }
 
     /// Solves the hard QP with Clarabel.
@@ -696,12 +691,15 @@ impl ShieldQp {
     /// Solves the relaxed problem `min ½‖u − u_nom‖² + ½ρ_p s_p² + ½ρ_a s_a²` (s ≥ 0; position
     /// rows get `+ s_p`, attitude rows `+ s_a`, each in the units of its barrier condition);
     /// returns the input, the two slacks and the status. Written in
-    /// `x = (u, √ρ_p s_p, √ρ_a s_a)` so that the Hessian is the identity.
+    /// `x = (u, √ρ_p s_p, √ρ_a s_a)` so that the Hessian is the identity. `hard_active` is the
+    /// active set where the hard solve of these rows gave up (numbered as in
+    /// [`QpResult::active_set`]; may be empty): the dense solver starts from it.
     pub fn solve_relaxed(
         &mut self,
         solver: ShieldSolver,
         rho_p: f64,
         rho_a: f64,
+        hard_active: &[usize],
     ) -> (Input, f64, f64, QpStatus) {
         let (x0, lo, hi) = self.relaxed_problem(rho_p, rho_a);
         let r = match solver {
@@ -710,16 +708,12 @@ impl ShieldQp {
                 // motor bounds are renumbered for six variables): that active set is usually
                 // still dual feasible once the slacks are there.
                 let m = self.rows.len();
-                let start: [usize; INPUT_DIM] = std::array::from_fn(|i| {
-                    let c = self.hard_active_set[i];
-                    match c {
-                        c if c < m => c,
-                        c if c < m + INPUT_DIM => c,
-                        c if c < m + 2 * INPUT_DIM => c - INPUT_DIM + 6,
-                        _ => usize::MAX,
-                    }
+                let k = hard_active.len().min(INPUT_DIM);
+                let start: [usize; INPUT_DIM] = std::array::from_fn(|i| match hard_active.get(i) {
+                    Some(&c) if c < m + INPUT_DIM => c,
+                    Some(&c) if c < m + 2 * INPUT_DIM => c - INPUT_DIM + 6,
+                    _ => usize::MAX,
                 });
-                let k = self.hard_active.min(INPUT_DIM);
                 self.dense_relaxed
                     .solve_from(&x0, &self.relaxed, &lo, &hi, &start[..k])
             }

@@ -45,7 +45,6 @@ impl ShieldQp {
     #[inline(always)]
     fn start(&mut self, p: &QuadParams, u_nom: &Input) {
         self.rows.clear();
-        self.hard_active = 0;
         self.nominal = *u_nom;
         self.lower = [p.motor_min; INPUT_DIM];
         self.upper = [p.motor_max; INPUT_DIM];
