@@ -19,8 +19,10 @@
 //! per coordinate of a block, where the processor has AVX2: detected at run time, no fused
 //! multiply-add, bit-identical to the portable build); violations are compared as `v |v| / ‖a‖²`
 //! (no square root per row); an `x0` that violates nothing is returned before any division; the
-//! bounds are implicit unit rows. A [`DenseQp`] keeps its buffers between solves: once warm,
-//! solving allocates nothing.
+//! bounds are implicit unit rows. The answer is the exact projection of `x0` on the final active
+//! constraints, with one step of iterative refinement for badly conditioned problems
+//! ([`DenseQp::refined`]). A [`DenseQp`] keeps its buffers between solves: once warm, solving
+//! allocates nothing.
 
 // Index loops read best in the linear algebra below.
 #![allow(clippy::needless_range_loop)]
@@ -279,6 +281,8 @@ pub struct DenseQp<const N: usize> {
     /// 0 for rows outside the active set, +inf for rows in it, for zero rows and for padding
     /// (added to the key: such a row is never selected).
     mask: Vec<[f64; BLOCK]>,
+    /// One step of iterative refinement in the final projection (see [`DenseQp::refined`]).
+    refine: bool,
 }
 
 /// A constraint of the active set: general row `j < m`, lower bound `m + d`, upper bound
@@ -311,6 +315,19 @@ impl<const N: usize> DenseQp<N> {
         DenseQp {
             inv_sq: Vec::new(),
             mask: Vec::new(),
+            refine: false,
+        }
+    }
+
+    /// A solver whose final projection takes one step of iterative refinement: the Gram solve
+    /// squares the condition of the active normals, which for badly conditioned problems (the
+    /// relaxed shield QP, whose slack columns are `1/√ρ` small) leaves errors in `x` well above
+    /// round-off even where the constraint residuals are tiny. Costs one more triangular solve
+    /// per solve.
+    pub fn refined() -> Self {
+        DenseQp {
+            refine: true,
+            ..Self::new()
         }
     }
 
@@ -434,7 +451,12 @@ impl<const N: usize> DenseQp<N> {
                 }
             }
         }
-        self.run(x0, x0_norm, rows, lo, hi, start)
+        // Two copies of the loop, so that the hard QP's carries no trace of the refinement.
+        if self.refine {
+            self.run(x0, x0_norm, rows, lo, hi, start, true)
+        } else {
+            self.run(x0, x0_norm, rows, lo, hi, start, false)
+        }
     }
 
     /// The most violated constraint at `x` beyond the tolerance, among those outside the active
@@ -506,6 +528,8 @@ impl<const N: usize> DenseQp<N> {
         (best != usize::MAX).then_some(best)
     }
 
+    // The refinement flag is an argument so that each caller's constant gets its own copy.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn run(
         &mut self,
@@ -515,6 +539,7 @@ impl<const N: usize> DenseQp<N> {
         lo: &[f64; N],
         hi: &[f64; N],
         start: &[usize],
+        refine: bool,
     ) -> QpResult<N> {
         let m = rows.len();
         let mut tol = tolerance(x0_norm, x0_norm);
@@ -691,12 +716,25 @@ impl<const N: usize> DenseQp<N> {
             for i in 0..k {
                 c[i] = act_rhs[i] - dot(&act_rows[i], x0);
             }
-            let lp = chol.backward(&chol.forward(&c));
+            let mut lp = chol.backward(&chol.forward(&c));
             if (0..k).all(|i| lp[i] >= -1e-12 * (1.0 + lam[i].abs())) {
                 let mut xp = *x0;
                 for i in 0..k {
                     for d in 0..N {
                         xp[d] += lp[i] * act_rows[i][d];
+                    }
+                }
+                if refine {
+                    // Project the residual once more (see `DenseQp::refined`).
+                    for i in 0..k {
+                        c[i] = act_rhs[i] - dot(&act_rows[i], &xp);
+                    }
+                    let dl = chol.backward(&chol.forward(&c));
+                    for i in 0..k {
+                        lp[i] += dl[i];
+                        for d in 0..N {
+                            xp[d] += dl[i] * act_rows[i][d];
+                        }
                     }
                 }
                 let moved: f64 = (0..N).map(|d| (xp[d] - x[d]).abs()).sum();
