@@ -318,6 +318,7 @@ fn fast_qp_build_matches_the_generic_barriers() {
         shield.build_qp_reference(&p, &world, &x, &u, &mut slow);
         assert_eq!(fast.rows.len(), slow.rows.len(), "case {case}");
         assert_eq!(fast.position_rows, slow.position_rows, "case {case}");
+        assert_eq!(fast.unreachable_row, slow.unreachable_row, "case {case}");
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()));
         assert!(close(fast.barrier_min, slow.barrier_min) || fast.barrier_min == slow.barrier_min);
         for j in 0..fast.rows.len() {
@@ -398,6 +399,92 @@ fn shield_actions_stay_within_motor_limits_and_status_is_reported() {
 }
 
 #[test]
+fn unreachable_rows_prove_the_hard_qp_infeasible() {
+    // The filter skips the hard solve when one row cannot be met within the motor limits: check
+    // that both solvers then report the hard QP infeasible, and that the relaxed problem started
+    // from that row (and the box corner nearest to it) has the optimum of a cold start.
+    let p = QuadParams::default();
+    let mut rng = Rng::new(12);
+    let spheres = [Sphere {
+        center: [0.0, 1.0, 2.0],
+        radius: 0.5,
+    }];
+    let world = shield_world(&spheres);
+    let settings = ShieldSettings {
+        rate_max: None,
+        yaw_rate_max: None,
+        ..ShieldSettings::default()
+    };
+    let shield = Shield::new(settings).unwrap();
+    let mut qp = ShieldQp::new();
+    let (mut unreachable, mut infeasible, mut worst) = (0, 0, 0.0f64);
+    for _ in 0..20_000 {
+        let x = random_state(&mut rng);
+        let u_nom: Input = std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max));
+        shield.build_qp(&p, &world, &x, &u_nom, &mut qp);
+        let hard = qp.solve_dense();
+        infeasible += (hard.status == QpStatus::Infeasible) as usize;
+        let Some(j) = qp.unreachable_row else {
+            continue;
+        };
+        unreachable += 1;
+        assert_eq!(hard.status, QpStatus::Infeasible);
+        if unreachable <= 300 {
+            assert_eq!(qp.solve_clarabel().status, QpStatus::Infeasible);
+        }
+        let (rp, ra) = (settings.slack_penalty, settings.attitude_slack_penalty);
+        // The filter's start: row j with the motor limits at the box corner nearest to it.
+        let (start, k) = qp.unreachable_start();
+        assert_eq!(start[0], j);
+        let shielded = qp.solve_relaxed(ShieldSolver::Dense, rp, ra, &start[..k]);
+        assert_eq!(shielded.3, QpStatus::Solved);
+        // The relaxed problem is badly conditioned by design (slack columns of size 1/√ρ, slacks
+        // of ~1e4, an objective of ~1e8; the solver's refinement step is what makes this hold):
+        // started so or cold, the dense solver ends on the same active set at the same point.
+        let (x0, lo, hi) = qp.relaxed_problem(rp, ra);
+        let rows = qp.relaxed_rows().clone();
+        let m = rows.len();
+        let start6: Vec<usize> = start[..k]
+            .iter()
+            .map(|&c| if c >= m + 4 { c + 2 } else { c })
+            .collect();
+        let warm = DenseQp::<6>::refined().solve_from(&x0, &rows, &lo, &hi, &start6);
+        let cold = DenseQp::<6>::refined().solve(&x0, &rows, &lo, &hi);
+        assert_eq!(&warm.x[..4], &shielded.0[..]);
+        let mut sets = [warm.active_set, cold.active_set];
+        for (r, set) in [&warm, &cold].into_iter().zip(&mut sets) {
+            assert_eq!(r.status, QpStatus::Solved);
+            assert_kkt(&x0, r, &rows, &lo, &hi, 1e-9);
+            set[..r.active].sort_unstable();
+        }
+        assert_eq!(
+            &sets[0][..warm.active],
+            &sets[1][..cold.active],
+            "active sets"
+        );
+        let objective = |x: &[f64; 6]| 0.5 * (0..6).map(|k| (x[k] - x0[k]).powi(2)).sum::<f64>();
+        let (ow, oc) = (objective(&warm.x), objective(&cold.x));
+        worst = worst.max((ow - oc).abs() / oc);
+        assert!((ow - oc).abs() <= 1e-10 * oc, "objective {ow} vs {oc}");
+        let scale = 1.0 + cold.x.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for k in 0..6 {
+            assert!(
+                (warm.x[k] - cold.x[k]).abs() < 1e-9 * scale,
+                "{:?} vs {:?}",
+                warm.x,
+                cold.x
+            );
+        }
+    }
+    eprintln!("warm vs cold relaxed objective: worst relative difference {worst:.1e}");
+    // Most infeasible QPs of random states are caught without a solve.
+    assert!(
+        unreachable >= 1000 && 2 * unreachable > infeasible,
+        "{unreachable} unreachable of {infeasible} infeasible"
+    );
+}
+
+#[test]
 fn relaxed_problem_matches_between_solvers() {
     let p = QuadParams::default();
     let mut rng = Rng::new(6);
@@ -427,11 +514,11 @@ fn relaxed_problem_matches_between_solvers() {
         // Clarabel solve.
         let (x0, lo, hi) = qp.relaxed_problem(rp, ra);
         let rows = qp.relaxed_rows().clone();
-        let dr = DenseQp::<6>::new().solve(&x0, &rows, &lo, &hi);
+        let dr = DenseQp::<6>::refined().solve(&x0, &rows, &lo, &hi);
         assert_eq!(dr.status, QpStatus::Solved);
-        // The relaxed problem is badly conditioned by design (slack columns of size 1/√ρ): its
-        // round-off is larger.
-        assert_kkt(&x0, &dr, &rows, &lo, &hi, 1e-6);
+        // The relaxed problem is badly conditioned by design (slack columns of size 1/√ρ): the
+        // solver's refinement step keeps its KKT residuals as small as the hard QP's.
+        assert_kkt(&x0, &dr, &rows, &lo, &hi, 1e-9);
         let cr = clarabel_solve_tol(&x0, &rows, &lo, &hi, 1e-13);
         let scale = 1.0 + x0.iter().chain(&dr.x).map(|v| v.abs()).fold(0.0, f64::max);
         for k in 0..6 {

@@ -365,6 +365,9 @@ pub struct ShieldQp {
     pub lower: Input,
     pub upper: Input,
     pub position_rows: usize,
+    /// The first row that no input within the motor limits satisfies, if any: then the hard QP
+    /// is infeasible.
+    pub unreachable_row: Option<usize>,
     /// Smallest plain barrier value at the state (see [`ShieldReport::barrier_min`]).
     pub barrier_min: f64,
     dense: DenseQp<INPUT_DIM>,
@@ -607,18 +610,32 @@ impl Shield {
         }
         self.build_qp(p, world, x, &u_nom, qp);
         report.barrier_min = qp.barrier_min;
-        let hard = qp.solve(s.solver);
-        let u = if hard.status == QpStatus::Solved {
-            report.status = ShieldStatus::Corrected;
-            hard.x
-        } else {
-            match s.on_infeasible {
+        // A row no input within the motor limits satisfies proves the hard QP infeasible: no
+        // hard solve then (it could only fail), and the relaxed problem starts from that row.
+        let hard = match qp.unreachable_row {
+            Some(_) => None,
+            None => Some(qp.solve(s.solver)),
+        };
+        let u = match hard {
+            Some(h) if h.status == QpStatus::Solved => {
+                report.status = ShieldStatus::Corrected;
+                h.x
+            }
+            _ => match s.on_infeasible {
                 InfeasibleMode::Relax => {
+                    let (start, k) = match hard {
+                        Some(h) => {
+                            let mut start = [usize::MAX; 6];
+                            start[..INPUT_DIM].copy_from_slice(&h.active_set);
+                            (start, h.active)
+                        }
+                        None => qp.unreachable_start(),
+                    };
                     let (u, sp, sa, st) = qp.solve_relaxed(
                         s.solver,
                         s.slack_penalty,
                         s.attitude_slack_penalty,
-                        &hard.active_set[..hard.active],
+                        &start[..k],
                     );
                     if st == QpStatus::Solved {
                         report.status = ShieldStatus::Relaxed;
@@ -631,14 +648,13 @@ impl Shield {
                     }
                 }
                 InfeasibleMode::Backup => {
-                    report.status = if hard.status == QpStatus::Infeasible {
-                        ShieldStatus::Backup
-                    } else {
-                        ShieldStatus::SolverFailed
+                    report.status = match hard {
+                        Some(h) if h.status != QpStatus::Infeasible => ShieldStatus::SolverFailed,
+                        _ => ShieldStatus::Backup,
                     };
                     backup_input(s, p, world, x)
                 }
-            }
+            },
         };
         finish(clip_input(p, &u), report)
     }
@@ -649,6 +665,7 @@ impl ShieldQp {
         ShieldQp {
             rows: Rows::with_capacity(ROWS_HINT),
             relaxed: Rows::with_capacity(ROWS_HINT),
+            dense_relaxed: DenseQp::refined(),
             ..Default::default()
         }
     }
@@ -692,8 +709,9 @@ impl ShieldQp {
     /// rows get `+ s_p`, attitude rows `+ s_a`, each in the units of its barrier condition);
     /// returns the input, the two slacks and the status. Written in
     /// `x = (u, √ρ_p s_p, √ρ_a s_a)` so that the Hessian is the identity. `hard_active` is the
-    /// active set where the hard solve of these rows gave up (numbered as in
-    /// [`QpResult::active_set`]; may be empty): the dense solver starts from it.
+    /// active set where the hard solve of these rows gave up, or another guess (numbered as in
+    /// [`QpResult::active_set`] of the hard QP, at most six; may be empty): the dense solver
+    /// starts from it.
     pub fn solve_relaxed(
         &mut self,
         solver: ShieldSolver,
@@ -708,8 +726,8 @@ impl ShieldQp {
                 // motor bounds are renumbered for six variables): that active set is usually
                 // still dual feasible once the slacks are there.
                 let m = self.rows.len();
-                let k = hard_active.len().min(INPUT_DIM);
-                let start: [usize; INPUT_DIM] = std::array::from_fn(|i| match hard_active.get(i) {
+                let k = hard_active.len().min(6);
+                let start: [usize; 6] = std::array::from_fn(|i| match hard_active.get(i) {
                     Some(&c) if c < m + INPUT_DIM => c,
                     Some(&c) if c < m + 2 * INPUT_DIM => c - INPUT_DIM + 6,
                     _ => usize::MAX,
@@ -723,6 +741,29 @@ impl ShieldQp {
         let sp = (r.x[4] / rho_p.sqrt()).max(0.0);
         let sa = (r.x[5] / rho_a.sqrt()).max(0.0);
         (u, sp, sa, r.status)
+    }
+
+    /// The relaxed solve's start when row [`ShieldQp::unreachable_row`] is set: that row with
+    /// the motor limits at the corner of the box that comes nearest to meeting it (numbered as
+    /// in [`QpResult::active_set`] of the hard QP). With slack penalties far above the input
+    /// cost the relaxed optimum sits at that corner unless other rows bind too; the start is
+    /// dual feasible unless the row's multiplier is small against the distance from the nominal
+    /// input to the corner (then the solver starts cold).
+    pub fn unreachable_start(&self) -> ([usize; 6], usize) {
+        let mut start = [usize::MAX; 6];
+        let Some(j) = self.unreachable_row else {
+            return (start, 0);
+        };
+        let (a, m) = (self.rows.row(j), self.rows.len());
+        start[0] = j;
+        let mut k = 1;
+        for (d, &ad) in a.iter().enumerate() {
+            if ad != 0.0 {
+                start[k] = if ad > 0.0 { m + INPUT_DIM + d } else { m + d };
+                k += 1;
+            }
+        }
+        (start, k)
     }
 
     /// Sets up the relaxed problem in `x = (u, √ρ_p s_p, √ρ_a s_a)`: returns `x0` and the bounds;

@@ -8,7 +8,10 @@
 //!
 //! A row `a · u ≥ b` that every input in the motor box satisfies is left out: its minimum over
 //! the box, `lo Σ a_k + (hi − lo) Σ min(a_k, 0)`, is exact. Leaving it out changes neither the
-//! hard nor the relaxed problem (both keep the box hard).
+//! hard nor the relaxed problem (both keep the box hard). A row that no input in the box
+//! satisfies (its maximum, `lo Σ a_k + (hi − lo) Σ max(a_k, 0)`, short of `b` by a clear margin)
+//! makes the hard QP infeasible: it is recorded ([`ShieldQp::unreachable_row`]) so that the
+//! filter goes to the relaxed problem without a hard solve that could only fail.
 
 use nalgebra::Vector3;
 
@@ -21,20 +24,47 @@ use crate::params::QuadParams;
 /// Spheres whose rows are computed together (SIMD lanes).
 const SPHERE_LANES: usize = 4;
 
-/// `min_{lo ≤ u ≤ hi} a · u ≥ b` (with a relative tolerance): the row holds on the whole box.
+/// The minimum and the maximum of `a · u` over the motor box `lo ≤ u_k ≤ lo + span` (exact).
 #[inline(always)]
-fn redundant(lo: f64, span: f64, a: &[f64; INPUT_DIM], b: f64) -> bool {
+fn box_range(lo: f64, span: f64, a: &[f64; INPUT_DIM]) -> (f64, f64) {
     let sum = a[0] + a[1] + a[2] + a[3];
     let neg0 = |v: f64| if v < 0.0 { v } else { 0.0 };
+    let pos0 = |v: f64| if v > 0.0 { v } else { 0.0 };
     let neg = neg0(a[0]) + neg0(a[1]) + neg0(a[2]) + neg0(a[3]);
-    lo * sum + span * neg >= b + 1e-9 * (1.0 + b.abs())
+    let pos = pos0(a[0]) + pos0(a[1]) + pos0(a[2]) + pos0(a[3]);
+    (lo * sum + span * neg, lo * sum + span * pos)
 }
 
-/// Appends `a · u ≥ b` unless it holds on the whole motor box; returns 1 if appended.
+/// `min_box a · u ≥ b` (with a relative tolerance): the row holds on the whole box.
 #[inline(always)]
-fn push_row(rows: &mut Rows<INPUT_DIM>, lo: f64, span: f64, a: [f64; INPUT_DIM], b: f64) -> usize {
-    let keep = !redundant(lo, span, &a, b);
+fn redundant(min: f64, b: f64) -> bool {
+    min >= b + 1e-9 * (1.0 + b.abs())
+}
+
+/// `max_box a · u < b` by a clear margin: no input within the motor limits satisfies the row, so
+/// the hard QP is infeasible (no solve needed to prove it).
+#[inline(always)]
+fn unreachable(max: f64, b: f64) -> bool {
+    max < b - 1e-6 * (1.0 + b.abs())
+}
+
+/// Appends `a · u ≥ b` unless it holds on the whole motor box; returns 1 if appended. Records
+/// the first appended row that no input in the box satisfies in `unreachable_row`.
+#[inline(always)]
+fn push_row(
+    rows: &mut Rows<INPUT_DIM>,
+    unreachable_row: &mut Option<usize>,
+    lo: f64,
+    span: f64,
+    a: [f64; INPUT_DIM],
+    b: f64,
+) -> usize {
+    let (min, max) = box_range(lo, span, &a);
+    let keep = !redundant(min, b);
     if keep {
+        if unreachable_row.is_none() && unreachable(max, b) {
+            *unreachable_row = Some(rows.len());
+        }
         rows.push(&a, b);
     }
     keep as usize
@@ -45,6 +75,7 @@ impl ShieldQp {
     #[inline(always)]
     fn start(&mut self, p: &QuadParams, u_nom: &Input) {
         self.rows.clear();
+        self.unreachable_row = None;
         self.nominal = *u_nom;
         self.lower = [p.motor_min; INPUT_DIM];
         self.upper = [p.motor_max; INPUT_DIM];
@@ -62,6 +93,7 @@ impl Shield {
         lo: f64,
         span: f64,
         rows: &mut Rows<INPUT_DIM>,
+        unreachable_row: &mut Option<usize>,
     ) {
         let s = &self.settings;
         let limits = [s.rate_max, s.rate_max, s.yaw_rate_max];
@@ -69,8 +101,15 @@ impl Shield {
             if let Some(wmax) = *limit {
                 let free = kin.rate_body[i] + dt * kin.rate_dot_drift[i];
                 let row = kin.rate_dot_input[i].map(|v| dt * v);
-                push_row(rows, lo, span, row.map(|v| -v), free - wmax);
-                push_row(rows, lo, span, row, -wmax - free);
+                push_row(
+                    rows,
+                    unreachable_row,
+                    lo,
+                    span,
+                    row.map(|v| -v),
+                    free - wmax,
+                );
+                push_row(rows, unreachable_row, lo, span, row, -wmax - free);
             }
         }
     }
@@ -123,6 +162,7 @@ impl Shield {
         qp.start(p, u_nom);
         let kin = Kinematics::new(p, x);
         let rows = &mut qp.rows;
+        let mut unreachable_row = None;
         rows.reserve(world.spheres.len() + 13); // + 6 planes, the tilt limit, 6 rate rows
         let lambda = lookahead_length(p, s.lookahead_time);
         let infl = lambda * self.axis_offset_max;
@@ -156,6 +196,7 @@ impl Shield {
             let mut b = [0.0; SPHERE_LANES];
             let mut plain = [0.0; SPHERE_LANES];
             let mut keep = [false; SPHERE_LANES];
+            let mut far = [false; SPHERE_LANES];
             for l in 0..SPHERE_LANES {
                 let (dx, dy, dz) = (pos[0] - c[0][l], pos[1] - c[1][l], pos[2] - c[2][l]);
                 plain[l] = dx * dx + dy * dy + dz * dz - rp[l] * rp[l];
@@ -175,13 +216,18 @@ impl Shield {
             }
             for l in 0..SPHERE_LANES {
                 let row = [a[0][l], a[1][l], a[2][l], a[3][l]];
-                keep[l] = !redundant(lo, span, &row, b[l]);
+                let (min, max) = box_range(lo, span, &row);
+                keep[l] = !redundant(min, b[l]);
+                far[l] = unreachable(max, b[l]);
             }
             for l in 0..chunk.len() {
                 if plain[l] < bmin {
                     bmin = plain[l];
                 }
                 if keep[l] {
+                    if unreachable_row.is_none() && far[l] {
+                        unreachable_row = Some(rows.len());
+                    }
                     rows.push(&[a[0][l], a[1][l], a[2][l], a[3][l]], b[l]);
                     position_rows += 1;
                 }
@@ -190,7 +236,7 @@ impl Shield {
         // A macro rather than a closure: it is inlined into the AVX2 build too.
         macro_rules! push {
             ($a:expr, $b:expr) => {
-                push_row(rows, lo, span, $a, $b)
+                push_row(rows, &mut unreachable_row, lo, span, $a, $b)
             };
         }
 
@@ -247,7 +293,8 @@ impl Shield {
             push!([-rb, ra, rb, -ra], -k1 * h - k2 * lf - lf2);
         }
 
-        self.push_rate_rows(&kin, world.dt, lo, span, rows);
+        self.push_rate_rows(&kin, world.dt, lo, span, rows, &mut unreachable_row);
+        qp.unreachable_row = unreachable_row;
         qp.position_rows = position_rows;
         qp.barrier_min = bmin;
     }
@@ -268,6 +315,7 @@ impl Shield {
         let mut bmin = f64::INFINITY;
         let mut position_rows = 0;
         let rows = &mut qp.rows;
+        let mut unreachable_row = None;
         self.for_each_barrier(p, world, |plain, used, k| {
             let is_tilt = matches!(used, Barrier::Tilt { .. });
             if !is_tilt {
@@ -277,6 +325,7 @@ impl Shield {
             // L_f²h + L_gL_fh u ≥ −k1 h − k2 ḣ
             let kept = push_row(
                 rows,
+                &mut unreachable_row,
                 lo,
                 span,
                 e.lg_lf_h,
@@ -286,7 +335,8 @@ impl Shield {
                 position_rows += kept;
             }
         });
-        self.push_rate_rows(&kin, world.dt, lo, span, rows);
+        self.push_rate_rows(&kin, world.dt, lo, span, rows, &mut unreachable_row);
+        qp.unreachable_row = unreachable_row;
         qp.position_rows = position_rows;
         qp.barrier_min = bmin;
     }
