@@ -4,7 +4,8 @@
 //! - `qp`: the shield QPs of a random policy in fields of 8 spheres (with ground, ceiling, walls,
 //!   tilt and rate rows) are recorded, then solved by the dense solver and by Clarabel, and the
 //!   whole filter (build + solve + relaxation) is timed. Medians of repeated passes.
-//! - `throughput`: a batch of vehicles stepped with and without the shield (same policy, same run).
+//! - `throughput`: a batch of vehicles stepped with and without the shield (same policy, same run;
+//!   only the step is timed): uniform random actions, hover and PD tracking of the reference.
 //! - `long`: at least 1 000 000 shielded vehicle-steps of a random policy in obstacle fields of 1
 //!   to 8 spheres, with the collision and ground-contact counts (and the unshielded counts).
 //! - `exp`: the measurement matrix behind the shield's design (module docs of `shield.rs`): shield
@@ -418,11 +419,34 @@ fn qp_bench() {
     );
 }
 
-/// Where the shield's time goes on the states of the `throughput` run (1 thread): the QP build
-/// alone, build + dense solve, and the whole filter (with relaxation), per vehicle-step.
+/// The speed target's configuration: 8 spheres (the field's), the ground and the tilt limit;
+/// the default adds the ceiling, the walls and the rate rows.
+fn issue_settings() -> ShieldSettings {
+    ShieldSettings {
+        ceiling: false,
+        walls: false,
+        rate_max: None,
+        yaw_rate_max: None,
+        ..ShieldSettings::default()
+    }
+}
+
+/// Where the shield's time goes on the states of the `throughput` run (1 thread), for the
+/// default settings and the issue's: the QP build alone, build + dense solve, the whole filter
+/// (with relaxation), and the filter as it was before unreachable rows skipped the hard solve,
+/// per vehicle-step; the hot-loop and build-part breakdowns for the default settings.
 fn split(hover: bool) {
+    for (config, settings) in [
+        ("default", ShieldSettings::default()),
+        ("spheres + ground + tilt", issue_settings()),
+    ] {
+        split_config(hover, config, settings, config == "default");
+    }
+}
+
+fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: bool) {
     let f = mid_air_field();
-    let shield = Shield::new(ShieldSettings::default()).unwrap();
+    let shield = Shield::new(settings).unwrap();
     let n = 4096;
     let mut r = Ready::new(&f, n, Some(1), Some(*shield.settings()));
     let mut rng = Rng::new(1);
@@ -446,7 +470,7 @@ fn split(hover: bool) {
         r.step(&acts);
     }
     // Hot loop: the same QP solved again and again (no memory traffic), by iteration count.
-    {
+    if breakdown {
         let mut qp = ShieldQp::new();
         let mut seen = std::collections::BTreeSet::new();
         for (x, p, sp, u) in &cases {
@@ -476,7 +500,7 @@ fn split(hover: bool) {
         }
     }
     // Build cost by part (hot, one state): no barriers, then each kind added.
-    {
+    if breakdown {
         let (x, p, sp, u) = &cases[7];
         let none = ShieldSettings {
             ground: false,
@@ -543,7 +567,9 @@ fn split(hover: bool) {
     }
     let m = cases.len() as f64;
     let mut qp = ShieldQp::new();
-    let (mut tb, mut ts, mut tf) = (vec![], vec![], vec![]);
+    let (mut tb, mut ts, mut tf, mut to) = (vec![], vec![], vec![], vec![]);
+    let (rp, ra) = (settings.slack_penalty, settings.attitude_slack_penalty);
+    let mut unreachable = 0usize;
     let mut acc = 0.0;
     let mut stats = [0usize; 4];
     for _ in 0..40 {
@@ -568,6 +594,21 @@ fn split(hover: bool) {
             acc += v[0] + r.slack;
         }
         tf.push(t.elapsed().as_nanos() as f64 / m);
+        // The filter's path before the shortcut: the hard solve always, then the relaxed one
+        // from its active set (same settings; no clipping or report).
+        let t = Instant::now();
+        for (x, p, sp, u) in &cases {
+            shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+            unreachable += qp.unreachable_row.is_some() as usize;
+            let h = qp.solve_dense();
+            acc += if h.status == QpStatus::Solved {
+                h.x[0]
+            } else {
+                qp.solve_relaxed(ShieldSolver::Dense, rp, ra, &h.active_set[..h.active])
+                    .0[0]
+            };
+        }
+        to.push(t.elapsed().as_nanos() as f64 / m);
     }
     let mut comp = std::collections::BTreeMap::new();
     for (x, p, sp, u) in &cases {
@@ -593,8 +634,14 @@ fn split(hover: bool) {
             .entry((r.status == QpStatus::Solved, key))
             .or_insert(0usize) += 1;
     }
-    let mut rh = std::collections::BTreeMap::new();
-    let mut hh = std::collections::BTreeMap::new();
+    // Iterations of the relaxed solves: cold, and started as the filter starts them (from the
+    // unreachable row, or from the hard solve's active set); which kind of row is unreachable.
+    let (mut hh, mut rh, mut wh) = (
+        std::collections::BTreeMap::new(),
+        std::collections::BTreeMap::new(),
+        std::collections::BTreeMap::new(),
+    );
+    let mut unreachable_kind = [0usize; 2];
     for (x, p, sp, u) in &cases {
         shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
         let h = qp.solve_dense();
@@ -602,19 +649,42 @@ fn split(hover: bool) {
             continue;
         }
         *hh.entry(h.iterations).or_insert(0usize) += 1;
-        let (x0, lo, hi) = qp.relaxed_problem(1e6, 1e3);
+        let (hard_start, k) = match qp.unreachable_row {
+            Some(j) => {
+                unreachable_kind[(j >= qp.position_rows) as usize] += 1;
+                qp.unreachable_start()
+            }
+            None => {
+                let mut start = [usize::MAX; 6];
+                start[..4].copy_from_slice(&h.active_set);
+                (start, h.active)
+            }
+        };
+        // Numbered for six variables.
+        let start: Vec<usize> = hard_start[..k]
+            .iter()
+            .map(|&c| if c >= qp.rows.len() + 4 { c + 2 } else { c })
+            .collect();
+        let (x0, lo, hi) = qp.relaxed_problem(rp, ra);
         let rows = qp.relaxed_rows().clone();
-        let r = DenseQp::<6>::new().solve(&x0, &rows, &lo, &hi);
+        let r = DenseQp::<6>::refined().solve(&x0, &rows, &lo, &hi);
         *rh.entry((r.status == QpStatus::Solved, r.iterations))
+            .or_insert(0usize) += 1;
+        let r = DenseQp::<6>::refined().solve_from(&x0, &rows, &lo, &hi, &start);
+        *wh.entry((r.status == QpStatus::Solved, r.iterations))
             .or_insert(0usize) += 1;
     }
     println!(
-        "infeasible hard iterations -> count {hh:?}\nrelaxed (solved, iterations) -> count {rh:?}"
+        "infeasible hard iterations -> count {hh:?}\nrelaxed cold (solved, iterations) -> count \
+         {rh:?}\nrelaxed as started by the filter -> count {wh:?}\nunreachable rows: {} position, \
+         {} attitude",
+        unreachable_kind[0], unreachable_kind[1]
     );
     println!(
-        "split ({} cases, median [fastest] of 40 passes): build {:.0} [{:.0}] ns, build + dense \
-         solve {:.0} [{:.0}] ns, whole filter {:.0} [{:.0}] ns per vehicle-step; {:.2} rows, \
-         {:.2} iterations, {:.1}% infeasible [{acc:.1}]",
+        "split ({config}, {} cases, median [fastest] of 40 passes): build {:.0} [{:.0}] ns, \
+         build + dense solve {:.0} [{:.0}] ns, whole filter {:.0} [{:.0}] ns, without the \
+         unreachable-row shortcut {:.0} [{:.0}] ns per vehicle-step; {:.2} rows, {:.2} \
+         iterations, {:.1}% infeasible, {:.1}% with an unreachable row [{acc:.1}]",
         cases.len(),
         median(tb.clone()),
         tb.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -622,9 +692,12 @@ fn split(hover: bool) {
         ts.iter().cloned().fold(f64::INFINITY, f64::min),
         median(tf.clone()),
         tf.iter().cloned().fold(f64::INFINITY, f64::min),
+        median(to.clone()),
+        to.iter().cloned().fold(f64::INFINITY, f64::min),
         stats[2] as f64 / m,
         stats[0] as f64 / (40.0 * m),
-        100.0 * stats[1] as f64 / (40.0 * m)
+        100.0 * stats[1] as f64 / (40.0 * m),
+        100.0 * unreachable as f64 / (40.0 * m)
     );
 }
 
@@ -693,81 +766,62 @@ fn shield_params() -> QuadParams {
     QuadParams::default()
 }
 
+/// What the throughput rows fly: a hover command, uniform noise, or PD tracking of the
+/// reference (a controller that flies; a learned policy lies between hover and noise).
+#[derive(Clone, Copy)]
+enum Flight {
+    Hover,
+    Random,
+    Tracking,
+}
+
 fn throughput() {
     let f = mid_air_field();
     let n = 4096;
     let steps = 200;
-    // The issue's configuration (8 spheres, the ground and the tilt limit) and the default
-    // (which adds the ceiling, the walls and the rate rows).
-    let issue = ShieldSettings {
-        ceiling: false,
-        walls: false,
-        rate_max: None,
-        yaw_rate_max: None,
-        ..ShieldSettings::default()
-    };
+    let (issue, default) = (issue_settings(), ShieldSettings::default());
     let h = QuadParams::default().input_to_action(QuadParams::default().hover_input());
-    for (name, settings, threads, hover) in [
-        (
-            "default, random, 1 thread",
-            ShieldSettings::default(),
-            Some(1),
-            false,
-        ),
-        (
-            "default, hover, 1 thread",
-            ShieldSettings::default(),
-            Some(1),
-            true,
-        ),
-        (
-            "spheres + ground + tilt, random, 1 thread",
-            issue,
-            Some(1),
-            false,
-        ),
-        (
-            "default, random, all threads",
-            ShieldSettings::default(),
-            None,
-            false,
-        ),
-        (
-            "default, hover, all threads",
-            ShieldSettings::default(),
-            None,
-            true,
-        ),
-        (
-            "spheres + ground + tilt, random, all threads",
-            issue,
-            None,
-            false,
-        ),
-    ] {
+    let mut rows = vec![];
+    for threads in [Some(1), None] {
+        for (config, settings) in [("default", default), ("spheres + ground + tilt", issue)] {
+            for (policy, flight) in [
+                ("random", Flight::Random),
+                ("hover", Flight::Hover),
+                ("PD tracking", Flight::Tracking),
+            ] {
+                rows.push((config, settings, policy, flight, threads));
+            }
+        }
+    }
+    for (config, settings, policy, flight, threads) in rows {
+        // Only the batch step is timed (the policy's own time is left out).
         let mut res = [vec![], vec![]];
         for _ in 0..3 {
             for (k, shield) in [None, Some(settings)].into_iter().enumerate() {
                 let mut r = Ready::new(&f, n, threads, shield);
                 let mut rng = Rng::new(1);
-                let mut acts = vec![0f32; n * 4];
-                let t = Instant::now();
+                let mut acts = vec![h as f32; n * 4];
+                let mut secs = 0.0;
                 for _ in 0..steps {
-                    if hover {
-                        acts.iter_mut().for_each(|a| *a = h as f32);
-                    } else {
-                        acts.iter_mut()
-                            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+                    match flight {
+                        Flight::Hover => {}
+                        Flight::Random => acts
+                            .iter_mut()
+                            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
+                        Flight::Tracking => pd_tracking_actions(&r.b, 16.0, 8.0, &mut acts),
                     }
+                    let t = Instant::now();
                     r.step(&acts);
+                    secs += t.elapsed().as_secs_f64();
                 }
-                res[k].push(t.elapsed().as_secs_f64() / (steps * n) as f64);
+                res[k].push(secs / (steps * n) as f64);
             }
         }
         let (u, s) = (median(res[0].clone()), median(res[1].clone()));
+        let threads = threads.map_or("all threads".to_string(), |t| format!("{t} thread"));
         println!(
-            "throughput ({name}): unshielded {:.2} M vehicle-steps/s, shielded {:.2} M/s, \
-             ratio {:.2} (shield {:.0} ns/vehicle-step)",
+            "throughput ({config}, {policy}, {threads}): unshielded {:.2} M vehicle-steps/s, \
+             shielded {:.2} M/s, ratio {:.2} (shield {:.0} ns/vehicle-step)",
             1e-6 / u,
             1e-6 / s,
             u / s,
