@@ -611,7 +611,8 @@ impl Shield {
         self.build_qp(p, world, x, &u_nom, qp);
         report.barrier_min = qp.barrier_min;
         // A row no input within the motor limits satisfies proves the hard QP infeasible: no
-        // hard solve then (it could only fail), and the relaxed problem starts from that row.
+        // hard solve then (it could only fail), and the relaxed problem starts from that row
+        // and the corner of the motor box nearest to meeting it.
         let hard = match qp.unreachable_row {
             Some(_) => None,
             None => Some(qp.solve(s.solver)),
