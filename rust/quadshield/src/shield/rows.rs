@@ -196,7 +196,7 @@ impl Shield {
             let mut b = [0.0; SPHERE_LANES];
             let mut plain = [0.0; SPHERE_LANES];
             let mut keep = [false; SPHERE_LANES];
-            let mut far = [false; SPHERE_LANES];
+            let mut out_of_reach = [false; SPHERE_LANES];
             for l in 0..SPHERE_LANES {
                 let (dx, dy, dz) = (pos[0] - c[0][l], pos[1] - c[1][l], pos[2] - c[2][l]);
                 plain[l] = dx * dx + dy * dy + dz * dz - rp[l] * rp[l];
@@ -218,14 +218,14 @@ impl Shield {
                 let row = [a[0][l], a[1][l], a[2][l], a[3][l]];
                 let (min, max) = box_range(lo, span, &row);
                 keep[l] = !redundant(min, b[l]);
-                far[l] = unreachable(max, b[l]);
+                out_of_reach[l] = unreachable(max, b[l]);
             }
             for l in 0..chunk.len() {
                 if plain[l] < bmin {
                     bmin = plain[l];
                 }
                 if keep[l] {
-                    if unreachable_row.is_none() && far[l] {
+                    if unreachable_row.is_none() && out_of_reach[l] {
                         unreachable_row = Some(rows.len());
                     }
                     rows.push(&[a[0][l], a[1][l], a[2][l], a[3][l]], b[l]);
