@@ -649,28 +649,21 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
             continue;
         }
         *hh.entry(h.iterations).or_insert(0usize) += 1;
-        let (hard_start, k) = match qp.unreachable_row {
+        let corner = qp.unreachable_start();
+        let hard_start = match qp.unreachable_row {
             Some(j) => {
                 unreachable_kind[(j >= qp.position_rows) as usize] += 1;
-                qp.unreachable_start()
+                &corner.0[..corner.1]
             }
-            None => {
-                let mut start = [usize::MAX; 6];
-                start[..4].copy_from_slice(&h.active_set);
-                (start, h.active)
-            }
+            None => &h.active_set[..h.active],
         };
-        // Numbered for six variables.
-        let start: Vec<usize> = hard_start[..k]
-            .iter()
-            .map(|&c| if c >= qp.rows.len() + 4 { c + 2 } else { c })
-            .collect();
+        let (start, k) = qp.relaxed_start(hard_start);
         let (x0, lo, hi) = qp.relaxed_problem(rp, ra);
         let rows = qp.relaxed_rows().clone();
         let r = DenseQp::<6>::refined().solve(&x0, &rows, &lo, &hi);
         *rh.entry((r.status == QpStatus::Solved, r.iterations))
             .or_insert(0usize) += 1;
-        let r = DenseQp::<6>::refined().solve_from(&x0, &rows, &lo, &hi, &start);
+        let r = DenseQp::<6>::refined().solve_from(&x0, &rows, &lo, &hi, &start[..k]);
         *wh.entry((r.status == QpStatus::Solved, r.iterations))
             .or_insert(0usize) += 1;
     }

@@ -443,12 +443,8 @@ fn unreachable_rows_prove_the_hard_qp_infeasible() {
         // started so or cold, the dense solver ends on the same active set at the same point.
         let (x0, lo, hi) = qp.relaxed_problem(rp, ra);
         let rows = qp.relaxed_rows().clone();
-        let m = rows.len();
-        let start6: Vec<usize> = start[..k]
-            .iter()
-            .map(|&c| if c >= m + 4 { c + 2 } else { c })
-            .collect();
-        let warm = DenseQp::<6>::refined().solve_from(&x0, &rows, &lo, &hi, &start6);
+        let (start6, k6) = qp.relaxed_start(&start[..k]);
+        let warm = DenseQp::<6>::refined().solve_from(&x0, &rows, &lo, &hi, &start6[..k6]);
         let cold = DenseQp::<6>::refined().solve(&x0, &rows, &lo, &hi);
         assert_eq!(&warm.x[..4], &shielded.0[..]);
         let mut sets = [warm.active_set, cold.active_set];

@@ -624,19 +624,19 @@ impl Shield {
             }
             _ => match s.on_infeasible {
                 InfeasibleMode::Relax => {
-                    let (start, k) = match hard {
-                        Some(h) => {
-                            let mut start = [usize::MAX; 6];
-                            start[..INPUT_DIM].copy_from_slice(&h.active_set);
-                            (start, h.active)
+                    let corner;
+                    let start = match &hard {
+                        Some(h) => &h.active_set[..h.active],
+                        None => {
+                            corner = qp.unreachable_start();
+                            &corner.0[..corner.1]
                         }
-                        None => qp.unreachable_start(),
                     };
                     let (u, sp, sa, st) = qp.solve_relaxed(
                         s.solver,
                         s.slack_penalty,
                         s.attitude_slack_penalty,
-                        &start[..k],
+                        start,
                     );
                     if st == QpStatus::Solved {
                         report.status = ShieldStatus::Relaxed;
@@ -723,16 +723,9 @@ impl ShieldQp {
         let (x0, lo, hi) = self.relaxed_problem(rho_p, rho_a);
         let r = match solver {
             ShieldSolver::Dense => {
-                // Start from where the hard solve gave up (its rows keep their numbers; the
-                // motor bounds are renumbered for six variables): that active set is usually
-                // still dual feasible once the slacks are there.
-                let m = self.rows.len();
-                let k = hard_active.len().min(6);
-                let start: [usize; 6] = std::array::from_fn(|i| match hard_active.get(i) {
-                    Some(&c) if c < m + INPUT_DIM => c,
-                    Some(&c) if c < m + 2 * INPUT_DIM => c - INPUT_DIM + 6,
-                    _ => usize::MAX,
-                });
+                // Start from where the hard solve gave up: that active set is usually still
+                // dual feasible once the slacks are there.
+                let (start, k) = self.relaxed_start(hard_active);
                 self.dense_relaxed
                     .solve_from(&x0, &self.relaxed, &lo, &hi, &start[..k])
             }
@@ -742,6 +735,19 @@ impl ShieldQp {
         let sp = (r.x[4] / rho_p.sqrt()).max(0.0);
         let sa = (r.x[5] / rho_a.sqrt()).max(0.0);
         (u, sp, sa, r.status)
+    }
+
+    /// A guess of the active set numbered as in [`QpResult::active_set`] of the hard QP (at most
+    /// six), renumbered for the relaxed problem's six variables: the rows keep their numbers,
+    /// the motor bounds move. Returns the guess and its length.
+    pub fn relaxed_start(&self, hard_active: &[usize]) -> ([usize; 6], usize) {
+        let m = self.rows.len();
+        let start = std::array::from_fn(|i| match hard_active.get(i) {
+            Some(&c) if c < m + INPUT_DIM => c,
+            Some(&c) if c < m + 2 * INPUT_DIM => c - INPUT_DIM + 6,
+            _ => usize::MAX,
+        });
+        (start, hard_active.len().min(6))
     }
 
     /// The relaxed solve's start when row [`ShieldQp::unreachable_row`] is set: that row with
