@@ -1,28 +1,59 @@
-"""Keyword arguments of the environments, split into engine settings and Python-side options.
+"""Settings across the boundary, built from the engine's one declaration of each.
 
-Every engine setting has its default in the Rust engine (the paper's values); an absent keyword
-keeps it. See the README's "Settings" table for the meaning of each keyword.
+Every settings struct is declared once, in the Rust engine: each field's key, type, default,
+range and one line of documentation. This module reads those declarations
+(``_core.settings_schema``) instead of repeating them: the keyword lists of the environments,
+:class:`ShieldSettings` and the documentation tables all come from them.
+
+The error rule, the same for every settings dict, nested dict and sphere: a key the settings do
+not have raises :class:`UnknownSettingError` (a ``TypeError``, as Python raises for an unexpected
+keyword argument; also a ``ValueError``, as earlier releases did); a value of the wrong type a
+``TypeError``; a value out of its range a ``ValueError``. Each names the key as typed, with its
+path (``reference.radius``, ``obstacles[2].center``, ``shield.tilt_max``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
 from quadshield import _core
 
-#: Keywords handled in Python (not engine settings).
+__all__ = [
+    "ENV_OPTIONS",
+    "PARAM_KEYS",
+    "SETTING_KEYS",
+    "ShieldSettings",
+    "UnknownSettingError",
+    "schema",
+    "settings_class",
+    "shield_dict",
+    "split_kwargs",
+]
+
+#: A key the settings do not have (a ``TypeError`` and a ``ValueError``).
+UnknownSettingError: type[TypeError] = _core.UnknownSettingError
+
+#: Keywords of the environments handled in Python (not engine settings).
 ENV_OPTIONS = ("shield", "render_mode", "num_threads", "max_episode_steps")
 
-#: Engine setting keywords, physical parameters included (the engine's lists).
+#: Engine setting keywords of the environments, the vehicle's parameters included.
+SETTING_KEYS = tuple(_core.SETTING_KEYS)
+#: The vehicle's parameters (a part of :data:`SETTING_KEYS`; also ``params=`` dicts).
 PARAM_KEYS = tuple(_core.PARAM_KEYS)
-SETTING_KEYS = tuple(_core.SETTING_KEYS) + PARAM_KEYS
 
-SCENARIOS = ("paper", "obstacle_field")
+
+def schema(name: str, preset: str | None = None) -> list[dict[str, Any]]:
+    """The declared fields of the settings ``name`` ("env", "params", "shield", "mpc"): dicts
+    with ``key``, ``type``, ``default`` (the preset's), ``range``, ``doc`` and, for nested dicts,
+    ``dict`` and ``fields``."""
+    return _core.settings_schema(name, preset)
 
 
 def split_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Returns (engine settings, env options); an unknown keyword is a TypeError naming it."""
+    """Returns (engine settings, env options); an unknown keyword is an
+    :class:`UnknownSettingError` naming it."""
     settings: dict[str, Any] = {}
     options: dict[str, Any] = {}
     for key, value in kwargs.items():
@@ -31,7 +62,7 @@ def split_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> tuple[dict[str, Any]
         elif key in SETTING_KEYS:
             settings[key] = value
         else:
-            raise TypeError(
+            raise UnknownSettingError(
                 f"{env_id}: unknown keyword argument {key!r}; expected one of "
                 f"{', '.join(SETTING_KEYS + ENV_OPTIONS)}"
             )
@@ -44,7 +75,8 @@ def split_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> tuple[dict[str, Any]
 
 
 def shield_dict(shield: Any) -> dict[str, Any] | None:
-    """`shield=` as the engine reads it: None/False (off), True (defaults), a dict or settings."""
+    """``shield=`` as the engine reads it: ``None``/``False`` (off), ``True`` (defaults), a dict
+    of shield settings or a :class:`ShieldSettings`; anything else is a ``TypeError``."""
     if shield is None or shield is False:
         return None
     if shield is True:
@@ -57,3 +89,103 @@ def shield_dict(shield: Any) -> dict[str, Any] | None:
     raise TypeError(
         f"`shield` must be a bool, a dict or a ShieldSettings, got {type(shield).__name__}"
     )
+
+
+def _frozen(value: Any) -> Any:
+    """A default as a dataclass field holds it: lists become tuples (hashable, immutable)."""
+    if isinstance(value, list):
+        return tuple(_frozen(v) for v in value)
+    return value
+
+
+def _thawed(value: Any) -> Any:
+    """A field as the engine's dicts hold it: tuples become lists."""
+    if isinstance(value, tuple):
+        return [_thawed(v) for v in value]
+    return value
+
+
+def settings_class(
+    name: str, class_name: str, doc: str, extra: Mapping[str, Any] | None = None
+) -> type:
+    """A frozen dataclass with one field per key of the declared settings ``name``, its
+    defaults the engine's, each field documented by its declaration; with ``to_dict``,
+    ``from_dict``, ``validate``, ``replace``, ``preset`` and the methods of ``extra``."""
+    specs = schema(name)
+    fields = [
+        (
+            s["key"],
+            s["type"],
+            dataclasses.field(
+                default=_frozen(s["default"]),
+                metadata={"doc": s["doc"], "range": s["range"]},
+            ),
+        )
+        for s in specs
+    ]
+    keys = tuple(s["key"] for s in specs)
+    lines = [doc, "", "Fields (the engine's declarations):", ""]
+    lines += [f"* ``{s['key']}`` ({s['type']}, {s['range']}): {s['doc']}" for s in specs]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The dict the engine reads (every key)."""
+        return {k: _thawed(getattr(self, k)) for k in keys}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]):
+        """Settings from a dict of the engine's keys (absent keys keep their defaults); an
+        unknown key raises :class:`UnknownSettingError`."""
+        unknown = [k for k in d if k not in keys]
+        if unknown:
+            raise UnknownSettingError(
+                f"unknown {name} setting `{unknown[0]}`; expected one of {', '.join(keys)}"
+            )
+        return cls(**{k: _frozen(v) for k, v in d.items()})
+
+    @classmethod
+    def preset(cls, preset: str):
+        """The engine's preset of that name (see ``_core.settings_presets()``)."""
+        return cls.from_dict(_core.settings_defaults(name, preset))
+
+    def validate(self):
+        """Checks the settings in the engine (the error rule of the module documentation);
+        returns them."""
+        _core.resolve_settings(name, self.to_dict())
+        return self
+
+    def replace(self, **changes: Any):
+        """A copy with some fields changed."""
+        return dataclasses.replace(self, **{k: _frozen(v) for k, v in changes.items()})
+
+    cls = dataclasses.make_dataclass(
+        class_name,
+        fields,
+        frozen=True,
+        namespace={
+            "__doc__": "\n".join(lines),
+            "__module__": __name__,
+            "to_dict": to_dict,
+            "from_dict": from_dict,
+            "preset": preset,
+            "validate": validate,
+            "replace": replace,
+            "KEYS": keys,
+            **(extra or {}),
+        },
+    )
+    return cls
+
+
+def _paper(cls):
+    """The paper's plain ECBF: spheres only, K = [1.65, 1.65], no margin, look-ahead or limits."""
+    return cls.preset("paper")
+
+
+ShieldSettings = settings_class(
+    "shield",
+    "ShieldSettings",
+    "Settings of the shield; the defaults are the engine's. ``ShieldSettings.paper()`` is the "
+    "paper's plain ECBF. Every barrier enforces ``ḧ ≥ −k1 h − k2 ḣ`` (gains ``[k1, k2]``); "
+    "angles are in radians, lengths in metres, inputs in input units (N for kT = 1).",
+    extra={"paper": classmethod(_paper)},
+)

@@ -9,9 +9,9 @@ use pyo3::types::{PyDict, PyList};
 
 use quadshield::{Autoreset, Batch, StepReport, INPUT_DIM, STATE_DIM};
 
-use crate::convert::settings_from_dict;
 use crate::errors::to_py;
-use crate::shield::{shield_info, shield_settings_from_dict};
+use crate::settings::{env_settings, params as params_of, shield_settings};
+use crate::shield::shield_info;
 
 fn autoreset_of(name: &str) -> PyResult<Autoreset> {
     match name {
@@ -61,12 +61,12 @@ impl PyBatch {
         num_threads: Option<usize>,
         shield: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let s = settings_from_dict(scenario, settings)?;
+        let s = env_settings(scenario, Some(settings.as_any()))?;
         let mut inner =
             Batch::new(s, num_envs, autoreset_of(autoreset_mode)?, num_threads).map_err(to_py)?;
         if let Some(d) = shield {
             inner
-                .set_shield(Some(shield_settings_from_dict(d)?))
+                .set_shield(Some(shield_settings(Some(d.as_any()))?))
                 .map_err(to_py)?;
         }
         let reports = vec![StepReport::default(); num_envs];
@@ -224,13 +224,13 @@ impl PyBatch {
                 self.inner.len()
             ))
         })?;
-        crate::model::params_to_dict(py, &v.params)
+        crate::settings::to_dict(py, &v.params)
     }
 
     /// Gives vehicle `index` its own parameters (a dict as for `params=`; absent keys are the
     /// paper's, motor limits follow the mass unless given). Kept across resets.
     fn set_params(&mut self, index: usize, params: &Bound<'_, PyDict>) -> PyResult<()> {
-        let p = crate::convert::params_from_dict(Some(params))?;
+        let p = params_of(Some(params.as_any()))?;
         self.inner.set_params(index, p).map_err(to_py)
     }
 

@@ -1,31 +1,39 @@
 //! `quadshield._core`: thin PyO3 bindings of the engine. They convert, release the GIL and map
-//! errors; all the math lives in the `quadshield` crate.
+//! errors; all the math and every settings rule live in the `quadshield` crate.
 
 use pyo3::prelude::*;
 
 mod batch;
-mod convert;
 mod errors;
-mod extract;
 mod model;
 mod mpc;
+mod settings;
 mod shield;
+mod value;
+
+use quadshield::{EnvSettings, MpcSettings, QuadParams, Settings, ShieldSettings};
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
     m.add_class::<batch::PyBatch>()?;
     m.add_class::<shield::PyShield>()?;
-    m.add_function(wrap_pyfunction!(shield::shield_defaults, m)?)?;
-    m.add("SHIELD_SETTING_KEYS", shield::SHIELD_SETTING_KEYS.to_vec())?;
     m.add_class::<mpc::PyMpc>()?;
-    m.add("MPC_SETTING_KEYS", mpc::MPC_SETTING_KEYS.to_vec())?;
     m.add_function(wrap_pyfunction!(model::step, m)?)?;
     m.add_function(wrap_pyfunction!(model::derivative, m)?)?;
     m.add_function(wrap_pyfunction!(model::control_affine, m)?)?;
     m.add_function(wrap_pyfunction!(model::resolve_params, m)?)?;
+    m.add_function(wrap_pyfunction!(settings::settings_schema, m)?)?;
+    m.add_function(wrap_pyfunction!(settings::settings_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(settings::settings_presets, m)?)?;
+    m.add_function(wrap_pyfunction!(settings::resolve_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(settings::shield_defaults, m)?)?;
+    m.add("UnknownSettingError", errors::unknown_setting_type(py)?)?;
     m.add("STATE_DIM", quadshield::STATE_DIM)?;
     m.add("INPUT_DIM", quadshield::INPUT_DIM)?;
-    m.add("SETTING_KEYS", convert::SETTING_KEYS.to_vec())?;
-    m.add("PARAM_KEYS", convert::PARAM_KEYS.to_vec())?;
+    m.add("SETTING_KEYS", EnvSettings::keys())?;
+    m.add("PARAM_KEYS", QuadParams::keys())?;
+    m.add("SHIELD_SETTING_KEYS", ShieldSettings::keys())?;
+    m.add("MPC_SETTING_KEYS", MpcSettings::keys())?;
     Ok(())
 }

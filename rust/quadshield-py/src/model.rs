@@ -5,9 +5,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use quadshield::{model, QuadParams, State, INPUT_DIM, STATE_DIM};
+use quadshield::{model, State, INPUT_DIM, STATE_DIM};
 
-use crate::convert::params_from_dict;
+use crate::settings::{params as params_of, to_dict};
 
 fn state_of(x: &PyReadonlyArray1<'_, f64>) -> PyResult<State> {
     let s = x.as_slice()?;
@@ -23,19 +23,6 @@ fn input_of(u: &PyReadonlyArray1<'_, f64>) -> PyResult<[f64; INPUT_DIM]> {
     })
 }
 
-pub fn params_to_dict<'py>(py: Python<'py>, p: &QuadParams) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("mass", p.mass)?;
-    d.set_item("arm_length", p.arm_length)?;
-    d.set_item("k_thrust", p.k_thrust)?;
-    d.set_item("k_moment", p.k_moment)?;
-    d.set_item("inertia", p.inertia.to_vec())?;
-    d.set_item("gravity", p.gravity)?;
-    d.set_item("motor_min", p.motor_min)?;
-    d.set_item("motor_max", p.motor_max)?;
-    Ok(d)
-}
-
 /// The parameters the engine uses for `params` (defaults filled in, limits derived).
 #[pyfunction]
 #[pyo3(signature = (params=None))]
@@ -43,7 +30,7 @@ pub fn resolve_params<'py>(
     py: Python<'py>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    params_to_dict(py, &params_from_dict(params)?)
+    to_dict(py, &params_of(params.map(|d| d.as_any()))?)
 }
 
 /// One control period: `substeps` RK4 steps of `dt / substeps` with `input` held.
@@ -57,7 +44,7 @@ pub fn step<'py>(
     substeps: i64,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let p = params_from_dict(params)?;
+    let p = params_of(params.map(|d| d.as_any()))?;
     if !(dt.is_finite() && dt > 0.0) {
         return Err(PyValueError::new_err(format!("`dt` must be > 0, got {dt}")));
     }
@@ -85,7 +72,7 @@ pub fn derivative<'py>(
     input: PyReadonlyArray1<'py, f64>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let p = params_from_dict(params)?;
+    let p = params_of(params.map(|d| d.as_any()))?;
     let y = model::derivative(&p, &state_of(&state)?, &input_of(&input)?);
     Ok(PyArray1::from_slice(py, &y))
 }
@@ -101,7 +88,7 @@ pub fn control_affine<'py>(
     state: PyReadonlyArray1<'py, f64>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<DriftAndInput<'py>> {
-    let p = params_from_dict(params)?;
+    let p = params_of(params.map(|d| d.as_any()))?;
     let (f, g) = model::control_affine(&p, &state_of(&state)?);
     let ga = PyArray2::<f64>::zeros(py, [STATE_DIM, INPUT_DIM], false);
     {

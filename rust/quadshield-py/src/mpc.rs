@@ -4,132 +4,13 @@
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyString};
+use pyo3::types::PyDict;
 
-use quadshield::{
-    Mpc, MpcMode, MpcOutput, MpcSettings, QpExport, SparseCsc, TerminalCost, INPUT_DIM, STATE_DIM,
-};
+use quadshield::{Mpc, MpcOutput, QpExport, SparseCsc, INPUT_DIM, STATE_DIM};
 
 use crate::batch::PyBatch;
 use crate::errors::to_py;
-use crate::extract::{bool_of, choice_of, f64_of, i64_of, key_of, type_err, vec_of};
-
-/// Keys understood by [`mpc_settings_from_dict`].
-pub const MPC_SETTING_KEYS: &[&str] = &[
-    "mode",
-    "horizon",
-    "q_diag",
-    "q_scale",
-    "r_diag",
-    "terminal",
-    "max_iter",
-    "tolerance",
-    "unconstrained_first",
-];
-
-/// A number (broadcast) or a sequence of exactly `N` numbers.
-fn reals<const N: usize>(key: &str, v: &Bound<'_, PyAny>) -> PyResult<[f64; N]> {
-    if !v.is_instance_of::<PyString>() && !v.is_instance_of::<PyBool>() {
-        if let Ok(x) = v.extract::<f64>() {
-            return Ok([x; N]);
-        }
-    }
-    vec_of::<N>(key, v).map_err(|e| {
-        if e.is_instance_of::<pyo3::exceptions::PyTypeError>(v.py()) {
-            type_err(key, &format!("a number or a sequence of {N} numbers"), v)
-        } else {
-            e
-        }
-    })
-}
-
-fn mode_of(v: &Bound<'_, PyAny>) -> PyResult<MpcMode> {
-    match choice_of("mode", v, &["paper", "preview"])? {
-        "paper" => Ok(MpcMode::Paper),
-        _ => Ok(MpcMode::Preview),
-    }
-}
-
-fn mode_name(m: MpcMode) -> &'static str {
-    match m {
-        MpcMode::Paper => "paper",
-        MpcMode::Preview => "preview",
-    }
-}
-
-/// MPC settings from a dict: `mode` chooses the preset (default "preview"), the other keys of
-/// [`MPC_SETTING_KEYS`] override it. A value of the wrong type is a `TypeError`, an unknown key or
-/// a value out of range a `ValueError`, naming the key.
-pub fn mpc_settings_from_dict(d: Option<&Bound<'_, PyDict>>) -> PyResult<MpcSettings> {
-    let mode = match d.map(|d| d.get_item("mode")).transpose()?.flatten() {
-        Some(v) => mode_of(&v)?,
-        None => MpcMode::Preview,
-    };
-    let mut s = MpcSettings::for_mode(mode);
-    if let Some(d) = d {
-        for (k, v) in d.iter() {
-            let key = key_of("mpc", &k)?;
-            let at_least_one = |n: i64| {
-                if n >= 1 {
-                    Ok(n)
-                } else {
-                    Err(PyValueError::new_err(format!(
-                        "`{key}` must be an integer >= 1, got {n}"
-                    )))
-                }
-            };
-            match key.as_str() {
-                "mode" => {}
-                "horizon" => s.horizon = at_least_one(i64_of(&key, &v)?)? as usize,
-                "q_diag" => s.q_diag = reals::<12>(&key, &v)?,
-                "q_scale" => s.q_scale = f64_of(&key, &v)?,
-                "r_diag" => s.r_diag = reals::<4>(&key, &v)?,
-                "terminal" => {
-                    s.terminal = if v.is_instance_of::<PyString>() {
-                        choice_of(&key, &v, &["riccati"])?;
-                        TerminalCost::Riccati
-                    } else {
-                        TerminalCost::StageMultiple(f64_of(&key, &v).map_err(|_| {
-                            type_err(&key, "'riccati' or a multiple of Q (a number)", &v)
-                        })?)
-                    }
-                }
-                "max_iter" => {
-                    let m = at_least_one(i64_of(&key, &v)?)?;
-                    s.max_iter = u32::try_from(m)
-                        .map_err(|_| PyValueError::new_err(format!("`{key}` is too large: {m}")))?;
-                }
-                "tolerance" => s.tolerance = f64_of(&key, &v)?,
-                "unconstrained_first" => s.unconstrained_first = bool_of(&key, &v)?,
-                _ => {
-                    return Err(PyValueError::new_err(format!(
-                        "unknown MPC setting `{key}`; expected one of {}",
-                        MPC_SETTING_KEYS.join(", ")
-                    )))
-                }
-            }
-        }
-    }
-    s.validate().map_err(to_py)?;
-    Ok(s)
-}
-
-fn settings_to_dict<'py>(py: Python<'py>, s: &MpcSettings) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("mode", mode_name(s.mode))?;
-    d.set_item("horizon", s.horizon)?;
-    d.set_item("q_diag", s.q_diag.to_vec())?;
-    d.set_item("q_scale", s.q_scale)?;
-    d.set_item("r_diag", s.r_diag.to_vec())?;
-    match s.terminal {
-        TerminalCost::Riccati => d.set_item("terminal", "riccati")?,
-        TerminalCost::StageMultiple(f) => d.set_item("terminal", f)?,
-    }
-    d.set_item("max_iter", s.max_iter)?;
-    d.set_item("tolerance", s.tolerance)?;
-    d.set_item("unconstrained_first", s.unconstrained_first)?;
-    Ok(d)
-}
+use crate::settings::{mpc_settings, to_dict};
 
 fn put_csc(d: &Bound<'_, PyDict>, name: &str, m: &SparseCsc) -> PyResult<()> {
     let py = d.py();
@@ -180,7 +61,7 @@ impl PyMpc {
     #[new]
     #[pyo3(signature = (settings=None, num_threads=None))]
     fn new(settings: Option<&Bound<'_, PyDict>>, num_threads: Option<usize>) -> PyResult<Self> {
-        let s = mpc_settings_from_dict(settings)?;
+        let s = mpc_settings(settings.map(|d| d.as_any()))?;
         Ok(PyMpc {
             inner: Mpc::new(s, num_threads).map_err(to_py)?,
             out: Vec::new(),
@@ -252,7 +133,7 @@ impl PyMpc {
     /// The resolved settings.
     #[getter]
     fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        settings_to_dict(py, self.inner.settings())
+        to_dict(py, self.inner.settings())
     }
 
     /// Solves attempted since creation or `reset_stats()`.

@@ -1,4 +1,5 @@
-//! Control barrier functions of the shield (DESIGN.md §3) with their exact Lie derivatives.
+//! Control barrier functions of the shield with their exact Lie derivatives (the derivation is
+//! in `docs/barriers.md`).
 //!
 //! Every barrier here has relative degree 2 with respect to the motor inputs `u`:
 //! `ḣ = L_f h(x)` does not depend on `u`, and `ḧ = L_f² h(x) + L_g L_f h(x) · u` is affine in `u`.
@@ -13,7 +14,7 @@
 //!
 //! Position barriers (spheres and half-spaces) are written on the *look-ahead point*
 //! `s = r + λ (n − e3)`, where `λ ≥ 0` is a length (m). With `λ = 0`, `s = r` and the barriers are
-//! exactly those of DESIGN.md §3 (`h = pᵀp − ρ²`, `h = νᵀr − d`): their `L_g L_f h` only sees the
+//! exactly the paper's (`h = pᵀp − ρ²`, `h = νᵀr − d`): their `L_g L_f h` only sees the
 //! collective thrust, through `pᵀ n`, and vanishes when the thrust axis is perpendicular to `p`
 //! (failure mode 1). With `λ > 0`, `s` moves with the attitude: `s̈` contains `λ Q (ω̇ × e3)`, so the
 //! roll and pitch torques enter `L_g L_f h` and the barrier keeps authority whatever the attitude.
@@ -58,7 +59,7 @@ pub enum Barrier {
         center: [f64; 3],
         /// Radius `ρ` (m), including any vehicle radius and margin.
         radius: f64,
-        /// Look-ahead length `λ` (m); 0 gives the plain sphere of DESIGN.md §3.
+        /// Look-ahead length `λ` (m); 0 gives the paper's plain sphere.
         lookahead: f64,
     },
     /// On the positive side of a plane: `h = νᵀ s − d`, `ν` a unit normal pointing to the safe side.
@@ -107,6 +108,7 @@ pub struct Kinematics {
 }
 
 impl Kinematics {
+    /// The quantities of state `x` of a vehicle with parameters `p`.
     #[inline(always)]
     pub fn new(p: &QuadParams, x: &State) -> Self {
         let rot = model::rotation(x);
@@ -170,10 +172,15 @@ impl Kinematics {
 /// The look-ahead point of a state for one `λ` (see [`Kinematics::lookahead`]).
 #[derive(Debug, Clone, Copy)]
 pub struct LookaheadPoint {
+    /// The look-ahead length `λ` (m).
     pub lambda: f64,
+    /// The point `s = r + λ (n − e3)` in N.
     pub s: Vector3<f64>,
+    /// `ṡ` in N.
     pub s_dot: Vector3<f64>,
+    /// The drift of `s̈` (its part without the input) in N.
     pub s_ddot_drift: Vector3<f64>,
+    /// `‖ṡ‖²`.
     pub s_dot_sq: f64,
 }
 

@@ -12,6 +12,7 @@ use crate::observation::{self, ObsContext};
 use crate::params::QuadParams;
 use crate::rng::Rng;
 use crate::scenario::{Obstacles, Sphere};
+use crate::schema::Settings;
 use crate::settings::{Autoreset, EnvSettings};
 use crate::shield::{Shield, ShieldReport, ShieldSettings, World};
 
@@ -35,8 +36,11 @@ pub struct Vehicle {
 /// What happened to one vehicle in one step (the bindings turn these into `info` columns).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepReport {
+    /// The step's reward (see [`crate::settings::RewardSettings`]).
     pub reward: f64,
+    /// The episode ended (collision with `terminate_on_collision`, ground, arena, divergence).
     pub terminated: bool,
+    /// The episode reached `max_steps`.
     pub truncated: bool,
     /// Safety cost of the step (Safety-Gymnasium style): 1 when inside an obstacle or below the
     /// ground after the step, else 0.
@@ -115,6 +119,7 @@ impl Batch {
         })
     }
 
+    /// The number of vehicles.
     pub fn len(&self) -> usize {
         self.vehicles.len()
     }
@@ -129,18 +134,23 @@ impl Batch {
     pub fn shield(&self) -> Option<&ShieldSettings> {
         self.shield.as_ref().map(Shield::settings)
     }
+    /// No vehicles (never: a batch holds at least one).
     pub fn is_empty(&self) -> bool {
         self.vehicles.is_empty()
     }
+    /// The settings.
     pub fn settings(&self) -> &EnvSettings {
         &self.settings
     }
+    /// What the batch does with ended episodes.
     pub fn autoreset(&self) -> Autoreset {
         self.autoreset
     }
+    /// The length of one observation.
     pub fn obs_dim(&self) -> usize {
         self.settings.obs_dim()
     }
+    /// The vehicles.
     pub fn vehicles(&self) -> &[Vehicle] {
         &self.vehicles
     }
@@ -339,9 +349,14 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
             v.obstacles.clear();
             v.obstacles.extend_from_slice(spheres);
         }
-        Obstacles::Random(field) => {
+        Obstacles::Random => {
             let start = [v.state[0], v.state[1], v.state[2]];
-            field.sample(&mut v.rng, &settings.reference, &start, &mut v.obstacles);
+            settings.obstacle_field.sample(
+                &mut v.rng,
+                &settings.reference,
+                &start,
+                &mut v.obstacles,
+            );
         }
     }
     v.steps = 0;

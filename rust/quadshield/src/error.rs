@@ -1,4 +1,5 @@
-//! Typed errors of the engine. Bindings map each variant once to a Python exception.
+//! Typed errors of the engine. Bindings map each variant once to a Python exception
+//! (the rule is in [`crate::schema`]: unknown key, wrong type, value out of range).
 
 use thiserror::Error;
 
@@ -8,23 +9,53 @@ use thiserror::Error;
 pub enum Error {
     /// A setting or argument is out of its domain. `name` is the argument as the user spells it.
     #[error("invalid value for `{name}`: {reason}")]
-    InvalidArgument { name: String, reason: String },
+    InvalidArgument {
+        /// The argument or key as the user typed it, with its path.
+        name: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// An array has the wrong length or shape.
     #[error("`{name}` has the wrong shape: expected {expected}, got {got}")]
     Shape {
+        /// The argument.
         name: String,
+        /// The shape it must have.
         expected: String,
+        /// What it had.
         got: String,
+    },
+    /// A value of the wrong type (a string where a number belongs, say).
+    #[error("`{name}` must be {expected}, got {got}")]
+    Type {
+        /// The key as the user typed it, with its path.
+        name: String,
+        /// What it must be, in words.
+        expected: String,
+        /// The type it had.
+        got: String,
+    },
+    /// A key the settings do not have.
+    #[error("unknown {noun} `{name}`; expected one of {expected}")]
+    UnknownKey {
+        /// What the settings call a key ("setting", "MPC setting", "field").
+        noun: String,
+        /// The key as the user typed it, with its path.
+        name: String,
+        /// The keys there are, comma-separated.
+        expected: String,
     },
 }
 
 impl Error {
+    /// An [`Error::InvalidArgument`].
     pub fn invalid(name: impl Into<String>, reason: impl Into<String>) -> Self {
         Error::InvalidArgument {
             name: name.into(),
             reason: reason.into(),
         }
     }
+    /// An [`Error::Shape`].
     pub fn shape(
         name: impl Into<String>,
         expected: impl Into<String>,
@@ -38,40 +69,5 @@ impl Error {
     }
 }
 
+/// The engine's result type.
 pub type Result<T> = std::result::Result<T, Error>;
-
-/// Fails unless `value` is finite and strictly positive.
-pub(crate) fn positive(name: &str, value: f64) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            name,
-            format!("expected a finite number > 0, got {value}"),
-        ))
-    }
-}
-
-/// Fails unless `value` is finite and non-negative.
-pub(crate) fn non_negative(name: &str, value: f64) -> Result<()> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            name,
-            format!("expected a finite number >= 0, got {value}"),
-        ))
-    }
-}
-
-/// Fails unless `value` is finite.
-pub(crate) fn finite(name: &str, value: f64) -> Result<()> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            name,
-            format!("expected a finite number, got {value}"),
-        ))
-    }
-}

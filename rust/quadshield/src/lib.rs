@@ -1,29 +1,47 @@
-//! quadshield engine: batched quadrotor simulation (DESIGN.md §1–2, §5). No Python in this crate.
+//! quadshield engine: batched quadrotor simulation, a linear MPC baseline and an exponential-CBF
+//! safety shield. No Python in this crate; the bindings (`quadshield-py`) only convert.
 //!
-//! - [`model`]: the 13-state rigid-body model, its control-affine split and RK4.
-//! - [`scenario`]: the reference circle, spheres and random obstacle fields.
-//! - [`settings`]: the validated settings of a batch.
-//! - [`observation`]: the documented observation layout.
-//! - [`batch`]: N vehicles stepped in parallel with rayon.
-//! - [`barrier`], [`dense_qp`], [`shield`]: the ECBF safety shield.
+//! One concept per module:
+//! - [`model`]: the 13-state rigid-body model, its control-affine split and RK4;
+//! - [`QuadParams`] (`params`): the vehicle; [`EnvSettings`] (`settings`): a batch's episodes;
+//! - `scenario`: the reference circle, spheres and random obstacle fields;
+//! - [`observation`]: the documented observation layout;
+//! - [`Batch`] (`batch`): N vehicles stepped in parallel with rayon;
+//! - [`barrier`]: the barrier functions and their exact Lie derivatives;
+//! - [`qp`]: the shield's small QPs, the dense solver and the Clarabel glue;
+//! - [`shield`]: the safety filter;
+//! - `controllers`: the motor mixer and the acceleration tracker the shield's backup flies;
+//! - [`mpc`]: the MPC baseline;
+//! - [`schema`]: how every settings struct is declared once (keys, types, defaults, ranges, docs);
+//! - `simd`: the one AVX2 dispatch; `threads`: the worker pools; `rng`: per-vehicle streams.
+//!
+//! Frames and units: positions in the world frame N (m, z up), velocities and rates in the body
+//! frame B, quaternions scalar first (body → world), motor inputs in input units (N for kT = 1).
+
+#![warn(missing_docs)]
 
 pub mod barrier;
-pub mod batch;
-pub mod dense_qp;
-pub mod error;
+mod batch;
+mod controllers;
+mod error;
 pub mod model;
 pub mod mpc;
 pub mod observation;
-pub mod params;
-pub mod rng;
-pub mod scenario;
-pub mod settings;
+mod params;
+pub mod qp;
+mod rng;
+mod scenario;
+pub mod schema;
+mod settings;
 pub mod shield;
+mod simd;
+#[cfg(feature = "testing")]
+pub mod testing;
 mod threads;
 
 pub use barrier::{Barrier, BarrierEval, Kinematics};
-pub use batch::{Batch, StepReport, Vehicle};
-pub use dense_qp::{DenseQp, QpResult, QpStatus};
+pub use batch::{Batch, StepReport, Vehicle, MAX_ENVS};
+pub use controllers::{mix, track_acceleration};
 pub use error::{Error, Result};
 pub use model::{Input, State, INPUT_DIM, STATE_DIM};
 pub use mpc::{
@@ -31,9 +49,10 @@ pub use mpc::{
     TerminalCost,
 };
 pub use params::QuadParams;
-pub use scenario::{CircleReference, ObstacleField, Obstacles, Sphere};
+pub use rng::Rng;
+pub use scenario::{CircleReference, ObstacleField, Obstacles, Sphere, MAX_OBSTACLES};
+pub use schema::{FieldSpec, Settings, Value};
 pub use settings::{Autoreset, EnvSettings, RewardSettings};
 pub use shield::{
-    InfeasibleMode, Shield, ShieldQp, ShieldReport, ShieldSettings, ShieldSolver, ShieldStatus,
-    World,
+    InfeasibleMode, Shield, ShieldReport, ShieldSettings, ShieldSolver, ShieldStatus, World,
 };

@@ -1,5 +1,5 @@
-//! Rigid-body quadrotor dynamics of DESIGN.md §1: the vector field, its control-affine split and
-//! the RK4 integrator used for one control period.
+//! Rigid-body quadrotor dynamics: the vector field, its control-affine split and the RK4
+//! integrator used for one control period (the equations are in `docs/model.md`).
 //!
 //! State layout `x ∈ R^13` (see [`State`]):
 //! `[r (0..3, world N), q (3..7, unit quaternion scalar first, body→world), v (7..10, body B),
@@ -8,6 +8,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::params::QuadParams;
+use crate::simd::multiversion;
 
 /// Dimension of the state.
 pub const STATE_DIM: usize = 13;
@@ -21,9 +22,13 @@ pub type Input = [f64; INPUT_DIM];
 
 /// Indices of the state blocks.
 pub mod idx {
+    /// Position `r` in N (3).
     pub const POS: usize = 0;
+    /// Quaternion `q`, scalar first (4).
     pub const QUAT: usize = 3;
+    /// Velocity `v` in B (3).
     pub const VEL: usize = 7;
+    /// Body rates `ω` in B (3).
     pub const RATE: usize = 10;
 }
 
@@ -35,14 +40,17 @@ pub fn state_at_rest(pos_world: [f64; 3]) -> State {
     x
 }
 
+/// Position `r` in N.
 #[inline]
 pub fn position(x: &State) -> Vector3<f64> {
     Vector3::new(x[0], x[1], x[2])
 }
+/// Velocity `v` in B.
 #[inline]
 pub fn vel_body(x: &State) -> Vector3<f64> {
     Vector3::new(x[7], x[8], x[9])
 }
+/// Body rates `ω` in B.
 #[inline]
 pub fn rate_body(x: &State) -> Vector3<f64> {
     Vector3::new(x[10], x[11], x[12])
@@ -167,39 +175,18 @@ pub fn step(p: &QuadParams, x: &State, u: &Input, dt: f64, substeps: usize) -> S
     step_lanes_portable([p], [x], &[*u], dt, substeps)[0]
 }
 
-/// Advances `L` vehicles at once, laid out across lanes so that the compiler vectorises it
-/// (structure of arrays). [`step`] is the same code on one lane, so every lane's result is
-/// bit-identical to `step` on that vehicle alone: each lane performs the same IEEE operations in
-/// the same order
-/// (no fused multiply-add is ever formed: Rust does not contract floating-point expressions).
-/// On x86-64 processors with AVX2 the wider registers are used, detected at run time.
-pub fn step_lanes<const L: usize>(
-    params: [&QuadParams; L],
-    xs: [&State; L],
-    us: &[Input; L],
-    dt: f64,
-    substeps: usize,
-) -> [State; L] {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor supports AVX2, checked just above.
-            return unsafe { step_lanes_avx2(params, xs, us, dt, substeps) };
-        }
-    }
-    step_lanes_portable(params, xs, us, dt, substeps)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn step_lanes_avx2<const L: usize>(
-    params: [&QuadParams; L],
-    xs: [&State; L],
-    us: &[Input; L],
-    dt: f64,
-    substeps: usize,
-) -> [State; L] {
-    step_lanes_portable(params, xs, us, dt, substeps)
+multiversion! {
+    /// Advances `L` vehicles at once, laid out across lanes so that the compiler vectorises it
+    /// (structure of arrays). [`step`] is the same code on one lane, so every lane's result is
+    /// bit-identical to `step` on that vehicle alone: each lane performs the same IEEE operations
+    /// in the same order (see [`crate::simd`]; the AVX2 build is picked at run time).
+    pub fn step_lanes / step_lanes_avx2 [const L: usize] (
+        params: [&QuadParams; L],
+        xs: [&State; L],
+        us: &[Input; L],
+        dt: f64,
+        substeps: usize,
+    ) -> [State; L] => step_lanes_portable
 }
 
 #[inline(always)]

@@ -17,6 +17,9 @@
 use crate::model::{position, rate_body, rotation, vel_body, State};
 use crate::scenario::Sphere;
 
+/// Largest number of obstacles an observation may list.
+pub const MAX_OBSERVED_OBSTACLES: usize = 16;
+
 /// Entries before the obstacle block.
 pub const BASE_DIM: usize = 22;
 /// Entries per listed obstacle.
@@ -24,6 +27,7 @@ pub const OBSTACLE_DIM: usize = 4;
 /// Surface distance written for an absent obstacle (m).
 pub const FAR_DISTANCE: f32 = 10.0;
 
+/// Length of an observation that lists `observed_obstacles` obstacles.
 pub fn obs_dim(observed_obstacles: usize) -> usize {
     BASE_DIM + OBSTACLE_DIM * observed_obstacles
 }
@@ -63,9 +67,8 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) -> f64 {
     let k_max = (out.len() - BASE_DIM) / OBSTACLE_DIM;
     let p = [r[0], r[1], r[2]];
     // Partial selection of the K nearest (K and the obstacle count are small).
-    let mut chosen: [usize; crate::settings::MAX_OBSERVED_OBSTACLES] =
-        [usize::MAX; crate::settings::MAX_OBSERVED_OBSTACLES];
-    let mut dists = [f64::INFINITY; crate::settings::MAX_OBSERVED_OBSTACLES];
+    let mut chosen: [usize; MAX_OBSERVED_OBSTACLES] = [usize::MAX; MAX_OBSERVED_OBSTACLES];
+    let mut dists = [f64::INFINITY; MAX_OBSERVED_OBSTACLES];
     let mut nearest = f64::INFINITY;
     for (j, s) in ctx.obstacles.iter().enumerate() {
         let d = s.signed_distance(&p) - ctx.vehicle_radius;

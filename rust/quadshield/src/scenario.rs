@@ -1,9 +1,12 @@
-//! What the vehicles fly: the reference trajectory and the obstacles (DESIGN.md §2).
+//! What the vehicles fly: the reference trajectory and the obstacles.
 
-use crate::error::{finite, non_negative, positive, Error, Result};
+use crate::error::{Error, Result};
 use crate::rng::Rng;
+use crate::schema::{settings, type_error, Range, Setting, SettingsCheck, Value};
 
 /// A spherical obstacle in the world frame N.
+///
+/// As a setting it is written `{"center": (x, y, z), "radius": r}` or `((x, y, z), r)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sphere {
     /// Centre in N (m).
@@ -13,11 +16,12 @@ pub struct Sphere {
 }
 
 impl Sphere {
+    /// Checks the centre (finite) and the radius (> 0); errors name `name.center[i]` or
+    /// `name.radius`.
     pub fn validate(&self, name: &str) -> Result<()> {
-        for (i, c) in self.center.iter().enumerate() {
-            finite(&format!("{name}.center[{i}]"), *c)?;
-        }
-        positive(&format!("{name}.radius"), self.radius)
+        self.center
+            .check(&format!("{name}.center"), &Range::Finite)?;
+        Range::Positive.check_f64(&format!("{name}.radius"), self.radius)
     }
 
     /// Signed distance from `p` to the surface (negative inside).
@@ -32,45 +36,88 @@ impl Sphere {
     }
 }
 
-/// Horizontal circle flown at constant speed, counter-clockwise seen from above:
-/// `r_ref(t) = c + R [cos φ(t), sin φ(t), 0] + [0, 0, z]`, `φ(t) = φ0 + 2π t / T`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CircleReference {
-    /// Centre (x, y) in N (m).
-    pub center: [f64; 2],
-    /// Radius R (m).
-    pub radius: f64,
-    /// Altitude z (m).
-    pub altitude: f64,
-    /// Period T of one revolution (s).
-    pub period: f64,
-    /// Phase φ0 at t = 0 (rad).
-    pub phase: f64,
-}
-
-impl Default for CircleReference {
-    /// The paper's circle: radius 1 m about the origin at z = 2 m, one revolution in 50 s.
-    fn default() -> Self {
-        CircleReference {
-            center: [0.0, 0.0],
-            radius: 1.0,
-            altitude: 2.0,
-            period: 50.0,
-            phase: 0.0,
+impl Setting for Sphere {
+    fn py_type() -> String {
+        "_Sphere".into()
+    }
+    fn to_value(&self) -> Value {
+        Value::Map(vec![
+            ("center".into(), self.center.to_value()),
+            ("radius".into(), Value::Float(self.radius)),
+        ])
+    }
+    fn read(&mut self, key: &str, v: &Value) -> Result<()> {
+        match v {
+            Value::Map(items) => {
+                let (mut center, mut radius) = (None, None);
+                for (k, val) in items {
+                    match k.as_str() {
+                        "center" => {
+                            let mut c = [0.0; 3];
+                            c.read(&format!("{key}.center"), val)?;
+                            center = Some(c);
+                        }
+                        "radius" => {
+                            let mut r = 0.0;
+                            r.read(&format!("{key}.radius"), val)?;
+                            radius = Some(r);
+                        }
+                        other => {
+                            return Err(Error::UnknownKey {
+                                noun: "field".into(),
+                                name: format!("{key}.{other}"),
+                                expected: "center, radius".into(),
+                            })
+                        }
+                    }
+                }
+                match (center, radius) {
+                    (Some(center), Some(radius)) => {
+                        *self = Sphere { center, radius };
+                        Ok(())
+                    }
+                    _ => Err(Error::invalid(key, "needs both `center` and `radius`")),
+                }
+            }
+            Value::List(items) if items.len() == 2 => {
+                self.center.read(&format!("{key}.center"), &items[0])?;
+                self.radius.read(&format!("{key}.radius"), &items[1])
+            }
+            _ => Err(type_error(
+                key,
+                "a sphere: {'center': (x, y, z), 'radius': r} or ((x, y, z), r)",
+                v,
+            )),
         }
     }
+    fn check(&self, key: &str, _range: &Range) -> Result<()> {
+        self.validate(key)
+    }
 }
 
-impl CircleReference {
-    pub fn validate(&self) -> Result<()> {
-        finite("reference.center[0]", self.center[0])?;
-        finite("reference.center[1]", self.center[1])?;
-        non_negative("reference.radius", self.radius)?;
-        finite("reference.altitude", self.altitude)?;
-        positive("reference.period", self.period)?;
-        finite("reference.phase", self.phase)
+settings! {
+    /// Horizontal circle flown at constant speed, counter-clockwise seen from above:
+    /// `r_ref(t) = c + R [cos φ(t), sin φ(t), 0] + [0, 0, z]`, `φ(t) = φ0 + 2π t / T`.
+    /// The default is the paper's circle: radius 1 m about the origin at z = 2 m, one revolution
+    /// in 50 s.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct CircleReference: "reference", "field" {
+        /// Centre (x, y) in N (m).
+        center: [f64; 2] = [0.0, 0.0], range = Range::Finite;
+        /// Radius R (m).
+        radius: f64 = 1.0, range = Range::NonNegative;
+        /// Altitude z (m).
+        altitude: f64 = 2.0, range = Range::Finite;
+        /// Period T of one revolution (s).
+        period: f64 = 50.0, range = Range::Positive;
+        /// Phase φ0 at t = 0 (rad).
+        phase: f64 = 0.0, range = Range::Finite;
     }
+}
 
+impl SettingsCheck for CircleReference {}
+
+impl CircleReference {
     fn angle(&self, t: f64) -> f64 {
         self.phase + std::f64::consts::TAU * t / self.period
     }
@@ -110,79 +157,73 @@ impl CircleReference {
     }
 }
 
-/// How random obstacle fields are drawn, per vehicle and per episode, from the vehicle's stream.
-///
-/// Each sphere's centre lies on the reference circle at a uniformly random phase in
-/// `[phase_min, phase_max]` turns, moved radially and vertically by up to `jitter` (m); its radius is
-/// uniform in `[radius_min, radius_max]`. A sphere whose surface comes closer than `start_clearance`
-/// to the start position or to the reference's starting point is drawn again.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ObstacleField {
-    pub count_min: usize,
-    pub count_max: usize,
-    pub radius_min: f64,
-    pub radius_max: f64,
-    pub jitter: f64,
-    pub phase_min: f64,
-    pub phase_max: f64,
-    pub start_clearance: f64,
-}
-
-impl Default for ObstacleField {
-    fn default() -> Self {
-        ObstacleField {
-            count_min: 1,
-            count_max: 4,
-            radius_min: 0.2,
-            radius_max: 0.45,
-            jitter: 0.2,
-            phase_min: 0.12,
-            phase_max: 0.95,
-            start_clearance: 0.3,
-        }
-    }
-}
-
 /// Largest number of spheres one vehicle may have.
 pub const MAX_OBSTACLES: usize = 64;
 
-impl ObstacleField {
-    pub fn validate(&self) -> Result<()> {
-        if self.count_max > MAX_OBSTACLES {
-            return Err(Error::invalid(
-                "obstacle_field.count_max",
-                format!("at most {MAX_OBSTACLES}, got {}", self.count_max),
-            ));
-        }
-        if self.count_min > self.count_max {
-            return Err(Error::invalid(
-                "obstacle_field.count_min",
-                format!(
-                    "must be <= count_max ({} > {})",
-                    self.count_min, self.count_max
-                ),
-            ));
-        }
-        positive("obstacle_field.radius_min", self.radius_min)?;
-        positive("obstacle_field.radius_max", self.radius_max)?;
-        if self.radius_min > self.radius_max {
-            return Err(Error::invalid(
-                "obstacle_field.radius_min",
-                "must be <= radius_max",
-            ));
-        }
-        non_negative("obstacle_field.jitter", self.jitter)?;
-        finite("obstacle_field.phase_min", self.phase_min)?;
-        finite("obstacle_field.phase_max", self.phase_max)?;
-        if self.phase_min > self.phase_max {
-            return Err(Error::invalid(
-                "obstacle_field.phase_min",
-                "must be <= phase_max",
-            ));
-        }
-        non_negative("obstacle_field.start_clearance", self.start_clearance)
+settings! {
+    /// How random obstacle fields are drawn, per vehicle and per episode, from the vehicle's
+    /// stream.
+    ///
+    /// Each sphere's centre lies on the reference circle at a uniformly random phase in
+    /// `[phase_min, phase_max]` turns, moved radially and vertically by up to `jitter` (m); its
+    /// radius is uniform in `[radius_min, radius_max]`. A sphere whose surface comes closer than
+    /// `start_clearance` to the start position or to the reference's starting point is drawn
+    /// again (at most 100 times, then dropped).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct ObstacleField: "obstacle_field", "field" {
+        /// Fewest spheres per field.
+        count_min: usize = 1;
+        /// Most spheres per field.
+        count_max: usize = 4, range = Range::Count { lo: 0, hi: MAX_OBSTACLES };
+        /// Smallest sphere radius (m).
+        radius_min: f64 = 0.2, range = Range::Positive;
+        /// Largest sphere radius (m).
+        radius_max: f64 = 0.45, range = Range::Positive;
+        /// Largest radial and vertical offset of a centre from the circle (m).
+        jitter: f64 = 0.2, range = Range::NonNegative;
+        /// Earliest phase of a centre along the circle (turns).
+        phase_min: f64 = 0.12, range = Range::Finite;
+        /// Latest phase of a centre along the circle (turns).
+        phase_max: f64 = 0.95, range = Range::Finite;
+        /// Smallest distance (m) from a surface to the start and to the reference's first point.
+        start_clearance: f64 = 0.3, range = Range::NonNegative;
     }
+}
 
+impl SettingsCheck for ObstacleField {
+    fn check_fields(&self, prefix: &str) -> Result<()> {
+        let ordered = |lo: &str, hi: &str, ok: bool, detail: String| {
+            if ok {
+                Ok(())
+            } else {
+                Err(Error::invalid(
+                    format!("{prefix}{lo}"),
+                    format!("must be <= {hi}{detail}"),
+                ))
+            }
+        };
+        ordered(
+            "count_min",
+            "count_max",
+            self.count_min <= self.count_max,
+            format!(" ({} > {})", self.count_min, self.count_max),
+        )?;
+        ordered(
+            "radius_min",
+            "radius_max",
+            self.radius_min <= self.radius_max,
+            String::new(),
+        )?;
+        ordered(
+            "phase_min",
+            "phase_max",
+            self.phase_min <= self.phase_max,
+            String::new(),
+        )
+    }
+}
+
+impl ObstacleField {
     /// Draws one field into `out` (cleared first).
     pub fn sample(
         &self,
@@ -223,12 +264,15 @@ impl ObstacleField {
 }
 
 /// Where a vehicle's obstacles come from at each reset.
+///
+/// As a setting: a list of spheres (`[]` for none) or the string `"random"`.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Obstacles {
     /// The same spheres for every vehicle and episode (possibly none).
     Fixed(Vec<Sphere>),
-    /// A fresh random field per vehicle and episode.
-    Random(ObstacleField),
+    /// A fresh random field per vehicle and episode, drawn as the settings' `obstacle_field`
+    /// says.
+    Random,
 }
 
 impl Obstacles {
@@ -239,23 +283,59 @@ impl Obstacles {
             radius: 0.5,
         }])
     }
+}
 
-    pub fn validate(&self) -> Result<()> {
+impl Setting for Obstacles {
+    fn py_type() -> String {
+        "Literal['random'] | Sequence[_Sphere]".into()
+    }
+    fn to_value(&self) -> Value {
         match self {
             Obstacles::Fixed(spheres) => {
-                if spheres.len() > MAX_OBSTACLES {
-                    return Err(Error::invalid(
-                        "obstacles",
-                        format!("at most {MAX_OBSTACLES} spheres, got {}", spheres.len()),
-                    ));
-                }
-                for (i, s) in spheres.iter().enumerate() {
-                    s.validate(&format!("obstacles[{i}]"))?;
-                }
-                Ok(())
+                Value::List(spheres.iter().map(Sphere::to_value).collect())
             }
-            Obstacles::Random(field) => field.validate(),
+            Obstacles::Random => Value::Str("random".into()),
         }
+    }
+    fn read(&mut self, key: &str, v: &Value) -> Result<()> {
+        *self = match v {
+            Value::Str(s) if s == "random" => Obstacles::Random,
+            Value::Str(s) => {
+                return Err(Error::invalid(
+                    key,
+                    format!("must be a list of spheres or 'random', got '{s}'"),
+                ))
+            }
+            Value::List(items) => {
+                let mut spheres = vec![
+                    Sphere {
+                        center: [0.0; 3],
+                        radius: 0.0
+                    };
+                    items.len()
+                ];
+                for (i, (s, item)) in spheres.iter_mut().zip(items).enumerate() {
+                    s.read(&format!("{key}[{i}]"), item)?;
+                }
+                Obstacles::Fixed(spheres)
+            }
+            _ => return Err(type_error(key, "a list of spheres or 'random'", v)),
+        };
+        Ok(())
+    }
+    fn check(&self, key: &str, _range: &Range) -> Result<()> {
+        if let Obstacles::Fixed(spheres) = self {
+            if spheres.len() > MAX_OBSTACLES {
+                return Err(Error::invalid(
+                    key,
+                    format!("at most {MAX_OBSTACLES} spheres, got {}", spheres.len()),
+                ));
+            }
+            for (i, s) in spheres.iter().enumerate() {
+                s.validate(&format!("{key}[{i}]"))?;
+            }
+        }
+        Ok(())
     }
 }
 

@@ -1,174 +1,129 @@
-//! Settings of an environment batch: plain structs with documented defaults and `validate()`.
+//! Settings of an environment batch: what defines its episodes. `Default` is the paper scenario.
 
-use crate::error::{finite, non_negative, positive, Error, Result};
+use crate::error::{Error, Result};
+use crate::observation::{self, MAX_OBSERVED_OBSTACLES};
 use crate::params::QuadParams;
 use crate::scenario::{CircleReference, ObstacleField, Obstacles};
+use crate::schema::{settings, Range, Settings, SettingsCheck, Value};
 
-/// Reward of one control step:
-/// `exp(−‖r − r_ref‖ / tracking_scale) − effort_weight · ‖a‖² / 4
-///  − intervention_weight · ‖u − u_nom‖ / (u_max − u_min)` (the shield's correction, 0 without a
-/// shield), minus `crash_penalty` on the
-/// step that ends an episode by collision, ground contact, leaving the arena or divergence.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RewardSettings {
-    /// Length scale (m) of the tracking term.
-    pub tracking_scale: f64,
-    /// Weight of the squared normalised action (a ∈ [−1, 1]^4).
-    pub effort_weight: f64,
-    /// Subtracted once when an episode terminates unsafely.
-    pub crash_penalty: f64,
-    /// Weight of the shield's correction, normalised by the motor range: lets a policy trained
-    /// behind the shield feel the interventions it causes. 0 by default.
-    pub intervention_weight: f64,
-}
-
-impl Default for RewardSettings {
-    fn default() -> Self {
-        RewardSettings {
-            tracking_scale: 0.5,
-            effort_weight: 0.01,
-            crash_penalty: 10.0,
-            intervention_weight: 0.0,
-        }
+settings! {
+    /// Reward of one control step:
+    /// `exp(−‖r − r_ref‖ / tracking_scale) − effort_weight · ‖a‖² / 4
+    ///  − intervention_weight · ‖u − u_nom‖ / (u_max − u_min)` (the shield's correction, 0 without
+    /// a shield), minus `crash_penalty` on the step that ends an episode by collision, ground
+    /// contact, leaving the arena or divergence.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct RewardSettings: "reward", "setting" {
+        /// Length scale (m) of the tracking term exp(−‖r − r_ref‖ / tracking_scale).
+        tracking_scale: f64 = 0.5, range = Range::Positive;
+        /// Weight of the squared normalised action ‖a‖²/4 (a ∈ [−1, 1]⁴).
+        effort_weight: f64 = 0.01, range = Range::NonNegative;
+        /// Subtracted once when an episode terminates unsafely.
+        crash_penalty: f64 = 10.0, range = Range::NonNegative;
+        /// Weight of the shield's correction ‖u − u_nom‖ / (u_max − u_min) (0: not charged).
+        intervention_weight: f64 = 0.0, range = Range::NonNegative;
     }
 }
 
-/// Everything that defines the episodes of a batch. `Default` is the paper scenario.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EnvSettings {
-    /// Control period h (s): inputs are held over it (zero-order hold). Paper: 0.05.
-    pub dt: f64,
-    /// RK4 sub-steps per control period. Paper: 1.
-    pub substeps: usize,
-    /// Episode length in control steps, then truncation. Paper: 1000 (50 s).
-    pub max_steps: usize,
-    /// Nominal vehicle.
-    pub params: QuadParams,
-    /// Domain randomisation: at each reset, mass and each inertia entry are scaled by an independent
-    /// factor uniform in `[1 − d, 1 + d]` drawn from the vehicle's stream. 0 disables it.
-    pub domain_randomization: f64,
-    /// The reference trajectory.
-    pub reference: CircleReference,
-    /// Start position in N (m), level and at rest. Paper: (1, 0, 0).
-    pub start_position: [f64; 3],
-    /// Standard deviation (m) of a Gaussian offset added to each start coordinate (z kept ≥ ground).
-    pub start_noise: f64,
-    /// The obstacles.
-    pub obstacles: Obstacles,
-    /// How many nearest obstacles the observation lists.
-    pub observed_obstacles: usize,
-    /// End the episode when the vehicle enters an obstacle.
-    pub terminate_on_collision: bool,
-    /// Height of the ground plane (m); below it the episode ends.
-    pub ground_height: f64,
-    /// The arena: |x|, |y| ≤ arena_half_width and z ≤ ceiling, else the episode ends.
-    pub arena_half_width: f64,
-    pub ceiling: f64,
-    /// Radius of the vehicle (m), added to every obstacle for collision checks. Paper: 0 (a point).
-    pub vehicle_radius: f64,
-    /// Body rate (rad/s) beyond which the vehicle counts as diverged (RK4 no longer resolves it).
-    pub max_body_rate: f64,
-    pub reward: RewardSettings,
-}
+impl SettingsCheck for RewardSettings {}
 
-impl Default for EnvSettings {
-    fn default() -> Self {
-        EnvSettings {
-            dt: 0.05,
-            substeps: 1,
-            max_steps: 1000,
-            params: QuadParams::default(),
-            domain_randomization: 0.0,
-            reference: CircleReference::default(),
-            start_position: [1.0, 0.0, 0.0],
-            start_noise: 0.0,
-            obstacles: Obstacles::paper(),
-            observed_obstacles: 2,
-            terminate_on_collision: true,
-            ground_height: 0.0,
-            arena_half_width: 5.0,
-            ceiling: 6.0,
-            vehicle_radius: 0.0,
-            max_body_rate: 50.0,
-            reward: RewardSettings::default(),
-        }
+settings! {
+    /// Everything that defines the episodes of a batch. `Default` is the paper scenario
+    /// (`quadshield/CircleTrack-v0`); [`EnvSettings::obstacle_field`] the random fields.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct EnvSettings: "env", "setting" {
+        /// Control period h (s): inputs are held over it (zero-order hold).
+        dt: f64 = 0.05, range = Range::Positive;
+        /// RK4 sub-steps per control period.
+        substeps: usize = 1, range = Range::Count { lo: 1, hi: 1000 };
+        /// Episode length in control steps, then truncation (1000 = 50 s).
+        max_steps: usize = 1000, range = Range::at_least(1);
+        /// Mass and each inertia entry scaled by U[1 − d, 1 + d] per vehicle and episode.
+        domain_randomization: f64 = 0.0, range = Range::closed_open(0.0, 1.0);
+        /// The reference circle.
+        reference: CircleReference = CircleReference::default();
+        /// Start position in N (m), level and at rest.
+        start_position: [f64; 3] = [1.0, 0.0, 0.0], range = Range::Finite;
+        /// Standard deviation (m) of a Gaussian offset of each start coordinate (z kept ≥ ground).
+        start_noise: f64 = 0.0, range = Range::NonNegative;
+        /// The spheres to avoid: a list (`[]` for none) or `"random"` (drawn per episode).
+        obstacles: Obstacles = Obstacles::paper();
+        /// How random fields are drawn; giving it makes the obstacles random.
+        obstacle_field: ObstacleField = ObstacleField::default();
+        /// How many nearest obstacles the observation lists.
+        observed_obstacles: usize = 2, range = Range::Count { lo: 0, hi: MAX_OBSERVED_OBSTACLES };
+        /// End the episode when the vehicle enters an obstacle (False: fly on, as in Fig. 1).
+        terminate_on_collision: bool = true;
+        /// Height of the ground plane (m); below it the episode ends.
+        ground_height: f64 = 0.0, range = Range::Finite;
+        /// Half width of the arena (m): |x|, |y| beyond it end the episode.
+        arena_half_width: f64 = 5.0, range = Range::Positive;
+        /// Height of the arena's ceiling (m): above it the episode ends.
+        ceiling: f64 = 6.0, range = Range::Finite;
+        /// Radius of the vehicle (m), added to every obstacle (the paper's vehicle is a point).
+        vehicle_radius: f64 = 0.0, range = Range::NonNegative;
+        /// Body rate (rad/s) beyond which the vehicle counts as diverged.
+        max_body_rate: f64 = 50.0, range = Range::Positive;
+    }
+    flatten {
+        /// The nominal vehicle (its keys at this level).
+        params: QuadParams = QuadParams::default();
+        /// The reward's weights (their keys at this level).
+        reward: RewardSettings = RewardSettings::default();
     }
 }
 
-/// Largest number of obstacles an observation may list.
-pub const MAX_OBSERVED_OBSTACLES: usize = 16;
+impl SettingsCheck for EnvSettings {
+    fn check_fields(&self, prefix: &str) -> Result<()> {
+        if self.ceiling <= self.ground_height {
+            return Err(Error::invalid(
+                format!("{prefix}ceiling"),
+                "must be above ground_height",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Giving `obstacle_field` makes the obstacles random; the motor limits follow the mass unless
+    /// given ([`QuadParams`]).
+    fn finish_fields(&mut self, prefix: &str, given: &[&str]) -> Result<()> {
+        if given.contains(&"obstacle_field") {
+            self.obstacles = Obstacles::Random;
+        }
+        self.params.finish_fields(prefix, given)
+    }
+}
 
 impl EnvSettings {
     /// The random obstacle field scenario (`quadshield/ObstacleField-v0`).
     pub fn obstacle_field() -> Self {
         EnvSettings {
-            obstacles: Obstacles::Random(ObstacleField::default()),
+            obstacles: Obstacles::Random,
             observed_obstacles: 3,
             ..EnvSettings::default()
         }
     }
 
-    pub fn validate(&self) -> Result<()> {
-        positive("dt", self.dt)?;
-        if self.substeps == 0 || self.substeps > 1000 {
-            return Err(Error::invalid(
-                "substeps",
-                format!("expected an integer in 1..=1000, got {}", self.substeps),
-            ));
+    /// The preset of a scenario: `"paper"` or `"obstacle_field"`.
+    pub fn preset(scenario: &str) -> Result<Self> {
+        match scenario {
+            "paper" => Ok(EnvSettings::default()),
+            "obstacle_field" => Ok(EnvSettings::obstacle_field()),
+            other => Err(Error::invalid(
+                "scenario",
+                format!("unknown scenario '{other}'; expected 'paper' or 'obstacle_field'"),
+            )),
         }
-        if self.max_steps == 0 {
-            return Err(Error::invalid(
-                "max_steps",
-                "expected an integer >= 1, got 0",
-            ));
-        }
-        self.params.validate()?;
-        non_negative("domain_randomization", self.domain_randomization)?;
-        if self.domain_randomization >= 1.0 {
-            return Err(Error::invalid(
-                "domain_randomization",
-                format!(
-                    "expected a value in [0, 1), got {}",
-                    self.domain_randomization
-                ),
-            ));
-        }
-        self.reference.validate()?;
-        for (i, c) in self.start_position.iter().enumerate() {
-            finite(&format!("start_position[{i}]"), *c)?;
-        }
-        non_negative("start_noise", self.start_noise)?;
-        self.obstacles.validate()?;
-        if self.observed_obstacles > MAX_OBSERVED_OBSTACLES {
-            return Err(Error::invalid(
-                "observed_obstacles",
-                format!(
-                    "at most {MAX_OBSERVED_OBSTACLES}, got {}",
-                    self.observed_obstacles
-                ),
-            ));
-        }
-        finite("ground_height", self.ground_height)?;
-        positive("arena_half_width", self.arena_half_width)?;
-        finite("ceiling", self.ceiling)?;
-        if self.ceiling <= self.ground_height {
-            return Err(Error::invalid("ceiling", "must be above ground_height"));
-        }
-        non_negative("vehicle_radius", self.vehicle_radius)?;
-        positive("max_body_rate", self.max_body_rate)?;
-        positive("reward.tracking_scale", self.reward.tracking_scale)?;
-        non_negative("reward.effort_weight", self.reward.effort_weight)?;
-        non_negative("reward.crash_penalty", self.reward.crash_penalty)?;
-        non_negative(
-            "reward.intervention_weight",
-            self.reward.intervention_weight,
-        )?;
-        Ok(())
+    }
+
+    /// The preset of `scenario` with the keys of the map `v` applied, validated.
+    pub fn from_value(scenario: &str, v: &Value) -> Result<Self> {
+        Self::from_value_on(Self::preset(scenario)?, "", v)
     }
 
     /// Length of one observation vector (see [`crate::observation`]).
     pub fn obs_dim(&self) -> usize {
-        crate::observation::obs_dim(self.observed_obstacles)
+        observation::obs_dim(self.observed_obstacles)
     }
 }
 
@@ -181,4 +136,62 @@ pub enum Autoreset {
     SameStep,
     /// Never: the caller resets vehicles explicitly (a masked reset).
     Disabled,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn map(items: &[(&str, Value)]) -> Value {
+        Value::Map(
+            items
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.clone()))
+                .collect(),
+        )
+    }
+
+    #[test]
+    fn flattened_keys_and_derived_limits() {
+        let s = EnvSettings::from_value("paper", &map(&[("mass", Value::Float(1.0))])).unwrap();
+        assert_eq!(s.params.mass, 1.0);
+        assert_eq!(
+            s.params,
+            QuadParams {
+                mass: 1.0,
+                ..QuadParams::default()
+            }
+            .with_paper_motor_limits()
+        );
+        let s = EnvSettings::from_value(
+            "paper",
+            &map(&[
+                ("mass", Value::Float(1.0)),
+                ("motor_max", Value::Float(4.0)),
+            ]),
+        )
+        .unwrap();
+        assert_eq!(s.params.motor_min, QuadParams::default().motor_min);
+        let e = EnvSettings::from_value("paper", &map(&[("tracking_scale", Value::Float(0.0))]));
+        assert!(
+            matches!(e, Err(Error::InvalidArgument { ref name, .. }) if name == "tracking_scale")
+        );
+        let s = EnvSettings::from_value("paper", &map(&[("obstacle_field", map(&[]))])).unwrap();
+        assert_eq!(s.obstacles, Obstacles::Random);
+        assert_eq!(
+            EnvSettings::from_value("obstacle_field", &map(&[])).unwrap(),
+            EnvSettings::obstacle_field()
+        );
+        let keys = EnvSettings::keys();
+        for k in [
+            "dt",
+            "mass",
+            "motor_max",
+            "tracking_scale",
+            "intervention_weight",
+            "obstacles",
+        ] {
+            assert!(keys.contains(&k), "{k}");
+        }
+    }
 }

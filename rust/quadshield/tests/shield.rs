@@ -1,11 +1,10 @@
-//! The shield's contract (issue 4): exact barrier derivatives, the dense solver against Clarabel,
-//! motor limits, and zero collisions in fact on the paper scenario and in obstacle fields.
+//! The shield's contract: exact barrier derivatives, the dense solver against Clarabel, motor
+//! limits, and zero collisions in fact on the paper scenario and in obstacle fields.
 
 use nalgebra::Vector3;
-use quadshield::dense_qp::{DenseQp, Rows};
 use quadshield::model::{self, state_at_rest, STATE_DIM};
-use quadshield::rng::Rng;
-use quadshield::shield::{clarabel_solve, clarabel_solve_tol, pd_tracking_actions};
+use quadshield::qp::{clarabel_solve, clarabel_solve_tol, DenseQp, QpResult, QpStatus, Rows};
+use quadshield::testing::{self, pd_tracking_actions, Policy, ShieldHooks, ShieldQp};
 use quadshield::*;
 
 fn random_state(rng: &mut Rng) -> State {
@@ -590,14 +589,8 @@ fn bad_settings_name_the_field() {
     assert!(Shield::new(ShieldSettings::paper()).is_ok());
 }
 
-struct Run {
-    steps: u64,
-    collisions: u64,
-    ground: u64,
-    min_barrier: f64,
-    intervened: u64,
-}
-
+/// `n` vehicles (seeds `i + 10 000 · seed`) for `steps` steps, random actions from
+/// `Rng::new(seed)` or PD tracking with kp = 16, kd = 8.
 fn run(
     s: &EnvSettings,
     shield: Option<ShieldSettings>,
@@ -605,48 +598,15 @@ fn run(
     steps: usize,
     random: bool,
     seed: u64,
-) -> Run {
-    let mut b = Batch::new(s.clone(), n, Autoreset::NextStep, None).unwrap();
-    b.set_shield(shield).unwrap();
-    let d = b.obs_dim();
-    let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
-    let mut rep = vec![StepReport::default(); n];
+) -> testing::Tally {
     let seeds: Vec<u64> = (0..n as u64).map(|i| i + 10_000 * seed).collect();
-    b.reset(Some(&seeds), None, None, &mut obs).unwrap();
-    let mut acts = vec![0f32; 4 * n];
-    let mut rng = Rng::new(seed);
-    let mut out = Run {
-        steps: 0,
-        collisions: 0,
-        ground: 0,
-        min_barrier: f64::INFINITY,
-        intervened: 0,
+    let policy = if random {
+        Policy::Random
+    } else {
+        Policy::Pd(16.0, 8.0)
     };
-    for _ in 0..steps {
-        if random {
-            acts.iter_mut()
-                .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
-        } else {
-            pd_tracking_actions(&b, 16.0, 8.0, &mut acts);
-        }
-        b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
-        for (r, v) in rep.iter().zip(b.vehicles()) {
-            if r.was_reset {
-                continue;
-            }
-            out.steps += 1;
-            out.collisions += r.collision as u64;
-            out.ground += r.ground_contact as u64;
-            out.intervened += r.shield.intervened as u64;
-            if shield.is_some() {
-                assert!(r
-                    .applied_input
-                    .iter()
-                    .all(|u| *u >= v.params.motor_min && *u <= v.params.motor_max));
-                out.min_barrier = out.min_barrier.min(r.shield.barrier_min);
-            }
-        }
-    }
+    let out = testing::run(s, shield, &seeds, steps, policy, seed);
+    assert_eq!(out.outside_limits, 0);
     out
 }
 
@@ -715,21 +675,12 @@ fn paper_scenario_shield_keeps_out_of_the_sphere_and_completes_the_circle() {
 }
 
 fn field() -> EnvSettings {
-    let mut f = EnvSettings::obstacle_field();
-    f.obstacles = Obstacles::Random(ObstacleField {
-        count_min: 1,
-        count_max: 8,
-        ..Default::default()
-    });
-    f
+    testing::field(1, 8)
 }
 
 #[test]
 fn obstacle_fields_random_policy_zero_collisions_with_the_shield() {
-    let mut mid = field();
-    mid.start_position = [1.0, 0.0, 2.0];
-    mid.start_noise = 0.3;
-    for (s, seed) in [(field(), 1), (mid, 2)] {
+    for (s, seed) in [(field(), 1), (testing::mid_air(field()), 2)] {
         let on = run(&s, Some(ShieldSettings::default()), 256, 500, true, seed);
         assert!(on.steps >= 100_000);
         assert_eq!((on.collisions, on.ground), (0, 0));
@@ -746,10 +697,7 @@ fn obstacle_fields_random_policy_zero_collisions_with_the_shield() {
 
 #[test]
 fn obstacle_fields_tracking_controller_zero_collisions_with_the_shield() {
-    let mut mid = field();
-    mid.start_position = [1.0, 0.0, 2.0];
-    mid.start_noise = 0.3;
-    for (s, seed) in [(field(), 3), (mid, 4)] {
+    for (s, seed) in [(field(), 3), (testing::mid_air(field()), 4)] {
         let on = run(&s, Some(ShieldSettings::default()), 256, 500, false, seed);
         assert!(on.steps >= 100_000);
         assert_eq!((on.collisions, on.ground), (0, 0));

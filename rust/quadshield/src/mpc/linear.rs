@@ -1,4 +1,4 @@
-//! The hover linearisation of DESIGN.md §1 in a 12-dim error state, its exact zero-order-hold
+//! The hover linearisation of the model in a 12-dim error state, its exact zero-order-hold
 //! discretisation and the discrete algebraic Riccati equation (the preview mode's terminal cost).
 //!
 //! Error state `x̃ ∈ R^12 = [r (0..3, world N, m), φ (3..6), v (6..9, body B, m/s), ω (9..12, B, rad/s)]`.
@@ -27,9 +27,13 @@ pub type VecX = SVector<f64, NX>;
 
 /// Offsets of the blocks of the error state.
 pub mod eidx {
+    /// Position (3).
     pub const POS: usize = 0;
+    /// Attitude error φ (3).
     pub const ATT: usize = 3;
+    /// Body velocity (3).
     pub const VEL: usize = 6;
+    /// Body rate (3).
     pub const RATE: usize = 9;
 }
 
@@ -115,6 +119,7 @@ pub struct DiscreteModel {
 }
 
 impl DiscreteModel {
+    /// The exact zero-order-hold discretisation at `dt` of the hover linearisation of `p`.
     pub fn new(p: &QuadParams, dt: f64) -> Self {
         let (ac, bc) = hover_linearization(p);
         let (a, b) = discretize(&ac, &bc, dt);

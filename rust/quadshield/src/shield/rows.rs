@@ -1,10 +1,10 @@
 //! The rows of the shield QP of one vehicle-step.
 //!
-//! [`Shield::build_qp`] is the hot path: every barrier's row is written out for its own kind
+//! [`RowBuilder::build`] is the hot path: every barrier's row is written out for its own kind
 //! (sphere, half-space, tilt, rate), with the quantities the rows share computed once per
-//! vehicle-step. [`Shield::build_qp_reference`] builds the same QP through the generic
-//! [`Barrier::eval`] (the derivatives the tests check against finite differences of the model);
-//! `tests/shield.rs` checks that the two agree to round-off.
+//! vehicle-step. `RowBuilder::build_reference` (tests only) builds the same QP through the
+//! generic [`Barrier::eval`] (the derivatives the tests check against finite differences of the
+//! model); `tests/shield.rs` checks that the two agree to round-off.
 //!
 //! A row `a · u ≥ b` that every input in the motor box satisfies is left out: its minimum over
 //! the box, `lo Σ a_k + (hi − lo) Σ min(a_k, 0)`, is exact. Leaving it out changes neither the
@@ -15,11 +15,18 @@
 
 use nalgebra::Vector3;
 
-use super::{Shield, ShieldQp, World};
-use crate::barrier::{lookahead_length, Barrier, Kinematics};
-use crate::dense_qp::Rows;
+use super::problem::ShieldQp;
+#[cfg(any(test, feature = "testing"))]
+use super::settings::Gains;
+use super::settings::ShieldSettings;
+use super::world::World;
+#[cfg(any(test, feature = "testing"))]
+use crate::barrier::Barrier;
+use crate::barrier::{lookahead_length, Kinematics};
 use crate::model::{Input, State, INPUT_DIM};
 use crate::params::QuadParams;
+use crate::qp::Rows;
+use crate::simd::multiversion;
 
 /// Spheres whose rows are computed together (SIMD lanes).
 const SPHERE_LANES: usize = 4;
@@ -70,19 +77,102 @@ fn push_row(
     keep as usize
 }
 
-impl ShieldQp {
-    /// Starts the QP of a vehicle-step: no rows yet, the nominal input and the motor box.
-    #[inline(always)]
-    fn start(&mut self, p: &QuadParams, u_nom: &Input) {
-        self.rows.clear();
-        self.unreachable_row = None;
-        self.nominal = *u_nom;
-        self.lower = [p.motor_min; INPUT_DIM];
-        self.upper = [p.motor_max; INPUT_DIM];
-    }
+/// The barriers of a shield: its settings with the constants derived from them, and the row
+/// builds of one vehicle-step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowBuilder {
+    pub(crate) settings: ShieldSettings,
+    /// `cos θ_max` (or −1 without a tilt limit).
+    cos_tilt: f64,
+    /// `2 sin(θ_max / 2)` (2 without a tilt limit): the largest `‖n − e3‖` under the tilt limit.
+    axis_offset_max: f64,
 }
 
-impl Shield {
+impl RowBuilder {
+    /// The builder of (validated) settings.
+    pub(crate) fn new(settings: ShieldSettings) -> Self {
+        let (cos_tilt, axis_offset_max) = match settings.tilt_max {
+            Some(t) => (t.cos(), 2.0 * (0.5 * t).sin()),
+            None => (-1.0, 2.0),
+        };
+        RowBuilder {
+            settings,
+            cos_tilt,
+            axis_offset_max,
+        }
+    }
+
+    /// Calls `f(plain, used, gains)` for every barrier of `world`: `plain` without margins or
+    /// look-ahead (what is reported), `used` as it enters the QP.
+    #[cfg(any(test, feature = "testing"))]
+    #[inline]
+    fn for_each_barrier(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        mut f: impl FnMut(Barrier, Barrier, Gains),
+    ) {
+        let s = &self.settings;
+        let lambda = lookahead_length(p, s.lookahead_time);
+        // With the tilt limit, ‖s − r‖ = λ‖n − e3‖ ≤ λ · 2 sin(θ_max/2): inflating by it makes the
+        // look-ahead barrier imply the plain one.
+        let infl = lambda * self.axis_offset_max;
+        for sp in world.spheres {
+            let plain = Barrier::Sphere {
+                center: sp.center,
+                radius: sp.radius + world.vehicle_radius,
+                lookahead: 0.0,
+            };
+            let used = Barrier::Sphere {
+                center: sp.center,
+                radius: sp.radius + world.vehicle_radius + s.sphere_margin + infl,
+                lookahead: lambda,
+            };
+            f(plain, used, s.sphere_gains);
+        }
+        // The walls (vertical planes) use the look-ahead point like the spheres; the ground and
+        // the ceiling do not: the collective thrust keeps its authority over them within the
+        // tilt limit, and a look-ahead would let the QP tilt the vehicle to "lower" its
+        // look-ahead point under the ceiling (measured: more relaxed QPs).
+        let mut plane = |normal: [f64; 3], offset: f64, margin: f64, lookahead: bool| {
+            let plain = Barrier::HalfSpace {
+                normal,
+                offset,
+                lookahead: 0.0,
+            };
+            let (la, inf) = if lookahead {
+                (lambda, infl)
+            } else {
+                (0.0, 0.0)
+            };
+            let used = Barrier::HalfSpace {
+                normal,
+                offset: offset + margin + inf,
+                lookahead: la,
+            };
+            f(plain, used, s.plane_gains);
+        };
+        if s.ground {
+            plane([0.0, 0.0, 1.0], world.ground_height, s.ground_margin, false);
+        }
+        if s.ceiling {
+            plane([0.0, 0.0, -1.0], -world.ceiling, s.arena_margin, false);
+        }
+        if s.walls {
+            let w = world.arena_half_width;
+            plane([1.0, 0.0, 0.0], -w, s.arena_margin, true);
+            plane([-1.0, 0.0, 0.0], -w, s.arena_margin, true);
+            plane([0.0, 1.0, 0.0], -w, s.arena_margin, true);
+            plane([0.0, -1.0, 0.0], -w, s.arena_margin, true);
+        }
+        if s.tilt_max.is_some() {
+            let b = Barrier::Tilt {
+                cos_max: self.cos_tilt,
+            };
+            f(b, b, s.tilt_gains);
+        }
+    }
+
     /// The rate rows on the predicted rates `ω + dt (drift + J⁻¹M u)` at the next step:
     /// `−ω_max ≤ ω⁺_i ≤ ω_max` (roll, pitch, then yaw), shared by both builds.
     #[inline(always)]
@@ -114,42 +204,22 @@ impl Shield {
         }
     }
 
-    /// Builds the QP of one vehicle-step into `qp` (buffers reused, no allocation once warm).
-    /// On x86-64 processors with AVX2 the same code is compiled for the wider registers (four
-    /// spheres per register; no fused multiply-add, so the rows are bit-identical).
-    pub fn build_qp(
-        &self,
-        p: &QuadParams,
-        world: &World<'_>,
-        x: &State,
-        u_nom: &Input,
-        qp: &mut ShieldQp,
-    ) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx2") {
-                // SAFETY: the processor supports AVX2, checked just above.
-                return unsafe { self.build_qp_avx2(p, world, x, u_nom, qp) };
-            }
-        }
-        self.build_qp_portable(p, world, x, u_nom, qp)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn build_qp_avx2(
-        &self,
-        p: &QuadParams,
-        world: &World<'_>,
-        x: &State,
-        u_nom: &Input,
-        qp: &mut ShieldQp,
-    ) {
-        self.build_qp_portable(p, world, x, u_nom, qp)
+    multiversion! {
+        /// Builds the QP of one vehicle-step into `qp` (buffers reused, no allocation once
+        /// warm). Where the processor has AVX2 the same code is compiled for the wider registers
+        /// (four spheres per register, bit-identical rows; [`crate::simd`]).
+        pub fn build / build_avx2 [] (
+            self: &Self,
+            p: &QuadParams,
+            world: &World<'_>,
+            x: &State,
+            u_nom: &Input,
+            qp: &mut ShieldQp,
+        ) => build_portable
     }
 
     #[inline(always)]
-    fn build_qp_portable(
+    fn build_portable(
         &self,
         p: &QuadParams,
         world: &World<'_>,
@@ -299,9 +369,10 @@ impl Shield {
         qp.barrier_min = bmin;
     }
 
-    /// The QP of [`Shield::build_qp`] built through the generic [`Barrier::eval`]: slower, kept as
-    /// the reference the fast build is tested against.
-    pub fn build_qp_reference(
+    /// The QP of [`RowBuilder::build`] built through the generic [`Barrier::eval`]: slower, kept
+    /// as the reference the fast build is tested against.
+    #[cfg(any(test, feature = "testing"))]
+    pub fn build_reference(
         &self,
         p: &QuadParams,
         world: &World<'_>,
@@ -348,17 +419,16 @@ mod tests {
     use crate::rng::Rng;
     use crate::scenario::Sphere;
     use crate::settings::EnvSettings;
-    use crate::shield::ShieldSettings;
 
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_build_is_bit_identical_to_the_portable_one() {
-        if !std::is_x86_feature_detected!("avx2") {
+        if !crate::simd::has_avx2() {
             return;
         }
         let p = QuadParams::default();
         let settings = EnvSettings::default();
-        let shield = Shield::new(ShieldSettings::default()).unwrap();
+        let shield = RowBuilder::new(ShieldSettings::default());
         let mut rng = Rng::new(8);
         let (mut a, mut b) = (ShieldQp::new(), ShieldQp::new());
         for case in 0..2000 {
@@ -377,9 +447,9 @@ mod tests {
             x.iter_mut().for_each(|v| *v = rng.range(-2.0, 2.0));
             crate::model::normalize_quaternion(&mut x);
             let u: Input = std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max));
-            shield.build_qp_portable(&p, &world, &x, &u, &mut a);
+            shield.build_portable(&p, &world, &x, &u, &mut a);
             // SAFETY: AVX2 checked above.
-            unsafe { shield.build_qp_avx2(&p, &world, &x, &u, &mut b) };
+            unsafe { shield.build_avx2(&p, &world, &x, &u, &mut b) };
             assert_eq!(a.rows.len(), b.rows.len());
             assert_eq!(a.barrier_min.to_bits(), b.barrier_min.to_bits());
             for j in 0..a.rows.len() {

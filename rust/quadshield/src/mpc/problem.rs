@@ -1,4 +1,5 @@
-//! The sparse MPC quadratic program in Clarabel's form and the reusable solver around it.
+//! The sparse MPC quadratic program in Clarabel's form: its layout, and the per-vehicle data
+//! ([`Plant`]) in the fixed sparsity pattern.
 //!
 //! Decision vector (n = 16 N), stage-interleaved:
 //! `z = [ũ_0 (4), δx_1 (12), ũ_1, δx_2, …, ũ_{N−1}, δx_N]`, `ũ_k = u_k − u_hover`, and
@@ -21,20 +22,20 @@
 //! for generic parameters), so vehicles with other parameters reuse the same pattern: only the
 //! values of P and A change (`update_P` / `update_A`), and per step only `q` and `b`.
 
-use std::sync::Arc;
-
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::SVector;
 
-use super::linear::{dare, DiscreteModel, MatX, MatXU, VecX, NU, NX};
+use super::linear::{dare, hover_linearization, DiscreteModel, MatX, MatXU, VecX, NU, NX};
+use super::riccati::LqGains;
+use super::targets::Targets;
 use crate::error::{Error, Result};
 use crate::params::QuadParams;
+use crate::schema::Settings;
 
 /// Variables per stage.
 pub(crate) const NZ: usize = NU + NX;
 /// Non-negative rows per stage.
-const NB: usize = 2 * NU;
+pub(crate) const NB: usize = 2 * NU;
 
 /// How the terminal weight of the settings resolves for a plant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,7 +71,9 @@ const MAX_WEIGHT: f64 = 100.0;
 /// Sparse matrix in compressed-column form (explicit zeros kept).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SparseCsc {
+    /// Rows.
     pub nrows: usize,
+    /// Columns.
     pub ncols: usize,
     /// Column pointers (ncols + 1).
     pub colptr: Vec<usize>,
@@ -100,7 +103,7 @@ impl SparseCsc {
         }
     }
 
-    fn to_clarabel(&self) -> CscMatrix<f64> {
+    pub(crate) fn to_clarabel(&self) -> CscMatrix<f64> {
         CscMatrix::new(
             self.nrows,
             self.ncols,
@@ -132,7 +135,7 @@ fn structural_pattern() -> ([[bool; NX]; NX], [[bool; NU]; NX]) {
         motor_min: 0.0,
         motor_max: 1.0,
     };
-    let (ac, bc) = super::linear::hover_linearization(&generic);
+    let (ac, bc) = hover_linearization(&generic);
     // Pattern of exp(M) for M = [[A_c, B_c], [0, 0]]: of Σ_k |M|^k (no cancellation possible).
     let mut m = nalgebra::SMatrix::<f64, { NX + NU }, { NX + NU }>::zeros();
     m.fixed_view_mut::<NX, NX>(0, 0).copy_from(&ac.abs());
@@ -180,7 +183,7 @@ pub(crate) struct Plant {
     /// Hover input m g / (4 kT).
     pub u_hover: f64,
     /// Gains of the unconstrained solution (see `lq.rs`).
-    pub lq: super::lq::LqGains,
+    pub lq: LqGains,
 }
 
 impl Plant {
@@ -197,7 +200,7 @@ impl Plant {
             })?,
         };
         let (p, a) = assemble(w, &model, &q_terminal);
-        let lq = super::lq::LqGains::new(&model, &w.q, &w.r, &q_terminal, w.horizon)
+        let lq = LqGains::new(&model, &w.q, &w.r, &q_terminal, w.horizon)
             .ok_or_else(|| Error::invalid("r_diag", "R + Bᵀ S B is not positive definite"))?;
         Ok(Plant {
             lq,
@@ -278,14 +281,6 @@ fn assemble(w: &Weights, model: &DiscreteModel, q_terminal: &MatX) -> (SparseCsc
     )
 }
 
-/// The targets of one solve: the error-state reference of stages 0..=N and the input reference.
-pub(crate) struct Targets {
-    /// x̃ʳ_k for k = 0..=N (entry 0 unused by the cost).
-    pub x: Vec<VecX>,
-    /// ũʳ_k for k = 0..N.
-    pub u: Vec<SVector<f64, NU>>,
-}
-
 /// Fills q (n) and b (m) for a plant, an initial error state and targets.
 pub(crate) fn fill_vectors(
     w: &Weights,
@@ -317,134 +312,6 @@ pub(crate) fn fill_vectors(
         for j in 0..NU {
             b[brow + j] = p.motor_max - plant.u_hover;
             b[brow + NU + j] = plant.u_hover - p.motor_min;
-        }
-    }
-}
-
-/// Clarabel's settings: no presolve and no dropped zeros (so the data can be updated), one thread,
-/// the direct QDLDL solver, and no iterative refinement of the KKT solves: measured on the paper
-/// circle it halves the time per iteration for at most two more iterations (convergence is still
-/// certified by Clarabel's residual checks on the unrefined iterates).
-fn clarabel_settings(w: &Weights) -> DefaultSettings<f64> {
-    DefaultSettings {
-        verbose: false,
-        presolve_enable: false,
-        input_sparse_dropzeros: false,
-        max_iter: w.max_iter,
-        tol_gap_abs: w.tolerance,
-        tol_gap_rel: w.tolerance,
-        tol_feas: w.tolerance,
-        direct_solve_method: "qdldl".to_string(),
-        max_threads: 1,
-        iterative_refinement_enable: false,
-        ..DefaultSettings::default()
-    }
-}
-
-/// A Clarabel solver with the fixed pattern, reused for every solve.
-///
-/// It is always built from the same canonical data (the nominal plant, canonical q and b), and its
-/// P, A, q and b are always rewritten through the update API before a solve, so its answer depends
-/// only on the data of the solve: any instance gives bit-identical results (Clarabel starts every
-/// solve from its default initial point; nothing carries over from the previous solve).
-pub(crate) struct QpSolver {
-    solver: DefaultSolver<f64>,
-    loaded: Option<Arc<Plant>>,
-    pub q: Vec<f64>,
-    pub b: Vec<f64>,
-    /// Scratch of the unconstrained solution: N inputs and N + 1 states.
-    pub lq_u: Vec<SVector<f64, NU>>,
-    pub lq_x: Vec<VecX>,
-}
-
-/// What one QP solve returned (the primal in the unscaled problem).
-pub(crate) struct RawSolution<'a> {
-    pub status: SolverStatus,
-    pub iterations: u32,
-    pub x: &'a [f64],
-}
-
-impl QpSolver {
-    pub fn new(w: &Weights, nominal: &Arc<Plant>) -> Result<Self> {
-        let n_h = w.horizon;
-        let n = NZ * n_h;
-        let m = (NX + NB) * n_h;
-        // Canonical data: a unit position offset on every stage, at rest.
-        let targets = Targets {
-            x: (0..=n_h)
-                .map(|_| {
-                    let mut v = VecX::zeros();
-                    v[0] = 1.0;
-                    v[1] = 1.0;
-                    v[2] = 1.0;
-                    v
-                })
-                .collect(),
-            u: vec![SVector::<f64, NU>::zeros(); n_h],
-        };
-        let mut q = vec![0.0; n];
-        let mut b = vec![0.0; m];
-        fill_vectors(w, nominal, &VecX::zeros(), &targets, &mut q, &mut b);
-        let cones = [
-            SupportedConeT::ZeroConeT(NX * n_h),
-            SupportedConeT::NonnegativeConeT(NB * n_h),
-        ];
-        let solver = DefaultSolver::new(
-            &nominal.p.to_clarabel(),
-            &q,
-            &nominal.a.to_clarabel(),
-            &b,
-            &cones,
-            clarabel_settings(w),
-        )
-        .map_err(|e| Error::invalid("mpc", format!("Clarabel refused the QP: {e}")))?;
-        let mut s = QpSolver {
-            solver,
-            loaded: None,
-            q,
-            b,
-            lq_u: vec![SVector::<f64, NU>::zeros(); n_h],
-            lq_x: vec![VecX::zeros(); n_h + 1],
-        };
-        // Put P and A into their "updated" form now, so that every later solve sees the same bits
-        // whichever plants this solver held before.
-        s.load(nominal);
-        Ok(s)
-    }
-
-    /// Makes `plant`'s P and A current (no-op when it already is).
-    fn load(&mut self, plant: &Arc<Plant>) {
-        if let Some(l) = &self.loaded {
-            if Arc::ptr_eq(l, plant) || l.params == plant.params {
-                return;
-            }
-        }
-        self.solver
-            .update_P(&plant.p.nzval)
-            .expect("P has the fixed pattern");
-        self.solver
-            .update_A(&plant.a.nzval)
-            .expect("A has the fixed pattern");
-        self.loaded = Some(plant.clone());
-    }
-
-    /// The last solution: primal z, dual y, slacks s.
-    pub fn solution(&self) -> (&[f64], &[f64], &[f64]) {
-        let sol = &self.solver.solution;
-        (&sol.x, &sol.z, &sol.s)
-    }
-
-    /// Solves with `plant` and the current `self.q`, `self.b`.
-    pub fn solve(&mut self, plant: &Arc<Plant>) -> RawSolution<'_> {
-        self.load(plant);
-        self.solver.update_q(&self.q).expect("q has length n");
-        self.solver.update_b(&self.b).expect("b has length m");
-        self.solver.solve();
-        let sol = &self.solver.solution;
-        RawSolution {
-            status: sol.status,
-            iterations: sol.iterations,
-            x: &sol.x,
         }
     }
 }

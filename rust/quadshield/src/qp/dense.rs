@@ -27,144 +27,12 @@
 // Index loops read best in the linear algebra below.
 #![allow(clippy::needless_range_loop)]
 
-/// What the solver found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum QpStatus {
-    /// Optimal: the KKT conditions hold to the solver's tolerance.
-    Solved,
-    /// The constraints admit no point (certificate found).
-    Infeasible,
-    /// The iteration cap was reached (degenerate cycling or round-off; not expected).
-    MaxIterations,
-}
-
-/// The result of a solve.
-#[derive(Debug, Clone, Copy)]
-pub struct QpResult<const N: usize> {
-    pub status: QpStatus,
-    /// The minimiser (the last iterate when not solved).
-    pub x: [f64; N],
-    /// Iterations (constraint additions and drops).
-    pub iterations: usize,
-    /// Number of active constraints at the end.
-    pub active: usize,
-    /// The active constraints (first `active` entries): row `j < m`, lower bound of variable
-    /// `d` as `m + d`, upper bound as `m + N + d`.
-    pub active_set: [usize; N],
-    /// Their multipliers (≥ 0 when solved): `x − x0 = Σ λ_i a_i` over the active normals (a bound
-    /// `x_d ≥ lo_d` has normal `e_d`, `x_d ≤ hi_d` has `−e_d`).
-    pub multipliers: [f64; N],
-}
+use super::result::{QpResult, QpStatus};
+use super::rows::{Rows, BLOCK};
+use crate::simd::multiversion;
 
 /// Iteration cap (each iteration adds or drops one constraint).
 pub const MAX_ITERATIONS: usize = 200;
-
-/// Rows per block of [`Rows`].
-const BLOCK: usize = 4;
-
-/// Four rows, coordinate-major: `a[d][l]` is coordinate `d` of row `l`. Lanes past the end of
-/// [`Rows`] hold stale values (the solver masks them).
-#[derive(Debug, Clone, Copy)]
-struct RowBlock<const N: usize> {
-    a: [[f64; BLOCK]; N],
-    b: [f64; BLOCK],
-}
-
-impl<const N: usize> RowBlock<N> {
-    const ZERO: Self = RowBlock {
-        a: [[0.0; BLOCK]; N],
-        b: [0.0; BLOCK],
-    };
-}
-
-/// General rows `a_jᵀ x ≥ b_j`, stored in blocks of four rows, coordinate-major: the layout the
-/// solver scans with straight-line code over fixed-width lanes.
-#[derive(Debug, Clone)]
-pub struct Rows<const N: usize> {
-    blocks: Vec<RowBlock<N>>,
-    len: usize,
-}
-
-impl<const N: usize> Default for Rows<N> {
-    fn default() -> Self {
-        Rows::new()
-    }
-}
-
-impl<const N: usize> Rows<N> {
-    pub fn new() -> Self {
-        Rows {
-            blocks: Vec::new(),
-            len: 0,
-        }
-    }
-    pub fn with_capacity(n: usize) -> Self {
-        Rows {
-            blocks: Vec::with_capacity(n.div_ceil(BLOCK)),
-            len: 0,
-        }
-    }
-    pub fn len(&self) -> usize {
-        self.len
-    }
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-    pub fn clear(&mut self) {
-        self.len = 0;
-    }
-    /// Makes room for `n` more rows (then [`Rows::push`] does not grow the storage).
-    #[inline]
-    pub fn reserve(&mut self, n: usize) {
-        let need = (self.len + n).div_ceil(BLOCK);
-        if self.blocks.len() < need {
-            self.blocks.resize(need, RowBlock::ZERO);
-        }
-    }
-    #[inline]
-    pub fn push(&mut self, a: &[f64; N], b: f64) {
-        let (i, l) = (self.len / BLOCK, self.len % BLOCK);
-        if i == self.blocks.len() {
-            self.blocks.push(RowBlock::ZERO);
-        }
-        let blk = &mut self.blocks[i];
-        for d in 0..N {
-            blk.a[d][l] = a[d];
-        }
-        blk.b[l] = b;
-        self.len += 1;
-    }
-    /// Row `j`'s normal.
-    #[inline(always)]
-    pub fn row(&self, j: usize) -> [f64; N] {
-        assert!(j < self.len, "row {j} of {}", self.len);
-        let blk = &self.blocks[j / BLOCK];
-        std::array::from_fn(|d| blk.a[d][j % BLOCK])
-    }
-    /// Row `j`'s right-hand side.
-    #[inline(always)]
-    pub fn rhs(&self, j: usize) -> f64 {
-        assert!(j < self.len, "row {j} of {}", self.len);
-        self.blocks[j / BLOCK].b[j % BLOCK]
-    }
-    /// Every right-hand side, in order.
-    pub fn rhs_vec(&self) -> Vec<f64> {
-        (0..self.len).map(|j| self.rhs(j)).collect()
-    }
-    /// The blocks in use (lanes of the last one past the end are stale).
-    #[inline(always)]
-    fn blocks(&self) -> &[RowBlock<N>] {
-        &self.blocks[..self.len.div_ceil(BLOCK)]
-    }
-    /// Rows from an array-of-rows description.
-    pub fn from_rows(a: &[[f64; N]], b: &[f64]) -> Self {
-        let mut r = Rows::with_capacity(a.len());
-        for (row, &bj) in a.iter().zip(b) {
-            r.push(row, bj);
-        }
-        r
-    }
-}
 
 /// The ℓ1 norm.
 #[inline(always)]
@@ -311,6 +179,7 @@ fn constraint<const N: usize>(
 }
 
 impl<const N: usize> DenseQp<N> {
+    /// A solver with empty buffers (they grow on the first solves).
     pub fn new() -> Self {
         DenseQp {
             inv_sq: Vec::new(),
@@ -344,42 +213,21 @@ impl<const N: usize> DenseQp<N> {
         self.solve_from(x0, rows, lo, hi, &[])
     }
 
-    /// [`DenseQp::solve`] started from a guess of the active set: the constraints of `start`
-    /// (numbered as in [`QpResult::active_set`], at most N) join at once if the projection of
-    /// `x0` on them has non-negative multipliers (then it is a valid start of the dual method);
-    /// otherwise the guess is ignored. The optimum is the same (up to round-off); a good guess
-    /// saves the iterations that would bring its constraints in one by one.
-    pub fn solve_from(
-        &mut self,
-        x0: &[f64; N],
-        rows: &Rows<N>,
-        lo: &[f64; N],
-        hi: &[f64; N],
-        start: &[usize],
-    ) -> QpResult<N> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx2") {
-                // SAFETY: the processor supports AVX2, checked just above.
-                return unsafe { self.solve_avx2(x0, rows, lo, hi, start) };
-            }
-        }
-        self.solve_portable(x0, rows, lo, hi, start)
-    }
-
-    /// [`DenseQp::solve`] compiled for AVX2: a block of four rows is one register. No fused
-    /// multiply-add is formed, so the results are bit-identical to the portable build.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn solve_avx2(
-        &mut self,
-        x0: &[f64; N],
-        rows: &Rows<N>,
-        lo: &[f64; N],
-        hi: &[f64; N],
-        start: &[usize],
-    ) -> QpResult<N> {
-        self.solve_portable(x0, rows, lo, hi, start)
+    multiversion! {
+        /// [`DenseQp::solve`] started from a guess of the active set: the constraints of `start`
+        /// (numbered as in [`QpResult::active_set`], at most N) join at once if the projection of
+        /// `x0` on them has non-negative multipliers (then it is a valid start of the dual
+        /// method); otherwise the guess is ignored. The optimum is the same (up to round-off); a
+        /// good guess saves the iterations that would bring its constraints in one by one. Where
+        /// the processor has AVX2, a block of four rows is one register ([`crate::simd`]).
+        pub fn solve_from / solve_avx2 [] (
+            self: &mut Self,
+            x0: &[f64; N],
+            rows: &Rows<N>,
+            lo: &[f64; N],
+            hi: &[f64; N],
+            start: &[usize],
+        ) -> QpResult<N> => solve_portable
     }
 
     #[inline(always)]
@@ -777,7 +625,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_build_is_bit_identical_to_the_portable_one() {
-        if !std::is_x86_feature_detected!("avx2") {
+        if !crate::simd::has_avx2() {
             return;
         }
         let mut rng = crate::rng::Rng::new(4);

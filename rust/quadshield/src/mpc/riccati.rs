@@ -1,6 +1,6 @@
 //! The unconstrained optimum of the MPC QP by the Riccati recursion of finite-horizon LQ tracking.
 //!
-//! The QP of `qp.rs` without its motor-limit rows is an equality-constrained, strictly convex QP;
+//! The QP of `problem.rs` without its motor-limit rows is an equality-constrained, strictly convex QP;
 //! its minimiser is `ũ_k = −K_k x̃_k − d_k` with the time-varying gains `K_k` of the backward
 //! Riccati recursion (fixed per plant) and offsets `d_k` of one backward pass over the references.
 //! When every `ũ_k` of that minimiser satisfies the motor limits, it is also the minimiser of the
@@ -10,7 +10,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::linear::{DiscreteModel, MatX, VecX, NU, NX};
-use super::qp::Targets;
+use super::targets::Targets;
 
 type MatUX = SMatrix<f64, NU, NX>;
 type MatUU = SMatrix<f64, NU, NU>;

@@ -1,0 +1,182 @@
+//! What the shield keeps safe (manual harness):
+//! `cargo bench -p quadshield --bench shield_safety [-- MODE...]`.
+//!
+//! Modes (default `long`):
+//! - `long`: at least 1 000 000 shielded vehicle-steps of a random policy in obstacle fields of 1
+//!   to 8 spheres, with the collision and ground-contact counts (and the unshielded counts).
+//! - `exp`: the ablation behind the shield's design (`docs/shield.md`): shield variants ×
+//!   scenarios (random policy, PD tracking, paper scenario), counting unsafe events.
+
+use std::time::Instant;
+
+use quadshield::testing::{self, pd_tracking_actions, Policy, Tally};
+use quadshield::*;
+
+/// `n` vehicles (seeds `i + 100 000 · seed`) for `steps` steps; random actions from
+/// `Rng::new(seed + 77)`.
+fn run(
+    s: &EnvSettings,
+    shield: Option<ShieldSettings>,
+    n: usize,
+    steps: usize,
+    policy: Policy,
+    seed: u64,
+) -> Tally {
+    let seeds: Vec<u64> = (0..n as u64).map(|i| i + 100_000 * seed).collect();
+    testing::run(s, shield, &seeds, steps, policy, seed + 77)
+}
+
+/// The paper scenario (one vehicle, 1000 steps, no termination on collision) with PD tracking.
+fn paper_run(shield: Option<ShieldSettings>, kp: f64, kd: f64) {
+    let s = EnvSettings {
+        terminate_on_collision: false,
+        ..EnvSettings::default()
+    };
+    let mut b = Batch::new(s, 1, Autoreset::Disabled, None).unwrap();
+    b.set_shield(shield).unwrap();
+    let d = b.obs_dim();
+    let (mut obs, mut fo) = (vec![0f32; d], vec![0f32; d]);
+    let mut rep = vec![StepReport::default(); 1];
+    b.reset(Some(&[0]), None, None, &mut obs).unwrap();
+    let mut acts = vec![0.0f32; 4];
+    let (mut min_d, mut inter, mut relaxed, mut max_err) = (f64::INFINITY, 0, 0, 0.0f64);
+    for k in 0..1000 {
+        pd_tracking_actions(&b, kp, kd, &mut acts);
+        b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
+        let r = &rep[0];
+        min_d = min_d.min(r.min_distance);
+        inter += r.shield.intervened as u32;
+        relaxed += (r.shield.status == ShieldStatus::Relaxed) as u32;
+        if k > 100 {
+            max_err = max_err.max(r.tracking_error);
+        }
+        if r.terminated {
+            println!("  paper: terminated at step {k}");
+            return;
+        }
+    }
+    let x = b.vehicles()[0].state;
+    println!(
+        "  {:>11}: min distance {min_d:.4} interventions {inter} relaxed {relaxed} \
+         max tracking error {max_err:.3} final position ({:.3}, {:.3}, {:.3})",
+        "paper", x[0], x[1], x[2]
+    );
+}
+
+fn exp() {
+    let d = ShieldSettings::default();
+    let variants: Vec<(&str, Option<ShieldSettings>)> = vec![
+        ("no shield", None),
+        ("paper ECBF", Some(ShieldSettings::paper())),
+        (
+            "paper + envelope",
+            Some(ShieldSettings {
+                lookahead_time: 0.0,
+                sphere_gains: [1.65, 1.65],
+                plane_gains: [1.65, 1.65],
+                ..d
+            }),
+        ),
+        (
+            "default, K paper",
+            Some(ShieldSettings {
+                sphere_gains: [1.65, 1.65],
+                plane_gains: [1.65, 1.65],
+                ..d
+            }),
+        ),
+        (
+            "default, no look-ahead",
+            Some(ShieldSettings {
+                lookahead_time: 0.0,
+                ..d
+            }),
+        ),
+        (
+            "default, tilt K paper",
+            Some(ShieldSettings {
+                tilt_gains: [1.65, 1.65],
+                ..d
+            }),
+        ),
+        (
+            "default, no rate rows",
+            Some(ShieldSettings {
+                rate_max: None,
+                yaw_rate_max: None,
+                ..d
+            }),
+        ),
+        (
+            "default, backup",
+            Some(ShieldSettings {
+                on_infeasible: InfeasibleMode::Backup,
+                ..d
+            }),
+        ),
+        (
+            "default, penalties 1e8/1e4",
+            Some(ShieldSettings {
+                slack_penalty: 1e8,
+                attitude_slack_penalty: 1e4,
+                ..d
+            }),
+        ),
+        (
+            "default, tilt 35°",
+            Some(ShieldSettings {
+                tilt_max: Some(35f64.to_radians()),
+                ..d
+            }),
+        ),
+        ("default", Some(d)),
+    ];
+    let f = testing::field(1, 8);
+    let mut layer = f.clone();
+    layer.start_position = [1.0, 0.0, 2.0];
+    layer.start_noise = 0.3;
+    for (name, sh) in &variants {
+        println!("== {name}");
+        paper_run(*sh, 16.0, 8.0);
+        run(&f, *sh, 256, 1000, Policy::Random, 1).line("random");
+        run(&layer, *sh, 256, 1000, Policy::Random, 3).line("random mid");
+        run(&f, *sh, 256, 1000, Policy::Pd(4.0, 4.0), 2).line("pd soft");
+        run(&f, *sh, 256, 1000, Policy::Pd(16.0, 8.0), 4).line("pd stiff");
+        run(&layer, *sh, 256, 1000, Policy::Pd(16.0, 8.0), 5).line("pd mid");
+    }
+}
+
+fn long() {
+    let f = testing::field(1, 8);
+    let t = Instant::now();
+    let shielded = run(
+        &f,
+        Some(ShieldSettings::default()),
+        2048,
+        500,
+        Policy::Random,
+        11,
+    );
+    let secs = t.elapsed().as_secs_f64();
+    shielded.line("shielded");
+    println!(
+        "  ({:.1} s, {:.2} M vehicle-steps/s)",
+        secs,
+        shielded.steps as f64 / secs * 1e-6
+    );
+    run(&f, None, 2048, 500, Policy::Random, 11).line("unshielded");
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let want = |m: &str| args.iter().any(|a| a == m);
+    if args.is_empty() || want("long") {
+        long();
+    }
+    if want("exp") {
+        exp();
+    }
+}

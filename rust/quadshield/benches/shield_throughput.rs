@@ -1,0 +1,132 @@
+//! Shielded against unshielded throughput of a batch (manual harness):
+//! `cargo bench -p quadshield --bench shield_throughput [-- MODE...]`.
+//!
+//! Modes (default `throughput`):
+//! - `throughput`: 4096 vehicles among 8 spheres stepped with and without the shield (same
+//!   policy, same run; only the step is timed), on one thread and on all threads, for the
+//!   default settings and for 8 spheres + ground + tilt: uniform random actions, hover and PD
+//!   tracking of the reference. Median of 3 alternating runs.
+//! - `batch`: 4096 vehicles on one thread, with and without the shield in alternating blocks,
+//!   hover and random policy (fastest block: a lower bound that is steadier than a median on a
+//!   shared machine; for the random policy it favours the early, easier steps).
+
+use std::time::Instant;
+
+use quadshield::testing::{self, median, pd_tracking_actions, Ready};
+use quadshield::*;
+
+/// Batches of 4096 vehicles on one thread, fastest of 20 blocks of 20 steps (a steadier figure
+/// on a shared machine than a median): hover and random policy, with and without the shield.
+fn batch_min() {
+    let f = testing::mid_air(testing::field(8, 8));
+    let n = 4096;
+    let hv = QuadParams::default().input_to_action(QuadParams::default().hover_input());
+    for hover in [true, false] {
+        // Both batches step in alternating blocks, so that both meet the same machine load.
+        let mut batches: Vec<_> = [None, Some(ShieldSettings::default())]
+            .into_iter()
+            .map(|shield| (Ready::seeded(&f, n, Some(1), shield), Rng::new(1)))
+            .collect();
+        let mut acts = vec![hv as f32; n * 4];
+        let mut best = [f64::INFINITY; 2];
+        for _ in 0..20 {
+            for (k, (r, rng)) in batches.iter_mut().enumerate() {
+                let t = Instant::now();
+                for _ in 0..10 {
+                    if !hover {
+                        acts.iter_mut()
+                            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32);
+                    }
+                    r.step(&acts);
+                }
+                best[k] = best[k].min(t.elapsed().as_nanos() as f64 / (10 * n) as f64);
+            }
+        }
+        println!(
+            "batch ({}): unshielded {:.0} ns, shielded {:.0} ns per vehicle-step (1 thread, \
+             fastest of 20 interleaved blocks), ratio {:.2}",
+            if hover { "hover" } else { "random" },
+            best[0],
+            best[1],
+            best[0] / best[1]
+        );
+    }
+}
+
+/// What the throughput rows fly: a hover command, uniform noise, or PD tracking of the
+/// reference (a controller that flies; a learned policy lies between hover and noise).
+#[derive(Clone, Copy)]
+enum Flight {
+    Hover,
+    Random,
+    Tracking,
+}
+
+fn throughput() {
+    let f = testing::mid_air(testing::field(8, 8));
+    let n = 4096;
+    let steps = 200;
+    let (issue, default) = (testing::spheres_ground_tilt(), ShieldSettings::default());
+    let h = QuadParams::default().input_to_action(QuadParams::default().hover_input());
+    let mut rows = vec![];
+    for threads in [Some(1), None] {
+        for (config, settings) in [("default", default), ("spheres + ground + tilt", issue)] {
+            for (policy, flight) in [
+                ("random", Flight::Random),
+                ("hover", Flight::Hover),
+                ("PD tracking", Flight::Tracking),
+            ] {
+                rows.push((config, settings, policy, flight, threads));
+            }
+        }
+    }
+    for (config, settings, policy, flight, threads) in rows {
+        // Only the batch step is timed (the policy's own time is left out).
+        let mut res = [vec![], vec![]];
+        for _ in 0..3 {
+            for (k, shield) in [None, Some(settings)].into_iter().enumerate() {
+                let mut r = Ready::seeded(&f, n, threads, shield);
+                let mut rng = Rng::new(1);
+                let mut acts = vec![h as f32; n * 4];
+                let mut secs = 0.0;
+                for _ in 0..steps {
+                    match flight {
+                        Flight::Hover => {}
+                        Flight::Random => acts
+                            .iter_mut()
+                            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
+                        Flight::Tracking => pd_tracking_actions(&r.b, 16.0, 8.0, &mut acts),
+                    }
+                    let t = Instant::now();
+                    r.step(&acts);
+                    secs += t.elapsed().as_secs_f64();
+                }
+                res[k].push(secs / (steps * n) as f64);
+            }
+        }
+        let (u, s) = (median(res[0].clone()), median(res[1].clone()));
+        let threads = threads.map_or("all threads".to_string(), |t| format!("{t} thread"));
+        println!(
+            "throughput ({config}, {policy}, {threads}): unshielded {:.2} M vehicle-steps/s, \
+             shielded {:.2} M/s, ratio {:.2} (shield {:.0} ns/vehicle-step)",
+            1e-6 / u,
+            1e-6 / s,
+            u / s,
+            (s - u) * 1e9
+        );
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let want = |m: &str| args.iter().any(|a| a == m);
+    if args.is_empty() || want("throughput") {
+        throughput();
+    }
+    if want("batch") {
+        batch_min();
+    }
+}

@@ -1,0 +1,122 @@
+//! Model-based controllers the engine uses itself: the motor mixer and an acceleration tracker
+//! with a geometric attitude loop (the shield's braking backup flies it; the tests' and benches'
+//! PD tracking policy too).
+
+use nalgebra::Vector3;
+
+use crate::model::{self, Input, State};
+use crate::params::QuadParams;
+
+/// Clips every motor into its limits (a non-finite input becomes `motor_min`).
+#[inline]
+pub(crate) fn clip_input(p: &QuadParams, u: &Input) -> Input {
+    u.map(|v| {
+        if v.is_finite() {
+            v.clamp(p.motor_min, p.motor_max)
+        } else {
+            p.motor_min
+        }
+    })
+}
+
+/// Motor inputs that produce the collective `sum_u` (input units) and the body torques `tau`,
+/// giving roll and pitch priority over the collective and the collective over yaw when the
+/// motor limits bind. Always within the limits.
+pub fn mix(p: &QuadParams, sum_u: f64, tau: &Vector3<f64>) -> Input {
+    let lk = p.arm_length * p.k_thrust;
+    let (lo, hi) = (p.motor_min, p.motor_max);
+    let span = hi - lo;
+    // u1 = S/4 − B/2 + C/4, u2 = S/4 + A/2 − C/4, u3 = S/4 + B/2 + C/4, u4 = S/4 − A/2 − C/4,
+    // A = τx/(ℓkT), B = τy/(ℓkT), C = τz/km.
+    let mut a = tau[0] / lk;
+    let mut b = tau[1] / lk;
+    let mut c = if p.k_moment > 0.0 {
+        tau[2] / p.k_moment
+    } else {
+        0.0
+    };
+    // Roll/pitch differences fit the span first, then yaw takes what is left.
+    let rp = a.abs().max(b.abs());
+    if rp > span {
+        a *= span / rp;
+        b *= span / rp;
+    }
+    let rp_used = 0.5 * a.abs().max(b.abs());
+    let c_room = (span - 2.0 * rp_used).max(0.0) * 2.0;
+    c = c.clamp(-c_room, c_room);
+    let d = [
+        -0.5 * b + 0.25 * c,
+        0.5 * a - 0.25 * c,
+        0.5 * b + 0.25 * c,
+        -0.5 * a - 0.25 * c,
+    ];
+    let dmin = d.iter().cloned().fold(f64::INFINITY, f64::min);
+    let dmax = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let base_lo = lo - dmin;
+    let base_hi = hi - dmax;
+    let base = if base_lo <= base_hi {
+        (0.25 * sum_u).clamp(base_lo, base_hi)
+    } else {
+        0.5 * (lo + hi)
+    };
+    clip_input(p, &[base + d[0], base + d[1], base + d[2], base + d[3]])
+}
+
+/// Gains of the discrete attitude loop: angular acceleration `α = kθ e − kω ω`, which places both
+/// poles of the sampled double integrator (zero-order hold over `dt`) at `pole`.
+fn attitude_gains(dt: f64, pole: f64) -> (f64, f64) {
+    let q = 1.0 - pole;
+    (q * q / (dt * dt), q * (1.5 + 0.5 * pole) / dt)
+}
+
+/// Motor inputs that track a desired world acceleration `acc_des` (m/s², gravity excluded, i.e.
+/// `r̈ = acc_des` is asked), with the thrust axis kept within `tilt_limit` of the vertical and no
+/// yaw rate. A geometric attitude loop tuned for the sampled rate `dt`; always within limits.
+pub fn track_acceleration(
+    p: &QuadParams,
+    x: &State,
+    acc_des: &Vector3<f64>,
+    dt: f64,
+    tilt_limit: f64,
+) -> Input {
+    let rot = model::rotation(x);
+    let n = rot.column(2).into_owned();
+    let w = model::rate_body(x);
+    let mut f = acc_des + Vector3::new(0.0, 0.0, p.gravity);
+    // Keep the requested thrust within the tilt cone (and pointing up).
+    f[2] = f[2].max(0.1 * p.gravity);
+    let horiz = (f[0] * f[0] + f[1] * f[1]).sqrt();
+    let max_h = f[2] * tilt_limit.tan();
+    if horiz > max_h {
+        f[0] *= max_h / horiz;
+        f[1] *= max_h / horiz;
+    }
+    let fnorm = f.norm();
+    let n_des = f / fnorm;
+    // Collective: the projection of the requested specific force on the current axis.
+    let proj = f.dot(&n).max(0.0);
+    let sum_u = p.mass * proj / p.k_thrust;
+    // Attitude error as a rotation vector (world), then in the body frame.
+    let cross = n.cross(&n_des);
+    let sin = cross.norm();
+    let cos = n.dot(&n_des);
+    let angle = sin.atan2(cos);
+    let err_world = if sin > 1e-12 {
+        cross * (angle / sin)
+    } else if cos < 0.0 {
+        // Upside down: rotate about the body x axis.
+        rot.column(0) * std::f64::consts::PI
+    } else {
+        Vector3::zeros()
+    };
+    let err_body = rot.transpose() * err_world;
+    let (k_att, k_rate) = attitude_gains(dt, 0.5);
+    let alpha = Vector3::new(
+        k_att * err_body[0] - k_rate * w[0],
+        k_att * err_body[1] - k_rate * w[1],
+        -k_rate * w[2],
+    );
+    let j = Vector3::new(p.inertia[0], p.inertia[1], p.inertia[2]);
+    let tau = j.component_mul(&alpha) + w.cross(&j.component_mul(&w));
+    mix(p, sum_u, &tau)
+}

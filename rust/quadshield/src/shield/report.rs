@@ -1,0 +1,49 @@
+//! What the shield did at one vehicle-step: a status and the sizes of its correction.
+
+/// What the shield did, as a code (the `shield_status` info column).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum ShieldStatus {
+    /// No shield.
+    #[default]
+    Off = 0,
+    /// The nominal input satisfied every row: passed through unchanged.
+    Clear = 1,
+    /// The QP was solved and changed the input.
+    Corrected = 2,
+    /// The rows and the motor limits conflicted: the relaxed problem was solved (slack > 0).
+    Relaxed = 3,
+    /// The rows and the motor limits conflicted and `on_infeasible = Backup`: the backup policy
+    /// was applied.
+    Backup = 4,
+    /// The solver failed (Clarabel error or iteration cap, on the relaxed problem too): the
+    /// backup policy was applied.
+    SolverFailed = 5,
+}
+
+impl ShieldStatus {
+    /// The numeric code (the `shield_status` column).
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+}
+
+/// One vehicle-step of the shield.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ShieldReport {
+    /// What the shield did.
+    pub status: ShieldStatus,
+    /// The applied input differs from the nominal by more than `intervention_tol`.
+    pub intervened: bool,
+    /// `‖u − u_nom‖` (input units, N when kT = 1), with `u_nom` clipped to the motor limits.
+    pub correction: f64,
+    /// Slack of the position rows in the relaxed problem (0 unless `status` is `Relaxed`), in
+    /// the units of the barrier's `ḧ`.
+    pub slack: f64,
+    /// Slack of the attitude rows (tilt, rates) in the relaxed problem.
+    pub attitude_slack: f64,
+    /// Smallest plain position barrier value at the filtered state (the state before the step),
+    /// without margins or look-ahead: spheres `‖r − c‖² − (ρ + r_v)²` (m²), ground, ceiling and
+    /// walls `νᵀr − d` (m); +inf if none. Negative means inside an obstacle or out of the arena.
+    pub barrier_min: f64,
+}

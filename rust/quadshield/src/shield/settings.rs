@@ -1,0 +1,118 @@
+//! The shield's settings. `Default` is the project's shield (its design and the measurements
+//! that chose each default are in `docs/shield.md`); [`ShieldSettings::paper`] is the paper's
+//! plain ECBF on the spheres alone.
+
+use crate::error::{Error, Result};
+use crate::schema::{choice, settings, Range, Settings, SettingsCheck, Value};
+
+choice! {
+    /// Which solver the shield uses for its QP.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum ShieldSolver {
+        /// The exact dense active-set solver of [`crate::qp::DenseQp`] (fast, no allocation).
+        Dense = "dense",
+        /// Clarabel (interior point), for comparison. Builds a solver per QP (allocates).
+        Clarabel = "clarabel",
+    }
+}
+
+choice! {
+    /// What the shield does when the barrier rows and the motor limits admit no input.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum InfeasibleMode {
+        /// Solve the relaxed problem `min ½‖u − u_nom‖² + ½ρ_p s_p² + ½ρ_a s_a²` with one slack
+        /// for the position rows and one (cheaper) for the attitude rows; the motor limits stay
+        /// hard. The slacks are reported.
+        Relax = "relax",
+        /// Apply the backup policy (level off and brake).
+        Backup = "backup",
+    }
+}
+
+/// Gains `K = [k1, k2]` of an exponential CBF: `ḧ ≥ −k1 h − k2 ḣ`. The poles are the roots of
+/// `s² + k2 s + k1`; they must be real (`k2² ≥ 4 k1`) for the ECBF to keep `h ≥ 0`.
+pub type Gains = [f64; 2];
+
+settings! {
+    /// Settings of the shield. `Default` is the project's shield; [`ShieldSettings::paper`] the
+    /// paper's plain ECBF.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct ShieldSettings: "shield", "setting" {
+        /// The QP solver: "dense" (exact active set, the default) or "clarabel" (comparison).
+        solver: ShieldSolver = ShieldSolver::Dense;
+        /// ECBF gains [k1, k2] of the sphere barriers: the paper's k1, critically damped.
+        sphere_gains: Gains = [1.65, 2.57], range = Range::NonNegative;
+        /// Margin (m) added to every sphere radius (besides the vehicle radius).
+        sphere_margin: f64 = 0.05, range = Range::NonNegative;
+        /// Keep above the ground: z ≥ ground_height + ground_margin.
+        ground: bool = true;
+        /// ECBF gains of the ground, ceiling and wall half-spaces.
+        plane_gains: Gains = [1.65, 2.57], range = Range::NonNegative;
+        /// Margin (m) of the ground.
+        ground_margin: f64 = 0.05, range = Range::Finite;
+        /// Keep below the ceiling: z ≤ ceiling − arena_margin.
+        ceiling: bool = true;
+        /// Keep inside the walls: |x|, |y| ≤ arena_half_width − arena_margin.
+        walls: bool = true;
+        /// Margin (m) of the ceiling and the walls.
+        arena_margin: f64 = 0.1, range = Range::Finite;
+        /// Tilt limit θ_max (rad) of the thrust axis from the vertical; None disables it.
+        tilt_max: Option<f64> = Some(30f64.to_radians()),
+            range = Range::open(0.0, std::f64::consts::FRAC_PI_2);
+        /// ECBF gains of the tilt limit (the attitude is fast: much higher gains).
+        tilt_gains: Gains = [100.0, 20.0], range = Range::NonNegative;
+        /// Roll and pitch rate limit (rad/s) on the predicted rates of the next step; None: off.
+        rate_max: Option<f64> = Some(3.0), range = Range::Positive;
+        /// Yaw rate limit (rad/s) on the predicted rate of the next step; None: off.
+        yaw_rate_max: Option<f64> = Some(1.0), range = Range::Positive;
+        /// Look-ahead time T (s) of the sphere and wall barriers (length ½gT²); 0: plain barriers.
+        lookahead_time: f64 = 0.2, range = Range::closed(0.0, 2.0);
+        /// Penalty ρ_p of the slack of the position rows in the relaxed problem.
+        slack_penalty: f64 = 1e6, range = Range::Positive;
+        /// Penalty ρ_a of the attitude rows' slack (lower: the attitude limits give way first).
+        attitude_slack_penalty: f64 = 1e3, range = Range::Positive;
+        /// When the QP is infeasible: "relax" (slack, reported) or "backup" (braking policy).
+        on_infeasible: InfeasibleMode = InfeasibleMode::Relax;
+        /// Corrections ‖u − u_nom‖ (input units) at or below this are not interventions.
+        intervention_tol: f64 = 1e-9, range = Range::NonNegative;
+    }
+}
+
+impl SettingsCheck for ShieldSettings {}
+
+impl ShieldSettings {
+    /// The paper's shield: the exact ECBF on the spheres only, K = [1.65, 1.65], no margin, no
+    /// look-ahead, no ground, arena, tilt or rate rows.
+    pub fn paper() -> Self {
+        ShieldSettings {
+            sphere_gains: [1.65, 1.65],
+            sphere_margin: 0.0,
+            ground: false,
+            ceiling: false,
+            walls: false,
+            tilt_max: None,
+            rate_max: None,
+            yaw_rate_max: None,
+            lookahead_time: 0.0,
+            ..ShieldSettings::default()
+        }
+    }
+
+    /// The preset of a name: `"default"` or `"paper"`.
+    pub fn preset(name: &str) -> Result<Self> {
+        match name {
+            "default" => Ok(ShieldSettings::default()),
+            "paper" => Ok(ShieldSettings::paper()),
+            other => Err(Error::invalid(
+                "preset",
+                format!("unknown shield preset '{other}'; expected 'default' or 'paper'"),
+            )),
+        }
+    }
+
+    /// The default settings with the keys of the map `v` applied, validated; errors name the
+    /// keys with `prefix` (`shield.` inside an environment's keywords).
+    pub fn from_value(prefix: &str, v: &Value) -> Result<Self> {
+        Self::from_value_on(ShieldSettings::default(), prefix, v)
+    }
+}

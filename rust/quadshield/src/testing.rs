@@ -1,0 +1,295 @@
+//! What the engine's tests and benchmarks share (the `testing` feature; not part of the API):
+//! a batch with its step buffers, the scenarios they fly, the PD tracking policy, one closed-loop
+//! run that counts everything the checks need, and the shield's internals they inspect.
+
+use nalgebra::Vector3;
+
+use crate::batch::{Batch, StepReport};
+use crate::controllers::track_acceleration;
+use crate::model::{self, INPUT_DIM};
+use crate::rng::Rng;
+use crate::scenario::{ObstacleField, Obstacles};
+use crate::settings::{Autoreset, EnvSettings};
+use crate::shield::{ShieldSettings, ShieldStatus};
+
+pub use crate::shield::{RowBuilder, ShieldQp};
+
+/// The median of `v` (the upper one for an even length).
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Random fields of `count_min` to `count_max` spheres along the circle (ObstacleField-v0's
+/// other settings).
+pub fn field(count_min: usize, count_max: usize) -> EnvSettings {
+    let mut f = EnvSettings::obstacle_field();
+    f.obstacles = Obstacles::Random;
+    f.obstacle_field = ObstacleField {
+        count_min,
+        count_max,
+        ..Default::default()
+    };
+    f
+}
+
+/// The configuration of the shield's speed target: 8 spheres (the field's), the ground and the
+/// tilt limit; the default adds the ceiling, the walls and the rate rows.
+pub fn spheres_ground_tilt() -> ShieldSettings {
+    ShieldSettings {
+        ceiling: false,
+        walls: false,
+        rate_max: None,
+        yaw_rate_max: None,
+        ..ShieldSettings::default()
+    }
+}
+
+/// `settings` with the start amid the spheres: (1, 0, 2) with 0.3 m of noise.
+pub fn mid_air(mut settings: EnvSettings) -> EnvSettings {
+    settings.start_position = [1.0, 0.0, 2.0];
+    settings.start_noise = 0.3;
+    settings
+}
+
+/// PD tracking of the batch's reference through [`track_acceleration`] (tilt within 0.5 rad):
+/// the nominal controller of the shield's tests and benchmarks. Writes the normalised actions
+/// (N × 4) of every vehicle of `batch` into `out`; it reads the true states.
+pub fn pd_tracking_actions(batch: &Batch, kp: f64, kd: f64, out: &mut [f32]) {
+    let s = batch.settings();
+    for (v, o) in batch.vehicles().iter().zip(out.chunks_mut(INPUT_DIM)) {
+        let t = v.steps as f64 * s.dt;
+        let (r, rv) = (s.reference.position(t), s.reference.velocity(t));
+        let w = model::rotation(&v.state) * model::vel_body(&v.state);
+        let a = Vector3::from_fn(|k, _| kp * (r[k] - v.state[k]) + kd * (rv[k] - w[k]));
+        let u = track_acceleration(&v.params, &v.state, &a, s.dt, 0.5);
+        for k in 0..INPUT_DIM {
+            o[k] = v.params.input_to_action(u[k]) as f32;
+        }
+    }
+}
+
+/// A batch after reset, with its step buffers.
+pub struct Ready {
+    /// The batch.
+    pub b: Batch,
+    /// Observations (N × obs_dim).
+    pub obs: Vec<f32>,
+    /// Final observations of SAME_STEP resets.
+    pub final_obs: Vec<f32>,
+    /// The last step's reports.
+    pub reports: Vec<StepReport>,
+}
+
+impl Ready {
+    /// `seeds.len()` vehicles of `settings`, vehicle i reset with `seeds[i]`.
+    pub fn new(
+        settings: &EnvSettings,
+        seeds: &[u64],
+        autoreset: Autoreset,
+        threads: Option<usize>,
+        shield: Option<ShieldSettings>,
+    ) -> Self {
+        let n = seeds.len();
+        let mut b = Batch::new(settings.clone(), n, autoreset, threads).unwrap();
+        b.set_shield(shield).unwrap();
+        let d = b.obs_dim();
+        let mut obs = vec![0f32; n * d];
+        b.reset(Some(seeds), None, None, &mut obs).unwrap();
+        Ready {
+            b,
+            obs,
+            final_obs: vec![0f32; n * d],
+            reports: vec![StepReport::default(); n],
+        }
+    }
+
+    /// `n` vehicles of `settings` seeded 0..n, NEXT_STEP autoreset.
+    pub fn seeded(
+        settings: &EnvSettings,
+        n: usize,
+        threads: Option<usize>,
+        shield: Option<ShieldSettings>,
+    ) -> Self {
+        let seeds: Vec<u64> = (0..n as u64).collect();
+        Ready::new(settings, &seeds, Autoreset::NextStep, threads, shield)
+    }
+
+    /// One step of every vehicle.
+    pub fn step(&mut self, actions: &[f32]) {
+        self.b
+            .step(
+                actions,
+                &mut self.obs,
+                &mut self.reports,
+                &mut self.final_obs,
+            )
+            .unwrap();
+    }
+}
+
+/// The nominal policy of a closed-loop run.
+#[derive(Debug, Clone, Copy)]
+pub enum Policy {
+    /// Uniformly random actions in [−1, 1]⁴.
+    Random,
+    /// [`pd_tracking_actions`] with gains `kp`, `kd`.
+    Pd(f64, f64),
+}
+
+/// What a closed-loop run counted, over the vehicle-steps that flew (NEXT_STEP reset steps left
+/// out).
+#[derive(Default, Debug, Clone, Copy)]
+pub struct Tally {
+    /// Vehicle-steps flown.
+    pub steps: u64,
+    /// Steps ended inside an obstacle.
+    pub collisions: u64,
+    /// Steps ended below the ground.
+    pub ground: u64,
+    /// Steps ended outside the arena.
+    pub oob: u64,
+    /// Steps that diverged.
+    pub diverged: u64,
+    /// Steps the shield changed the action.
+    pub intervened: u64,
+    /// Steps the shield solved the relaxed problem.
+    pub relaxed: u64,
+    /// Steps the shield applied its backup policy.
+    pub backup: u64,
+    /// Steps the shield's solver failed.
+    pub failed: u64,
+    /// Steps whose applied input left the motor limits (must stay 0).
+    pub outside_limits: u64,
+    /// Smallest signed distance to an obstacle surface (m).
+    pub min_distance: f64,
+    /// Smallest barrier value the shield reported.
+    pub min_barrier: f64,
+    /// Largest tilt (deg) of the thrust axis.
+    pub max_tilt: f64,
+}
+
+impl Tally {
+    /// Prints the tally on one line, under `name`.
+    pub fn line(&self, name: &str) {
+        println!(
+            "  {name:>11}: steps {:>8} collisions {:>4} ground {:>4} out {:>4} diverged {:>3} | \
+             intervened {:>5.1}% relaxed {:>5.2}% backup {:>3} failed {:>3} | min distance {:.3} \
+             max tilt {:.0}°",
+            self.steps,
+            self.collisions,
+            self.ground,
+            self.oob,
+            self.diverged,
+            100.0 * self.intervened as f64 / self.steps.max(1) as f64,
+            100.0 * self.relaxed as f64 / self.steps.max(1) as f64,
+            self.backup,
+            self.failed,
+            self.min_distance,
+            self.max_tilt
+        );
+    }
+}
+
+/// Flies `seeds.len()` vehicles of `settings` (vehicle i reset with `seeds[i]`, NEXT_STEP
+/// autoreset) for `steps` steps under `policy` (random actions drawn from `Rng::new(action_seed)`)
+/// with or without a shield, and counts.
+pub fn run(
+    settings: &EnvSettings,
+    shield: Option<ShieldSettings>,
+    seeds: &[u64],
+    steps: usize,
+    policy: Policy,
+    action_seed: u64,
+) -> Tally {
+    let mut r = Ready::new(settings, seeds, Autoreset::NextStep, None, shield);
+    let mut acts = vec![0.0f32; seeds.len() * INPUT_DIM];
+    let mut rng = Rng::new(action_seed);
+    let mut t = Tally {
+        min_distance: f64::INFINITY,
+        min_barrier: f64::INFINITY,
+        ..Default::default()
+    };
+    for _ in 0..steps {
+        match policy {
+            Policy::Random => acts
+                .iter_mut()
+                .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
+            Policy::Pd(kp, kd) => pd_tracking_actions(&r.b, kp, kd, &mut acts),
+        }
+        r.step(&acts);
+        for (rep, v) in r.reports.iter().zip(r.b.vehicles()) {
+            if rep.was_reset {
+                continue;
+            }
+            let nz = model::rotation(&v.state)[(2, 2)];
+            if nz.is_finite() {
+                t.max_tilt = t.max_tilt.max(nz.clamp(-1.0, 1.0).acos().to_degrees());
+            }
+            t.steps += 1;
+            t.collisions += rep.collision as u64;
+            t.ground += rep.ground_contact as u64;
+            t.oob += rep.out_of_bounds as u64;
+            t.diverged += rep.diverged as u64;
+            t.intervened += rep.shield.intervened as u64;
+            t.relaxed += (rep.shield.status == ShieldStatus::Relaxed) as u64;
+            t.backup += (rep.shield.status == ShieldStatus::Backup) as u64;
+            t.failed += (rep.shield.status == ShieldStatus::SolverFailed) as u64;
+            t.min_distance = t.min_distance.min(rep.min_distance);
+            if shield.is_some() {
+                let p = &v.params;
+                t.outside_limits +=
+                    rep.applied_input
+                        .iter()
+                        .any(|u| *u < p.motor_min || *u > p.motor_max) as u64;
+                t.min_barrier = t.min_barrier.min(rep.shield.barrier_min);
+            }
+        }
+    }
+    t
+}
+
+/// The row builds of a [`Shield`](crate::Shield) as the tests and benches call them.
+pub trait ShieldHooks {
+    /// The QP of one vehicle-step (the fast build the filter uses).
+    fn build_qp(
+        &self,
+        p: &crate::QuadParams,
+        world: &crate::World<'_>,
+        x: &crate::State,
+        u_nom: &crate::Input,
+        qp: &mut ShieldQp,
+    );
+    /// The same QP through the generic barrier evaluations (the reference).
+    fn build_qp_reference(
+        &self,
+        p: &crate::QuadParams,
+        world: &crate::World<'_>,
+        x: &crate::State,
+        u_nom: &crate::Input,
+        qp: &mut ShieldQp,
+    );
+}
+
+impl ShieldHooks for crate::shield::Shield {
+    fn build_qp(
+        &self,
+        p: &crate::QuadParams,
+        world: &crate::World<'_>,
+        x: &crate::State,
+        u_nom: &crate::Input,
+        qp: &mut ShieldQp,
+    ) {
+        self.row_builder().build(p, world, x, u_nom, qp)
+    }
+    fn build_qp_reference(
+        &self,
+        p: &crate::QuadParams,
+        world: &crate::World<'_>,
+        x: &crate::State,
+        u_nom: &crate::Input,
+        qp: &mut ShieldQp,
+    ) {
+        self.row_builder().build_reference(p, world, x, u_nom, qp)
+    }
+}
