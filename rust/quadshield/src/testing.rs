@@ -6,11 +6,12 @@ use nalgebra::Vector3;
 
 use crate::batch::{Batch, StepReport};
 use crate::controllers::track_acceleration;
-use crate::model::{self, INPUT_DIM};
+use crate::model::{self, Input, State, INPUT_DIM};
+use crate::params::QuadParams;
 use crate::rng::Rng;
 use crate::scenario::{ObstacleField, Obstacles};
 use crate::settings::{Autoreset, EnvSettings};
-use crate::shield::{ShieldSettings, ShieldStatus};
+use crate::shield::{Shield, ShieldSettings, ShieldStatus, World};
 
 pub use crate::shield::{RowBuilder, ShieldQp};
 
@@ -249,45 +250,45 @@ pub fn run(
     t
 }
 
-/// The row builds of a [`Shield`](crate::Shield) as the tests and benches call them.
+/// The row builds of a [`Shield`] as the tests and benches call them.
 pub trait ShieldHooks {
     /// The QP of one vehicle-step (the fast build the filter uses).
     fn build_qp(
         &self,
-        p: &crate::QuadParams,
-        world: &crate::World<'_>,
-        x: &crate::State,
-        u_nom: &crate::Input,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
         qp: &mut ShieldQp,
     );
     /// The same QP through the generic barrier evaluations (the reference).
     fn build_qp_reference(
         &self,
-        p: &crate::QuadParams,
-        world: &crate::World<'_>,
-        x: &crate::State,
-        u_nom: &crate::Input,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
         qp: &mut ShieldQp,
     );
 }
 
-impl ShieldHooks for crate::shield::Shield {
+impl ShieldHooks for Shield {
     fn build_qp(
         &self,
-        p: &crate::QuadParams,
-        world: &crate::World<'_>,
-        x: &crate::State,
-        u_nom: &crate::Input,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
         qp: &mut ShieldQp,
     ) {
         self.row_builder().build(p, world, x, u_nom, qp)
     }
     fn build_qp_reference(
         &self,
-        p: &crate::QuadParams,
-        world: &crate::World<'_>,
-        x: &crate::State,
-        u_nom: &crate::Input,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
         qp: &mut ShieldQp,
     ) {
         self.row_builder().build_reference(p, world, x, u_nom, qp)

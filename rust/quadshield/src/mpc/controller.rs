@@ -291,7 +291,7 @@ impl MpcController {
     /// parameters are handled too. `dt`: the control period (s).
     pub fn new(settings: MpcSettings, nominal: &QuadParams, dt: f64) -> Result<Self> {
         settings.validate()?;
-        let weights = settings.weights();
+        let weights = Weights::of(&settings);
         let cache = PlantCache::new(&weights, nominal, dt)?;
         let solver = QpSolver::new(&weights, &cache.nominal)?;
         Ok(MpcController {

@@ -79,7 +79,7 @@ impl Mpc {
         settings.validate()?;
         let pool = crate::threads::pool(num_threads)?;
         Ok(Mpc {
-            weights: settings.weights(),
+            weights: Weights::of(&settings),
             settings,
             pool,
             state: None,

@@ -27,6 +27,7 @@ use nalgebra::SVector;
 
 use super::linear::{dare, hover_linearization, DiscreteModel, MatX, MatXU, VecX, NU, NX};
 use super::riccati::LqGains;
+use super::settings::{MpcSettings, TerminalCost};
 use super::targets::Targets;
 use crate::error::{Error, Result};
 use crate::params::QuadParams;
@@ -56,6 +57,21 @@ pub(crate) struct Weights {
 }
 
 impl Weights {
+    /// The weights of the settings.
+    pub fn of(s: &MpcSettings) -> Weights {
+        Weights {
+            horizon: s.horizon,
+            q: VecX::from_column_slice(&s.q_diag) * s.q_scale,
+            r: SVector::<f64, NU>::from_column_slice(&s.r_diag),
+            terminal: match s.terminal {
+                TerminalCost::Riccati => Terminal::Riccati,
+                TerminalCost::StageMultiple(f) => Terminal::StageMultiple(f),
+            },
+            max_iter: s.max_iter,
+            tolerance: s.tolerance,
+        }
+    }
+
     /// The objective handed to Clarabel is the cost times this factor, so that its largest stage
     /// weight is at most [`MAX_WEIGHT`] (the minimiser is unchanged). Measured on the paper circle
     /// and on random far-off states, this keeps the paper's Q = 1e7·I from stalling the interior

@@ -1,9 +1,6 @@
 //! The MPC's settings: a preset per mode, then any key overridden.
 
-use nalgebra::SVector;
-
-use super::linear::{VecX, NU, NX};
-use super::problem::{Terminal, Weights};
+use super::linear::{NU, NX};
 use crate::error::{Error, Result};
 use crate::schema::{choice, settings, type_error, Range, Setting, Settings, SettingsCheck, Value};
 
@@ -142,19 +139,5 @@ impl MpcSettings {
             mode.read("mode", m)?;
         }
         Self::from_value_on(Self::for_mode(mode), "", v)
-    }
-
-    pub(crate) fn weights(&self) -> Weights {
-        Weights {
-            horizon: self.horizon,
-            q: VecX::from_column_slice(&self.q_diag) * self.q_scale,
-            r: SVector::<f64, NU>::from_column_slice(&self.r_diag),
-            terminal: match self.terminal {
-                TerminalCost::Riccati => Terminal::Riccati,
-                TerminalCost::StageMultiple(f) => Terminal::StageMultiple(f),
-            },
-            max_iter: self.max_iter,
-            tolerance: self.tolerance,
-        }
     }
 }
