@@ -89,7 +89,7 @@ def test_bench_throughput_mode(tmp_path: Path):
 
 def test_bench_shield_mode(tmp_path: Path, capsys):
     out = tmp_path / "shield"
-    args = ["bench", "--mode", "shield", "--num-envs", "64", "--steps", "5", "--qp-cases", "300"]
+    args = ["bench", "shield", "--num-envs", "64", "--steps", "5", "--qp-cases", "300"]
     args += ["--long-steps", "2000", "--long-envs", "4", "--runs", "1", "--out", str(out)]
     assert main(args) == 0
     result = json.loads((out / "bench_shield.json").read_text())
@@ -155,3 +155,49 @@ def test_train_sac_writes_a_loadable_model(tmp_path: Path):
     assert meta["algo"] == "sac" and not (out / "vecnormalize.pkl").exists()
     rows = bench.run_matrix([f"sb3:{out}"], [False], ["paper"], [0], 2, 5, show_progress=False)
     assert rows[0]["policy"] == f"sb3:{out}"
+
+
+def test_bench_mpc_mode(tmp_path: Path):
+    out = tmp_path / "mpc"
+    args = ["bench", "mpc", "--horizons", "5", "--steps", "8", "--num-envs", "2", "--out", str(out)]
+    assert main(args) == 0
+    result = json.loads((out / "bench_mpc.json").read_text())
+    assert set(result["single_thread"]) == {"5"}
+    timing = result["single_thread"]["5"]["median_ms"]
+    assert timing["engine"] > 0 and timing["osqp"] > 0
+
+
+def _run_without(module: str, code: str) -> subprocess.CompletedProcess:
+    """Runs `code` in a fresh interpreter where `module` cannot be imported."""
+    prelude = f"import sys; sys.modules[{module!r}] = None\n"
+    return subprocess.run(
+        [sys.executable, "-c", prelude + code], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_commands_name_the_missing_extra_before_doing_any_work(tmp_path: Path):
+    out = tmp_path / "paper"
+    res = _run_without(
+        "matplotlib",
+        f"from quadshield.cli import main; sys.exit(main(['paper', '--out', {str(out)!r}]))",
+    )
+    assert res.returncode == 2, res.stderr
+    assert "pip install 'quadshield[plots]'" in res.stderr and "Traceback" not in res.stderr
+    assert not out.exists()  # nothing flown, nothing written
+    res = _run_without(
+        "stable_baselines3",
+        "from quadshield.cli import main; "
+        f"sys.exit(main(['train', '--out', {str(tmp_path / 'ppo')!r}]))",
+    )
+    assert res.returncode == 2 and "quadshield[sb3]" in res.stderr
+    res = _run_without("stable_baselines3", "import quadshield.sb3")
+    assert res.returncode != 0 and "pip install 'quadshield[sb3]'" in res.stderr
+    res = _run_without("osqp", "from quadshield.cli import main; sys.exit(main(['bench', 'mpc']))")
+    assert res.returncode == 2 and "quadshield[bench]" in res.stderr
+    # Without the extras the package itself still imports and flies.
+    res = _run_without(
+        "stable_baselines3",
+        "import gymnasium, quadshield; e = gymnasium.make(quadshield.CIRCLE_TRACK); "
+        "e.reset(seed=0); e.step(e.action_space.sample())",
+    )
+    assert res.returncode == 0, res.stderr

@@ -209,3 +209,24 @@ def test_bad_actions_rejected_and_env_usable(make_sb3):
         env.step(np.full((2, 4), np.nan, dtype=np.float32))
     np.testing.assert_array_equal(env.states, before)
     env.step(hover_actions(2))
+
+
+def test_sb3_vec_env_takes_a_quadshield_env_or_says_what_it_takes():
+    import gymnasium
+
+    made = gymnasium.make_vec(CIRCLE, num_envs=8, max_steps=5, shield=True)
+    venv = SB3VecEnv(made)
+    assert venv.num_envs == 8 and venv.scenario == "paper"
+    venv.seed(0)
+    venv.reset()
+    for _ in range(5):
+        _, _, dones, infos = venv.step(np.zeros((8, 4), np.float32))
+    # The settings came along: episodes end after max_steps = 5, SB3's way.
+    assert dones.all() and all(i["TimeLimit.truncated"] for i in infos)
+    assert all("terminal_observation" in i for i in infos)
+    # Keywords override the env's settings; a single env gives one vehicle.
+    assert SB3VecEnv(made, max_steps=7).core.max_steps == 7
+    one = SB3VecEnv(gymnasium.make(FIELD))
+    assert one.num_envs == 1 and one.scenario == "obstacle_field"
+    with pytest.raises(TypeError, match="quadshield env id"):
+        SB3VecEnv(42)

@@ -1,10 +1,13 @@
 """The `quadshield` command.
 
-quadshield paper --out DIR        the paper scenario: MPC without and with the shield, figures, table
-quadshield bench [--mode matrix]  policies × shield off/on × scenarios × seeds on the Rust batch
-quadshield bench --mode throughput  environment steps per second against a NumPy SyncVectorEnv
-quadshield bench --mode shield    the shield's cost, dense vs Clarabel, throughput, 1M-step safety run
-quadshield train --out DIR        SB3 PPO or SAC, shield on or off, with the safety cost of learning
+quadshield paper --out DIR          the paper scenario: MPC without and with the shield, figures, table
+quadshield bench [matrix]           policies × shield off/on × scenarios × seeds on the Rust batch
+quadshield bench throughput         environment steps per second against a NumPy SyncVectorEnv
+quadshield bench shield             the shield's cost, dense vs Clarabel, throughput, 1M-step safety run
+quadshield bench mpc                the MPC's time per step against OSQP, batched throughput
+quadshield train --out DIR          SB3 PPO or SAC, shield on or off, with the safety cost of learning
+
+Each command checks its optional dependencies first and names the extra to install.
 """
 
 from __future__ import annotations
@@ -14,8 +17,13 @@ import json
 import sys
 from pathlib import Path
 
+from quadshield._extras import MissingDependency, require
+
+BENCH_MODES = ("matrix", "throughput", "shield", "mpc")
+
 
 def _paper(args: argparse.Namespace) -> int:
+    require("paper", "plots")
     from quadshield import paper
 
     paper.run(Path(args.out), steps=args.steps, mode=args.mpc_mode)
@@ -32,10 +40,11 @@ def _write_json(folder: str | None, name: str, data: object) -> None:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    if args.mode == "shield":
-        from quadshield import bench_shield
+    mode = args.mode_flag or args.mode or "matrix"
+    if mode == "shield":
+        from quadshield.bench import shield
 
-        result = bench_shield.bench_shield(
+        result = shield.bench_shield(
             num_envs=args.num_envs or 4096,
             steps=args.steps or 100,
             num_threads=args.threads,
@@ -45,11 +54,11 @@ def _bench(args: argparse.Namespace) -> int:
             long_envs=args.long_envs,
             runs=args.runs,
         )
-        print(bench_shield.format_summary(result))
+        print(shield.format_summary(result))
         _write_json(args.out, "bench_shield.json", result)
         return 0
-    if args.mode == "throughput":
-        from quadshield import throughput
+    if mode == "throughput":
+        from quadshield.bench import throughput
 
         sizes = tuple(int(s) for s in args.sizes.split(","))
         rows = throughput.measure(
@@ -61,11 +70,27 @@ def _bench(args: argparse.Namespace) -> int:
         print(throughput.format_table(rows))
         _write_json(args.out, "throughput.json", rows)
         return 0
+    if mode == "mpc":
+        require("bench mpc", "bench")
+        from quadshield.bench import mpc
+
+        horizons = tuple(int(h) for h in args.horizons.split(","))
+        result = mpc.bench_mpc(
+            horizons=horizons, steps=args.steps or 200, batch=args.num_envs or 64
+        )
+        print(mpc.format_summary(result))
+        _write_json(args.out, "bench_mpc.json", result)
+        return 0
+    policies = args.policies.split(",")
+    if args.out:
+        require("bench", "plots")
+    if any(p.startswith("sb3:") for p in policies):
+        require("bench (sb3: policies)", "sb3")
     from quadshield import bench
 
     shields = {"off": [False], "on": [True], "both": [False, True]}[args.shield]
     rows = bench.run_matrix(
-        policies=args.policies.split(","),
+        policies=policies,
         shields=shields,
         scenarios=args.scenarios.split(","),
         seeds=[int(s) for s in args.seeds.split(",")],
@@ -79,6 +104,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    require("train", "sb3")
     from quadshield import train
 
     summary = train.train(
@@ -108,14 +134,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mpc-mode", choices=["preview", "paper"], default="preview")
     p.set_defaults(func=_paper)
 
-    b = sub.add_parser("bench", help="benchmarks")
-    b.add_argument("--mode", choices=["matrix", "throughput", "shield"], default="matrix")
+    b = sub.add_parser("bench", help="benchmarks: matrix (default), throughput, shield, mpc")
+    b.add_argument("mode", nargs="?", choices=BENCH_MODES, help="what to measure")
+    b.add_argument("--mode", dest="mode_flag", choices=BENCH_MODES, help=argparse.SUPPRESS)
     b.add_argument("--policies", default="random,hover,mpc", help="random,hover,mpc,sb3:<path>")
     b.add_argument("--shield", choices=["off", "on", "both"], default="both")
     b.add_argument("--scenarios", default="paper,obstacle_field")
     b.add_argument("--seeds", default="0")
-    b.add_argument("--num-envs", type=int, default=None, help="vehicles (matrix 64, shield 4096)")
-    b.add_argument("--steps", type=int, default=None, help="steps (matrix 1000, shield 100)")
+    b.add_argument(
+        "--num-envs", type=int, default=None, help="vehicles (matrix 64, shield 4096, mpc 64)"
+    )
+    b.add_argument(
+        "--steps", type=int, default=None, help="steps (matrix 1000, shield 100, mpc 200)"
+    )
     b.add_argument("--sizes", default="1,64,1024,4096", help="throughput: batch sizes")
     b.add_argument("--vehicle-steps", type=int, default=2_000_000, help="throughput")
     b.add_argument("--baseline-vehicle-steps", type=int, default=20_000, help="throughput")
@@ -124,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--long-steps", type=int, default=1_000_000, help="shield: safety run length")
     b.add_argument("--long-envs", type=int, default=1024, help="shield: vehicles of the safety run")
     b.add_argument("--runs", type=int, default=5, help="shield: throughput runs per row")
+    b.add_argument("--horizons", default="20,50", help="mpc: horizons")
     b.add_argument("--out", default=None, help="output folder (CSV, JSON, PNG)")
     b.add_argument("--no-progress", action="store_true")
     b.set_defaults(func=_bench)
@@ -149,7 +181,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except MissingDependency as e:
+        print(f"quadshield: {e}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

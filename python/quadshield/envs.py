@@ -3,10 +3,8 @@
 Both are thin: every step is one call into `quadshield._core.Batch`, which steps the vehicles in
 parallel with the GIL released and returns fresh NumPy arrays.
 
-Spaces
-    observation: Box(-inf, inf, (obs_dim,), float32), layout in the README ("Observation").
-    action: Box(-1, 1, (4,), float32), mapped affinely per motor onto [motor_min, motor_max];
-    finite values outside [-1, 1] are clipped, NaN or infinite values are a ValueError.
+The environments' spec (spaces, reward, episode end, info, version history) is the docstring of
+:class:`QuadEnv`; ``docs/model.md`` derives it and ``docs/settings.md`` lists every keyword.
 
 Seeding rule
     `QuadVectorEnv.reset(seed=s)` seeds vehicle i with `s + i`, exactly as `QuadEnv.reset(seed=s + i)`
@@ -157,10 +155,70 @@ def _render(core: _core.Batch, states: np.ndarray, trail: list[np.ndarray] | Non
 
 
 class QuadEnv(gymnasium.Env):
-    """One quadrotor: a batch of one. `gymnasium.make("quadshield/CircleTrack-v0", **kwargs)`.
+    """One quadrotor: a batch of one. ``gymnasium.make("quadshield/CircleTrack-v0", **kwargs)``.
 
-    The raw state is `env.unwrapped.state` (shape (13,)); `reset(options={"state": x})` starts
-    from `x`. `info` carries the step's safety `cost` and what the shield did.
+    ## Description
+
+    A quadrotor of the paper "Safe MPC for Quadrotors using Control Barrier Functions" tracks a
+    reference circle among spherical obstacles. ``quadshield/CircleTrack-v0`` is the paper's
+    scenario: a circle of radius 1 m about the origin at z = 2 m, one revolution in 50 s, one
+    sphere of radius 0.5 at (0, 1, 2) on it. ``quadshield/ObstacleField-v0`` puts 1–4 random
+    spheres along the same circle, drawn anew per episode. With ``shield=True`` an
+    exponential-CBF QP filters every action before it reaches the motors (``docs/shield.md``).
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)``: one normalised input per motor, mapped affinely onto
+    ``[motor_min, motor_max]`` (0.2·mg to 0.6·mg per motor by default; hover is −0.75). Finite
+    values outside [−1, 1] are clipped; NaN or infinite values raise ``ValueError`` and nothing
+    moves.
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (22 + 4K,), float32)``, K = ``observed_obstacles`` (2 for CircleTrack,
+    3 for ObstacleField), world frame unless noted: ``0:3`` position error r − r_ref (m),
+    ``3:6`` reference velocity (m/s), ``6:15`` rotation matrix body→world (row-major),
+    ``15:18`` world velocity (m/s), ``18:21`` body rates (rad/s, body frame), ``21`` height above
+    the ground (m), then per nearest obstacle: centre − r (3, m) and the distance to its surface
+    (m); absent ones are (0, 0, 0, 10). The raw 13-dim state ``[r, q (scalar first), v_body,
+    ω_body]`` is ``env.unwrapped.state``.
+
+    ## Rewards
+
+    ``exp(−‖r − r_ref‖ / tracking_scale) − effort_weight · ‖a‖²/4
+    − intervention_weight · ‖u − u_nom‖ / (u_max − u_min)`` per step (0.5, 0.01, 0 by default),
+    minus ``crash_penalty`` (10) on a step that ends the episode unsafely.
+
+    ## Starting State
+
+    Level and at rest at ``start_position`` ((1, 0, 0), on the ground), plus a Gaussian offset of
+    ``start_noise`` (0) m; ``reset(options={"state": x})`` starts from any 13-dim state.
+
+    ## Episode End
+
+    Terminated on entering an obstacle (unless ``terminate_on_collision=False``), going below the
+    ground, leaving the arena (|x|, |y| > 5 m or z > 6 m) or diverging (a non-finite state or a
+    body rate above 50 rad/s); truncated after ``max_steps`` (1000 steps, 50 s at 20 Hz).
+
+    ## Info
+
+    ``cost`` (1.0 when inside an obstacle or below the ground after the step, as in
+    Safety-Gymnasium), ``collision``, ``ground_contact``, ``out_of_bounds``, ``diverged``,
+    ``tracking_error`` (m), ``min_distance`` (m), ``was_reset``, ``applied_input`` (the motor
+    inputs after the shield); with a shield also ``shield_status``, ``shield_intervened``,
+    ``shield_correction``, ``shield_slack``, ``shield_attitude_slack``, ``barrier_min``.
+
+    ## Arguments
+
+    Every engine setting as a keyword (``dt``, ``mass``, ``obstacles``, ``reference``, ...: the
+    tables of ``docs/settings.md``), plus ``shield``, ``render_mode`` (``"rgb_array"``),
+    ``num_threads`` and ``max_episode_steps``. An unknown keyword raises
+    ``quadshield.UnknownSettingError``, a wrong type ``TypeError``, a value out of range
+    ``ValueError``, each naming the keyword.
+
+    ## Version History
+
+    - v0: the paper's model and scenario, the exact ECBF shield, the MPC baseline.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -169,6 +227,8 @@ class QuadEnv(gymnasium.Env):
         env_id = f"QuadEnv({scenario})"
         self.core, self._options = make_core(env_id, scenario, 1, "disabled", kwargs)
         self.scenario = scenario
+        #: The keyword arguments this env was made with (its settings; the shield included).
+        self.env_kwargs = dict(kwargs)
         self.observation_space, self.action_space = _spaces(self.core.obs_dim)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -223,10 +283,17 @@ class QuadEnv(gymnasium.Env):
 
 
 class QuadVectorEnv(gymnasium.vector.VectorEnv):
-    """N quadrotors in one Rust batch. `gymnasium.make_vec(id, num_envs=N, **kwargs)`.
+    """N quadrotors in one Rust batch. ``gymnasium.make_vec(id, num_envs=N, **kwargs)``.
 
-    `autoreset_mode`: Gymnasium's `AutoresetMode` (NEXT_STEP by default, SAME_STEP, DISABLED).
-    `num_threads`: None uses rayon's global pool; results do not depend on it.
+    The same task, spaces, reward and episode end as :class:`QuadEnv` (whose docstring is the
+    spec), batched: actions (N, 4), observations (N, 22 + 4K), ``info`` columns of shape (N,) with
+    Gymnasium's ``_key`` masks, the raw states as ``states`` (N, 13). ``reset(seed=s)`` seeds
+    vehicle i with s + i (or takes a list of N seeds); ``options={"state": x}`` takes (13,) or
+    (N, 13); with DISABLED autoreset ``options={"reset_mask": mask}`` resets some vehicles.
+
+    ``autoreset_mode``: Gymnasium's ``AutoresetMode`` (NEXT_STEP by default, SAME_STEP, DISABLED),
+    declared in ``metadata["autoreset_mode"]``. ``num_threads``: None uses rayon's global pool;
+    results do not depend on it. One vehicle's end never affects the others.
     """
 
     metadata = {
@@ -254,6 +321,8 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
             env_id, scenario, num_envs, _AUTORESET_NAMES[mode], kwargs
         )
         self.scenario = scenario
+        #: The keyword arguments this env was made with (its settings; the shield included).
+        self.env_kwargs = dict(kwargs)
         self.num_envs = int(num_envs)
         self.metadata = dict(self.metadata, autoreset_mode=mode)
         self.autoreset_mode = mode

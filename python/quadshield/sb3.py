@@ -6,6 +6,8 @@ observation is the first of the next episode, and `infos[i]` holds `terminal_obs
 next `reset()`; vehicle i gets `seed + i`, the same rule as `QuadVectorEnv`.
 
 Every info dict carries the step's safety `cost`; episodes that end carry the reason too.
+
+Needs stable-baselines3: ``pip install 'quadshield[sb3]'``.
 """
 
 from __future__ import annotations
@@ -15,19 +17,59 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from quadshield.envs import INPUT_DIM, _spaces, as_actions, as_seeds, as_states, make_core
+from quadshield._extras import MissingDependency, missing
+from quadshield.envs import (
+    INPUT_DIM,
+    QuadEnv,
+    QuadVectorEnv,
+    _spaces,
+    as_actions,
+    as_seeds,
+    as_states,
+    make_core,
+)
 from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD
+
+if missing("sb3"):
+    raise MissingDependency(
+        f"quadshield.sb3 needs {', '.join(missing('sb3'))}; install it with "
+        "pip install 'quadshield[sb3]'"
+    )
+
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices  # noqa: E402
 
 _SCENARIOS = {CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field"}
 _END_KEYS = ("collision", "ground_contact", "out_of_bounds", "diverged", "tracking_error")
 
 
-class SB3VecEnv(VecEnv):
-    """N vehicles of `env_id` (a registered quadshield id, or a scenario name) as an SB3 VecEnv."""
+def _source(env: Any, num_envs: int | None, kwargs: dict[str, Any]) -> tuple[str, int, dict]:
+    """`(env id, num_envs, settings)` of what `SB3VecEnv` was given: an id, a scenario name, or a
+    quadshield env (its id or scenario and its settings; `kwargs` override them)."""
+    unwrapped = getattr(env, "unwrapped", env)
+    if isinstance(unwrapped, (QuadVectorEnv, QuadEnv)):
+        n = getattr(unwrapped, "num_envs", 1) if num_envs is None else num_envs
+        return unwrapped.scenario, n, {**unwrapped.env_kwargs, **kwargs}
+    if isinstance(env, str):
+        return env, 1 if num_envs is None else num_envs, kwargs
+    raise TypeError(
+        "SB3VecEnv takes a quadshield env id (e.g. 'quadshield/CircleTrack-v0'), a scenario name "
+        f"('paper', 'obstacle_field') or a quadshield env (QuadVectorEnv, QuadEnv), got "
+        f"{type(env).__name__}"
+    )
 
-    def __init__(self, env_id: str = CIRCLE_TRACK, num_envs: int = 1, **kwargs: Any):
+
+class SB3VecEnv(VecEnv):
+    """N vehicles as an SB3 VecEnv.
+
+    ``env``: a registered quadshield id (``"quadshield/CircleTrack-v0"``), a scenario name, or a
+    quadshield env such as ``gymnasium.make_vec(id, num_envs=8)``; from an env, its scenario,
+    number of vehicles and settings are taken (keyword arguments override them) and a batch of
+    its own is built, with the autoreset SB3 expects.
+    """
+
+    def __init__(self, env: Any = CIRCLE_TRACK, num_envs: int | None = None, **kwargs: Any):
+        env_id, num_envs, kwargs = _source(env, num_envs, kwargs)
         scenario = _SCENARIOS.get(env_id, env_id)
         if kwargs.pop("render_mode", None) is not None:
             raise ValueError("`render_mode`: SB3VecEnv does not render; use QuadVectorEnv")

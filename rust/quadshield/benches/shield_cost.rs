@@ -129,7 +129,7 @@ fn qp_bench() {
 }
 
 /// Where the shield's time goes on the states of the `throughput` run (1 thread), for the
-/// default settings and the issue's: the QP build alone, build + dense solve, the whole filter
+/// default settings and 8 spheres + ground + tilt: the QP build alone, build + dense solve, the whole filter
 /// (with relaxation), and the filter as it was before unreachable rows skipped the hard solve,
 /// per vehicle-step; the hot-loop and build-part breakdowns for the default settings.
 fn split(hover: bool) {

@@ -66,11 +66,11 @@ fn throughput() {
     let f = testing::mid_air(testing::field(8, 8));
     let n = 4096;
     let steps = 200;
-    let (issue, default) = (testing::spheres_ground_tilt(), ShieldSettings::default());
+    let (sgt, default) = (testing::spheres_ground_tilt(), ShieldSettings::default());
     let h = QuadParams::default().input_to_action(QuadParams::default().hover_input());
     let mut rows = vec![];
     for threads in [Some(1), None] {
-        for (config, settings) in [("default", default), ("spheres + ground + tilt", issue)] {
+        for (config, settings) in [("default", default), ("spheres + ground + tilt", sgt)] {
             for (policy, flight) in [
                 ("random", Flight::Random),
                 ("hover", Flight::Hover),

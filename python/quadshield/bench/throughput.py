@@ -13,8 +13,8 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from quadshield.bench.numpy_env import NumpyQuadEnv
 from quadshield.envs import QuadVectorEnv
-from quadshield.numpy_env import NumpyQuadEnv
 
 
 def _median_step_seconds(step, actions: np.ndarray, calls: int, blocks: int) -> float:

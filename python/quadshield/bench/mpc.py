@@ -1,4 +1,4 @@
-"""Speed of the MPC (issue 3): the engine against OSQP on the same QPs, and batched throughput.
+"""Speed of the MPC: the engine against OSQP on the same QPs, and batched throughput.
 
 ``bench_mpc()`` flies the paper circle (no obstacle) from the paper's start (on the ground, 2 m below
 the reference, with a seeded start offset) and measures, in one run:
@@ -15,7 +15,7 @@ the reference, with a seeded start offset) and measures, in one run:
   needed nearly every step), for the default and for Clarabel every step, and while tracking
   (started on the circle) for the default. The first call of each includes building its solvers.
 
-Timing only; nothing is asserted. Run ``python -m quadshield.bench_mpc``.
+Timing only; nothing is asserted. Run ``quadshield bench mpc`` (needs ``quadshield[bench]``).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import numpy as np
 
 from quadshield import _core
 
-__all__ = ["bench_mpc"]
+__all__ = ["bench_mpc", "format_summary"]
 
 SCENARIO = {"obstacles": [], "terminate_on_collision": False, "start_noise": 0.1}
 
@@ -65,7 +65,8 @@ class _Osqp:
         t0 = time.perf_counter()
         if not self.first:
             self.solver.update(q=qp["q"], l=lower, u=upper)
-        res = self.solver.solve()
+        # A failed solve is counted by the caller (its status), not raised.
+        res = self.solver.solve(raise_error=False)
         dt = time.perf_counter() - t0
         self.first = False
         return dt, np.asarray(res.x[:4]) + qp["u_hover"], str(res.info.status)
@@ -176,24 +177,22 @@ def bench_mpc(
     return result
 
 
-def _print(r: dict[str, Any]) -> None:
-    print(f"MPC benchmark ({r['mode']} mode, {r['steps']} steps, {r['cpu_count']} CPUs)")
+def format_summary(r: dict[str, Any]) -> str:
+    """The figures of :func:`bench_mpc` as text."""
+    lines = [f"MPC benchmark ({r['mode']} mode, {r['steps']} steps, {r['cpu_count']} CPUs)"]
     for h, s in r["single_thread"].items():
         m = s["median_ms"]
-        print(
+        lines.append(
             f"  N={h}: one thread, median ms per vehicle-step: engine {m['engine']:.4f} "
             f"(Clarabel on {100 * s['clarabel_fraction']:.0f}% of steps), Clarabel every step "
             f"{m['clarabel']:.3f}, OSQP warm {m['osqp']:.3f} (x{s['osqp_over_clarabel']:.2f}), "
             f"OSQP 1e-6+polish {m['osqp_tight']:.3f} (x{s['osqp_tight_over_clarabel']:.2f})"
         )
         for k, b in r["batched"][h].items():
-            print(
+            lines.append(
                 f"    {r['batch']} vehicles, {k} ({b['threads']}): "
                 f"{b['vehicle_steps_per_s']:.0f} vehicle-steps/s "
                 f"({b['us_per_vehicle_step']:.1f} µs, Clarabel on "
                 f"{100 * b['clarabel_fraction']:.0f}%)"
             )
-
-
-if __name__ == "__main__":
-    _print(bench_mpc())
+    return "\n".join(lines)

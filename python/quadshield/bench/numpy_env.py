@@ -1,8 +1,9 @@
 """A plain-NumPy, one-vehicle implementation of the same model and task, as a speed baseline.
 
-`quadshield bench --mode throughput` steps `gymnasium.vector.SyncVectorEnv` over this env next to the
-Rust batch. Same model (DESIGN.md §1), same RK4 with zero-order hold, same paper scenario and the
-same observation layout; it exists only to be measured against.
+`quadshield bench throughput` steps `gymnasium.vector.SyncVectorEnv` over this env next to the Rust
+batch. Same model (``docs/model.md``), same RK4 with zero-order hold, same paper scenario and the
+same observation layout; it exists only to be measured against (the independent model the tests
+check the engine against is ``tests/reference_model.py``).
 """
 
 from __future__ import annotations

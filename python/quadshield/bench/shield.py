@@ -1,10 +1,11 @@
-"""Benchmark of the shield (issue 4): its cost per vehicle-step, dense solver vs Clarabel on the
-same QPs, the throughput of a shielded batch against an unshielded one in the same run, and a run
-of at least a million shielded vehicle-steps of a random policy in obstacle fields with the
-collision count.
+"""Benchmark of the shield: its cost per vehicle-step, dense solver vs Clarabel on the same QPs,
+the throughput of a shielded batch against an unshielded one in the same run, and a run of at
+least a million shielded vehicle-steps of a random policy in obstacle fields with the collision
+count.
 
-``bench_shield()`` returns a dict (printable as JSON); the ``quadshield bench`` command calls it.
-The Rust-side counterpart is ``cargo bench -p quadshield --bench shield``.
+``bench_shield()`` returns a dict (printable as JSON); ``quadshield bench shield`` calls it. The
+Rust-side counterparts are ``cargo bench -p quadshield --bench shield_cost`` (and
+``shield_throughput``, ``shield_safety``).
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ def _time_filter(shield: Shield, states: np.ndarray, actions: np.ndarray, repeat
     return float(np.median(times))
 
 
-#: The shield configurations of the throughput figures: the default shield, and the issue's
+#: The shield configurations of the throughput figures: the default shield, and the speed
 #: benchmark configuration (8 spheres, the ground and the tilt limit: no ceiling, walls or rate
 #: rows).
 THROUGHPUT_SHIELDS: dict[str, dict[str, Any]] = {
@@ -225,7 +226,7 @@ def bench_shield(
       passes), and the ratio.
     - ``throughput``: ``num_envs`` vehicles × ``steps`` steps in fields of 8 spheres, with and
       without the shield in the same run, for a random policy and a hover policy, with the default
-      shield and the issue's configuration (:func:`throughput_table`, ``runs`` runs each);
+      shield and 8 spheres + ground + tilt (:func:`throughput_table`, ``runs`` runs each);
       ``num_threads`` as for ``_core.Batch``.
     - ``long_run``: at least ``long_steps`` shielded vehicle-steps of a random policy in fields of
       1 to 8 spheres (``long_envs`` vehicles, so whole 1000-step episodes with resets), with the
@@ -296,9 +297,3 @@ def format_summary(result: dict[str, Any]) -> str:
         f"{un['collisions']} collisions, {un['ground_contacts']} ground contacts",
     ]
     return "\n".join(lines)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    import json
-
-    print(json.dumps(bench_shield(), indent=2))
