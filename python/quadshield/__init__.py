@@ -7,6 +7,7 @@ from quadshield.envs import QuadEnv, QuadVectorEnv
 from quadshield.mpc import MPCPolicy
 from quadshield.policies import HoverPolicy, RandomPolicy
 from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD, register_envs
+from quadshield.settings import UnknownSettingError
 from quadshield.shield import Shield, ShieldSettings
 
 __version__ = "0.1.0"
@@ -23,5 +24,6 @@ __all__ = [
     "ShieldSettings",
     "QuadEnv",
     "QuadVectorEnv",
+    "UnknownSettingError",
     "__version__",
 ]

@@ -1,35 +1,273 @@
-"""Typed surface of the compiled engine bindings (`quadshield._core`). Hand-written."""
+"""Typed surface of the compiled engine bindings (`quadshield._core`).
 
-from typing import Any
+Hand-written, but for the settings dicts, which `scripts/gen_settings.py` writes from the engine's
+declarations; `scripts/lint.sh` checks the whole against the compiled module (stubtest).
+"""
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Self
+
+__all__ = [
+    "INPUT_DIM",
+    "MPC_SETTING_KEYS",
+    "PARAM_KEYS",
+    "SETTING_KEYS",
+    "SHIELD_SETTING_KEYS",
+    "STATE_DIM",
+    "Batch",
+    "Mpc",
+    "Shield",
+    "UnknownSettingError",
+    "control_affine",
+    "derivative",
+    "resolve_params",
+    "resolve_settings",
+    "settings_defaults",
+    "settings_presets",
+    "settings_schema",
+    "shield_defaults",
+    "step",
+]
 
 STATE_DIM: int
 INPUT_DIM: int
+#: Every environment setting keyword (the vehicle's parameters included).
 SETTING_KEYS: list[str]
+#: The vehicle's parameters.
 PARAM_KEYS: list[str]
+#: The shield settings' keys.
+SHIELD_SETTING_KEYS: list[str]
+#: The MPC settings' keys.
+MPC_SETTING_KEYS: list[str]
 
-Sphere = tuple[tuple[float, float, float], float]
+class UnknownSettingError(TypeError, ValueError):
+    """A key the settings do not have: a TypeError, and a ValueError as raised before."""
 
+# BEGIN GENERATED: settings dicts (python scripts/gen_settings.py)
+#: A sphere: `((x, y, z), radius)` or `{'center': (x, y, z), 'radius': r}`.
+_Sphere = tuple[Sequence[float], float] | Mapping[str, Any]
+
+class _ParamsDict(TypedDict, total=False):
+    """The keys of a `params` settings dict (all optional)."""
+
+    mass: float
+    """Mass m (kg)."""
+    arm_length: float
+    """Arm length ℓ from the centre of mass to a motor (m)."""
+    k_thrust: float
+    """Thrust coefficient kT: the thrust of a motor is kT·u_i (N per input unit)."""
+    k_moment: float
+    """Drag-moment coefficient km: the yaw moment of a motor is ±km·u_i (N·m per input unit)."""
+    inertia: Sequence[float]
+    """Diagonal of the inertia J in B (kg·m²)."""
+    gravity: float
+    """Gravitational acceleration g (m/s²), along −z of the world frame N."""
+    motor_min: float
+    """Lower motor limit u_min (input units; N when kT = 1); 0.2·mg/kT unless given."""
+    motor_max: float
+    """Upper motor limit u_max; 0.6·mg/kT unless given (with motor_min: follows the mass)."""
+
+class _ReferenceDict(TypedDict, total=False):
+    """The keys of a `reference` settings dict (all optional)."""
+
+    center: Sequence[float]
+    """Centre (x, y) in N (m)."""
+    radius: float
+    """Radius R (m)."""
+    altitude: float
+    """Altitude z (m)."""
+    period: float
+    """Period T of one revolution (s)."""
+    phase: float
+    """Phase φ0 at t = 0 (rad)."""
+
+class _ObstacleFieldDict(TypedDict, total=False):
+    """The keys of a `obstacle_field` settings dict (all optional)."""
+
+    count_min: int
+    """Fewest spheres per field."""
+    count_max: int
+    """Most spheres per field."""
+    radius_min: float
+    """Smallest sphere radius (m)."""
+    radius_max: float
+    """Largest sphere radius (m)."""
+    jitter: float
+    """Largest radial and vertical offset of a centre from the circle (m)."""
+    phase_min: float
+    """Earliest phase of a centre along the circle (turns)."""
+    phase_max: float
+    """Latest phase of a centre along the circle (turns)."""
+    start_clearance: float
+    """Smallest distance (m) from a surface to the start and to the reference's first point."""
+
+class _EnvDict(TypedDict, total=False):
+    """The keys of a `env` settings dict (all optional)."""
+
+    dt: float
+    """Control period h (s): inputs are held over it (zero-order hold)."""
+    substeps: int
+    """RK4 sub-steps per control period."""
+    max_steps: int
+    """Episode length in control steps, then truncation (1000 = 50 s)."""
+    domain_randomization: float
+    """Mass and each inertia entry scaled by U[1 − d, 1 + d] per vehicle and episode."""
+    reference: _ReferenceDict
+    """The reference circle."""
+    start_position: Sequence[float]
+    """Start position in N (m), level and at rest."""
+    start_noise: float
+    """Standard deviation (m) of a Gaussian offset of each start coordinate (z kept ≥ ground)."""
+    obstacles: Literal["random"] | Sequence[_Sphere]
+    """The spheres to avoid: a list (`[]` for none) or `"random"` (drawn per episode)."""
+    obstacle_field: _ObstacleFieldDict
+    """How random fields are drawn; giving it without `obstacles` makes them random."""
+    observed_obstacles: int
+    """How many nearest obstacles the observation lists."""
+    terminate_on_collision: bool
+    """End the episode when the vehicle enters an obstacle (False: fly on, as in Fig. 1)."""
+    ground_height: float
+    """Height of the ground plane (m); below it the episode ends."""
+    arena_half_width: float
+    """Half width of the arena (m): |x|, |y| beyond it end the episode."""
+    ceiling: float
+    """Height of the arena's ceiling (m): above it the episode ends."""
+    vehicle_radius: float
+    """Radius of the vehicle (m), added to every obstacle (the paper's vehicle is a point)."""
+    max_body_rate: float
+    """Body rate (rad/s) beyond which the vehicle counts as diverged."""
+    mass: float
+    """Mass m (kg)."""
+    arm_length: float
+    """Arm length ℓ from the centre of mass to a motor (m)."""
+    k_thrust: float
+    """Thrust coefficient kT: the thrust of a motor is kT·u_i (N per input unit)."""
+    k_moment: float
+    """Drag-moment coefficient km: the yaw moment of a motor is ±km·u_i (N·m per input unit)."""
+    inertia: Sequence[float]
+    """Diagonal of the inertia J in B (kg·m²)."""
+    gravity: float
+    """Gravitational acceleration g (m/s²), along −z of the world frame N."""
+    motor_min: float
+    """Lower motor limit u_min (input units; N when kT = 1); 0.2·mg/kT unless given."""
+    motor_max: float
+    """Upper motor limit u_max; 0.6·mg/kT unless given (with motor_min: follows the mass)."""
+    tracking_scale: float
+    """Length scale (m) of the tracking term exp(−‖r − r_ref‖ / tracking_scale)."""
+    effort_weight: float
+    """Weight of the squared normalised action ‖a‖²/4 (a ∈ [−1, 1]⁴)."""
+    crash_penalty: float
+    """Subtracted once when an episode terminates unsafely."""
+    intervention_weight: float
+    """Weight of the shield's correction ‖u − u_nom‖ / (u_max − u_min) (0: not charged)."""
+
+class _ShieldDict(TypedDict, total=False):
+    """The keys of a `shield` settings dict (all optional)."""
+
+    solver: Literal["dense", "clarabel"]
+    """The QP solver: "dense" (exact active set, the default) or "clarabel" (comparison)."""
+    sphere_gains: Sequence[float]
+    """ECBF gains [k1, k2] of the sphere barriers: the paper's k1, critically damped."""
+    sphere_margin: float
+    """Margin (m) added to every sphere radius (besides the vehicle radius)."""
+    ground: bool
+    """Keep above the ground: z ≥ ground_height + ground_margin."""
+    plane_gains: Sequence[float]
+    """ECBF gains of the ground, ceiling and wall half-spaces."""
+    ground_margin: float
+    """Margin (m) of the ground."""
+    ceiling: bool
+    """Keep below the ceiling: z ≤ ceiling − arena_margin."""
+    walls: bool
+    """Keep inside the walls: |x|, |y| ≤ arena_half_width − arena_margin."""
+    arena_margin: float
+    """Margin (m) of the ceiling and the walls."""
+    tilt_max: float | None
+    """Tilt limit θ_max (rad) of the thrust axis from the vertical; None disables it."""
+    tilt_gains: Sequence[float]
+    """ECBF gains of the tilt limit (the attitude is fast: much higher gains)."""
+    rate_max: float | None
+    """Roll and pitch rate limit (rad/s) on the predicted rates of the next step; None: off."""
+    yaw_rate_max: float | None
+    """Yaw rate limit (rad/s) on the predicted rate of the next step; None: off."""
+    lookahead_time: float
+    """Look-ahead time T (s) of the sphere and wall barriers (length ½gT²); 0: plain barriers."""
+    slack_penalty: float
+    """Penalty ρ_p of the slack of the position rows in the relaxed problem."""
+    attitude_slack_penalty: float
+    """Penalty ρ_a of the attitude rows' slack (lower: the attitude limits give way first)."""
+    on_infeasible: Literal["relax", "backup"]
+    """When the QP is infeasible: "relax" (slack, reported) or "backup" (braking policy)."""
+    intervention_tol: float
+    """Corrections ‖u − u_nom‖ (input units) at or below this are not interventions."""
+
+class _MpcDict(TypedDict, total=False):
+    """The keys of a `mpc` settings dict (all optional)."""
+
+    mode: Literal["paper", "preview"]
+    """"preview" (the reference along the horizon) or "paper" (the current point); the preset."""
+    horizon: int
+    """Prediction horizon N in control periods."""
+    q_diag: float | Sequence[float]
+    """Relative state weights (12: position, attitude, body velocity, body rate)."""
+    q_scale: float
+    """Scale of the state weight: Q = q_scale · diag(q_diag)."""
+    r_diag: float | Sequence[float]
+    """Input weights (4, per motor): R = diag(r_diag)."""
+    terminal: Literal["riccati"] | float
+    """Terminal weight: "riccati" (the LQR cost-to-go) or a multiple of Q."""
+    max_iter: int
+    """Clarabel iteration limit."""
+    tolerance: float
+    """Clarabel's gap and feasibility tolerance (1e-8 leaves errors up to 4e-5, 1e-10 < 3e-7)."""
+    unconstrained_first: bool
+    """Try the unconstrained optimum (Riccati, µs) first; it is exact when no limit binds."""
+
+# END GENERATED: settings dicts
+
+def settings_schema(name: str, preset: str | None = None) -> list[dict[str, Any]]:
+    """The declared fields of "env", "params", "shield" or "mpc": `key`, `type`, `default` (the
+    preset's), `range`, `doc`, and `dict`, `fields` for nested dicts."""
+
+def settings_defaults(name: str, preset: str | None = None) -> dict[str, Any]:
+    """The settings `name` of a preset as a dict."""
+
+def settings_presets() -> dict[str, list[str]]:
+    """Every settings name and its presets (the default first)."""
+
+def resolve_settings(
+    name: str, settings: Mapping[str, Any] | None = None, preset: str | None = None
+) -> dict[str, Any]:
+    """A preset with the keys of `settings` applied and checked, every key filled in."""
+
+def shield_defaults(preset: str = "default") -> dict[str, Any]:
+    """The shield settings of a preset ("default" or "paper")."""
+
+_SphereTuple = tuple[tuple[float, float, float], float]
+
+@final
 class Batch:
     """N vehicles stepped in parallel (rayon, GIL released).
 
     scenario: "paper" or "obstacle_field" (the preset the settings start from).
-    settings: engine settings by name (see the README's table); unknown names are a ValueError.
+    settings: environment settings (see `docs/settings.md`).
     autoreset_mode: "next_step", "same_step" or "disabled".
-    shield: None (off) or a dict of shield settings ({} for the defaults).
+    shield: None (off) or shield settings ({} for the defaults).
     """
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         num_envs: int,
         scenario: str,
-        settings: dict[str, Any],
+        settings: _EnvDict,
         autoreset_mode: str = "next_step",
         num_threads: int | None = None,
-        shield: dict[str, Any] | None = None,
-    ) -> None: ...
+        shield: _ShieldDict | None = None,
+    ) -> Self: ...
     @property
     def num_envs(self) -> int: ...
     @property
@@ -67,9 +305,9 @@ class Batch:
         With a shield, info also has `shield_intervened`, `shield_correction`, `shield_slack`,
         `shield_attitude_slack`, `shield_status` and `barrier_min`.
         """
-    def obstacles(self, index: int) -> list[Sphere]: ...
+    def obstacles(self, index: int) -> list[_SphereTuple]: ...
     def params(self, index: int) -> dict[str, Any]: ...
-    def set_params(self, index: int, params: dict[str, Any]) -> None:
+    def set_params(self, index: int, params: _ParamsDict) -> None:
         """Vehicle `index`'s own nominal parameters, kept across resets."""
     def reference(
         self, t: float
@@ -80,20 +318,19 @@ def step(
     input: npt.NDArray[np.float64],
     dt: float = 0.05,
     substeps: int = 1,
-    params: dict[str, Any] | None = None,
+    params: _ParamsDict | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def derivative(
     state: npt.NDArray[np.float64],
     input: npt.NDArray[np.float64],
-    params: dict[str, Any] | None = None,
+    params: _ParamsDict | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def control_affine(
-    state: npt.NDArray[np.float64], params: dict[str, Any] | None = None
+    state: npt.NDArray[np.float64], params: _ParamsDict | None = None
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
-def resolve_params(params: dict[str, Any] | None = None) -> dict[str, Any]: ...
+def resolve_params(params: _ParamsDict | None = None) -> dict[str, Any]: ...
 
-MPC_SETTING_KEYS: list[str]
-
+@final
 class Mpc:
     """Linear MPC on the hover linearisation (Clarabel), batched over a `Batch`'s vehicles.
 
@@ -102,9 +339,7 @@ class Mpc:
     5 InsufficientProgress, 6 Infeasible, 7 InvalidState, 8 Other.
     """
 
-    def __init__(
-        self, settings: dict[str, Any] | None = None, num_threads: int | None = None
-    ) -> None: ...
+    def __new__(cls, settings: _MpcDict | None = None, num_threads: int | None = None) -> Self: ...
     def compute(
         self, batch: Batch
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float32], npt.NDArray[np.uint8]]:
@@ -130,30 +365,18 @@ class Mpc:
     def num_threads(self) -> int: ...
     def reset_stats(self) -> None: ...
 
-SHIELD_SETTING_KEYS: list[str]
-
-def shield_defaults(preset: str = "default") -> dict[str, Any]:
-    """The engine's shield settings: "default" (quadshield's safe design) or "paper"."""
-
+@final
 class Shield:
     """The ECBF shield for given states and actions, outside any environment.
 
-    `filter` returns the safe actions (same shape and float dtype) and info columns
-    (`shield_intervened`, `shield_correction`, `shield_slack`, `shield_attitude_slack`,
-    `shield_status`, `barrier_min`, `applied_input`).
+    settings: shield settings (the defaults when None). env: environment settings the world and
+    the vehicle come from (`obstacles`, `dt`, `ground_height`, `ceiling`, `arena_half_width`,
+    `vehicle_radius`, the parameters; the paper scenario's when absent, its sphere included).
+    `filter` returns the safe actions and info columns (`shield_intervened`, `shield_correction`,
+    `shield_slack`, `shield_attitude_slack`, `shield_status`, `barrier_min`, `applied_input`).
     """
 
-    def __init__(
-        self,
-        obstacles: list[Sphere] | None = None,
-        settings: dict[str, Any] | None = None,
-        params: dict[str, Any] | None = None,
-        dt: float = 0.05,
-        ground_height: float = 0.0,
-        ceiling: float = 6.0,
-        arena_half_width: float = 5.0,
-        vehicle_radius: float = 0.0,
-    ) -> None: ...
+    def __new__(cls, settings: _ShieldDict | None = None, env: _EnvDict | None = None) -> Self: ...
     def filter(
         self, states: npt.NDArray[np.float64], actions: npt.NDArray[np.float64]
     ) -> tuple[npt.NDArray[np.float64], dict[str, npt.NDArray[Any]]]:
@@ -161,4 +384,4 @@ class Shield:
     @property
     def settings(self) -> dict[str, Any]: ...
     @property
-    def obstacles(self) -> list[Sphere]: ...
+    def obstacles(self) -> list[_SphereTuple]: ...

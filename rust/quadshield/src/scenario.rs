@@ -172,7 +172,7 @@ settings! {
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct ObstacleField: "obstacle_field", "field" {
         /// Fewest spheres per field.
-        count_min: usize = 1;
+        count_min: usize = 1, range = Range::at_least(0);
         /// Most spheres per field.
         count_max: usize = 4, range = Range::Count { lo: 0, hi: MAX_OBSTACLES };
         /// Smallest sphere radius (m).
@@ -287,7 +287,7 @@ impl Obstacles {
 
 impl Setting for Obstacles {
     fn py_type() -> String {
-        "Literal['random'] | Sequence[_Sphere]".into()
+        "Literal[\"random\"] | Sequence[_Sphere]".into()
     }
     fn to_value(&self) -> Value {
         match self {

@@ -746,7 +746,7 @@ macro_rules! choice {
 
         impl $crate::schema::Setting for $name {
             fn py_type() -> String {
-                let names: Vec<String> = Self::ALL.iter().map(|(_, n)| format!("'{n}'")).collect();
+                let names: Vec<String> = Self::ALL.iter().map(|(_, n)| format!("\"{n}\"")).collect();
                 format!("Literal[{}]", names.join(", "))
             }
             fn to_value(&self) -> $crate::schema::Value {
@@ -880,7 +880,7 @@ mod tests {
         assert_eq!(f[0].range, "1..=10");
         assert_eq!(f[1].py_type, "float | Sequence[float]");
         assert_eq!(f[2].nested.as_ref().unwrap().0, "inner");
-        assert_eq!(f[3].py_type, "Literal['one', 'two']");
+        assert_eq!(f[3].py_type, "Literal[\"one\", \"two\"]");
         assert_eq!(f[4].default, Value::Null);
         assert_eq!(f[4].doc, "Optional.");
         assert_eq!(f[5].default, Value::Float(2.0));

@@ -48,7 +48,7 @@ settings! {
         start_noise: f64 = 0.0, range = Range::NonNegative;
         /// The spheres to avoid: a list (`[]` for none) or `"random"` (drawn per episode).
         obstacles: Obstacles = Obstacles::paper();
-        /// How random fields are drawn; giving it makes the obstacles random.
+        /// How random fields are drawn; giving it without `obstacles` makes them random.
         obstacle_field: ObstacleField = ObstacleField::default();
         /// How many nearest obstacles the observation lists.
         observed_obstacles: usize = 2, range = Range::Count { lo: 0, hi: MAX_OBSERVED_OBSTACLES };
@@ -84,10 +84,10 @@ impl SettingsCheck for EnvSettings {
         Ok(())
     }
 
-    /// Giving `obstacle_field` makes the obstacles random; the motor limits follow the mass unless
-    /// given ([`QuadParams`]).
+    /// Giving `obstacle_field` without `obstacles` makes the obstacles random; the motor limits
+    /// follow the mass unless given ([`QuadParams`]).
     fn finish_fields(&mut self, prefix: &str, given: &[&str]) -> Result<()> {
-        if given.contains(&"obstacle_field") {
+        if given.contains(&"obstacle_field") && !given.contains(&"obstacles") {
             self.obstacles = Obstacles::Random;
         }
         self.params.finish_fields(prefix, given)

@@ -30,7 +30,7 @@ pub enum TerminalCost {
 
 impl Setting for TerminalCost {
     fn py_type() -> String {
-        "Literal['riccati'] | float".into()
+        "Literal[\"riccati\"] | float".into()
     }
     fn to_value(&self) -> Value {
         match *self {
