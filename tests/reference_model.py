@@ -1,4 +1,4 @@
-"""An independent plain-NumPy reference of the quadrotor model of DESIGN.md §1.
+"""An independent plain-NumPy reference of the quadrotor model (docs/model.md).
 
 Written from the equations, not from the Rust code: every product is formed literally with the
 4×4 quaternion matrices of the paper, so that an error in the engine's closed forms shows up.

@@ -1,4 +1,5 @@
-"""The engine's model (`quadshield._core`) against the independent NumPy reference of DESIGN.md §1."""
+"""The engine's model (`quadshield._core`) against the independent NumPy reference of its equations
+(docs/model.md)."""
 
 from __future__ import annotations
 

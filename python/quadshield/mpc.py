@@ -1,4 +1,4 @@
-"""The MPC baseline (DESIGN.md §4) as a policy with stable-baselines3's ``predict`` signature.
+"""The MPC baseline (``docs/mpc.md``) as a policy with stable-baselines3's ``predict`` signature.
 
 The controller itself lives in the Rust engine (``quadshield._core.Mpc``): a linear MPC on the hover
 linearisation, solved with Clarabel, batched over the vehicles with one reused solver per thread.

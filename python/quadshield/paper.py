@@ -3,6 +3,7 @@
 Writes into the output folder:
 - `fig1_nominal.png`: the unshielded MPC trajectory (through the sphere), paper Fig. 1;
 - `fig2_safe.png`, `fig3_safe_side.png`: the shielded trajectory from two angles, Figs. 2 and 3;
+- `paper.png`: Figs. 1 and 2 side by side (the README's figure);
 - `summary.md`, `summary.csv`, `summary.json`: one row per run with the columns of `COLUMNS`.
 """
 
@@ -107,14 +108,7 @@ def _sphere_mesh(c, r, n=24):
     return c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v), c[2] + r * np.cos(v)
 
 
-def figure(run: Run, path: Path, title: str, elev: float, azim: float) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(6.4, 4.8), dpi=100)
-    ax = fig.add_subplot(projection="3d")
+def _panel(ax, run: Run, title: str, elev: float, azim: float) -> None:
     ax.plot_wireframe(*_sphere_mesh(np.array([0.0, 1.0, 2.0]), 0.5), color="0.6", lw=0.5)
     ax.plot(*run.reference.T, "b--", lw=1, label="reference")
     ax.plot(*run.positions.T, "r-", lw=1.5, label=run.name)
@@ -129,6 +123,33 @@ def figure(run: Run, path: Path, title: str, elev: float, azim: float) -> None:
     ax.set_zlim(0.0, 3.0)
     ax.set_box_aspect((1, 1, 1))
     ax.legend(loc="upper left")
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure(run: Run, path: Path, title: str, elev: float, azim: float) -> None:
+    """One run in 3D (640×480)."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(6.4, 4.8), dpi=100)
+    _panel(fig.add_subplot(projection="3d"), run, title, elev, azim)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def overview(nominal: Run, safe: Run, path: Path) -> None:
+    """Figs. 1 and 2 side by side (1000×420)."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(10.0, 4.2), dpi=100)
+    _panel(fig.add_subplot(1, 2, 1, projection="3d"), nominal, "MPC alone", 25, -60)
+    _panel(fig.add_subplot(1, 2, 2, projection="3d"), safe, "MPC behind the shield", 25, -60)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -162,6 +183,7 @@ def run(out: Path, steps: int = 1000, mode: str = "preview") -> list[dict[str, A
     figure(nominal, out / "fig1_nominal.png", "Nominal MPC (no shield)", elev=25, azim=-60)
     figure(safe, out / "fig2_safe.png", "MPC with the ECBF shield", elev=25, azim=-60)
     figure(safe, out / "fig3_safe_side.png", "MPC with the ECBF shield, side", elev=5, azim=0)
+    overview(nominal, safe, out / "paper.png")
     rows = [nominal.row, safe.row]
     print(write_table(rows, out))
     return rows

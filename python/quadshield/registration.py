@@ -1,4 +1,5 @@
-"""Registers the Gymnasium ids of DESIGN.md §6 (called on `import quadshield`)."""
+"""Registers the Gymnasium ids `quadshield/CircleTrack-v0` and `quadshield/ObstacleField-v0`
+(called on `import quadshield`)."""
 
 from __future__ import annotations
 

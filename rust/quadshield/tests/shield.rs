@@ -113,7 +113,7 @@ fn barrier_derivatives_match_finite_differences_of_the_model() {
 
 #[test]
 fn sphere_barrier_is_the_design_formula() {
-    // DESIGN.md §3: h = pᵀp − ρ², ḣ = 2pᵀw, L_f²h = 2wᵀw + 2pᵀg, L_gL_fh = (2kT/m)(pᵀQe3)·1.
+    // docs/barriers.md: h = pᵀp − ρ², ḣ = 2pᵀw, L_f²h = 2wᵀw + 2pᵀg, L_gL_fh = (2kT/m)(pᵀQe3)·1.
     let p = QuadParams::default();
     let mut rng = Rng::new(2);
     for _ in 0..100 {

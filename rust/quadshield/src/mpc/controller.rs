@@ -106,7 +106,7 @@ pub struct MpcStats {
 /// One QP exactly as the engine solves it, and the engine's solution (for independent checks).
 ///
 /// `min ½ zᵀ P z + qᵀ z  s.t.  A z + s = b`, s in `{0}^zero_rows × R₊^nonneg_rows` (Clarabel's
-/// form). Layout of z and of the rows: see the engine's `mpc/qp.rs`; `z[0..4]` is the first input
+/// form). Layout of z and of the rows: see the engine's `mpc/problem.rs`; `z[0..4]` is the first input
 /// minus the hover input.
 #[derive(Debug, Clone, PartialEq)]
 pub struct QpExport {

@@ -1,0 +1,60 @@
+"""The repository stands on its own: no file cites a document outside it, every link between its
+documents resolves, and the README stays a front page."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: What a file of the repo must not point to: documents that live beside it, not in it.
+OUTSIDE = re.compile(r"DESIGN\.md|\.\./shared|shared/seed|shared/DESIGN")
+
+
+def tracked() -> list[Path]:
+    out = subprocess.run(
+        ["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    return [ROOT / p for p in out if (ROOT / p).is_file()]
+
+
+def test_no_file_cites_a_path_outside_the_repo():
+    offenders = []
+    for path in tracked():
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            continue
+        for n, line in enumerate(text.splitlines(), 1):
+            if path.name != "test_repo.py" and OUTSIDE.search(line):
+                offenders.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
+    assert not offenders, "\n".join(offenders)
+
+
+def test_links_between_documents_resolve():
+    broken = []
+    docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    for doc in docs:
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", doc.read_text()):
+            if "://" in target:
+                continue
+            if not (doc.parent / target).exists():
+                broken.append(f"{doc.relative_to(ROOT)} → {target}")
+    assert not broken, broken
+    assert len(docs) >= 7
+
+
+def test_readme_is_a_front_page():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.encode()) <= 8 * 1024
+    for needed in ("bash scripts/main.sh", "bash scripts/test.sh", "quadshield/CircleTrack-v0"):
+        assert needed in readme
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "bash scripts/test.sh" in ci
+
+
+def test_the_readme_quick_start_runs():
+    readme = (ROOT / "README.md").read_text()
+    code = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    exec(compile(code, "README.md", "exec"), {})
