@@ -1,5 +1,6 @@
 """Writes what comes from the engine's settings declarations: the settings tables of
-``docs/settings.md`` and the typed dicts of ``python/quadshield/_core.pyi``.
+``docs/settings.md``, the typed dicts of ``python/quadshield/_core.pyi`` and the static
+declaration of ``ShieldSettings`` for type checkers in ``python/quadshield/settings.py``.
 
     python scripts/gen_settings.py           # rewrite both (after adding or changing a setting)
     python scripts/gen_settings.py --check   # exit 1 if either is stale (the tests check it too)
@@ -20,11 +21,14 @@ from quadshield import _core
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "settings.md"
 STUB = ROOT / "python" / "quadshield" / "_core.pyi"
+SETTINGS = ROOT / "python" / "quadshield" / "settings.py"
 
 BEGIN_MD = "<!-- BEGIN GENERATED: settings tables (python scripts/gen_settings.py) -->"
 END_MD = "<!-- END GENERATED: settings tables -->"
 BEGIN_PY = "# BEGIN GENERATED: settings dicts (python scripts/gen_settings.py)"
 END_PY = "# END GENERATED: settings dicts"
+BEGIN_CLS = "        # BEGIN GENERATED: ShieldSettings fields (python scripts/gen_settings.py)"
+END_CLS = "        # END GENERATED: ShieldSettings fields"
 
 #: The settings dicts users write, their titles and where they are typed.
 DICTS = {
@@ -32,11 +36,6 @@ DICTS = {
     "shield": "Shield settings (`shield=`, `ShieldSettings`, `Shield(settings=...)`)",
     "mpc": "MPC settings (`MPCPolicy(**settings)`, `_core.Mpc`)",
 }
-
-
-def dict_type(name: str) -> str:
-    """The stub type of a settings dict (the engine's rule: `obstacle_field` → `_ObstacleFieldDict`)."""
-    return "_" + "".join(w[:1].upper() + w[1:] for w in name.split("_")) + "Dict"
 
 
 def fmt(v: Any) -> str:
@@ -62,8 +61,10 @@ def fmt(v: Any) -> str:
 def doc_type(t: str) -> str:
     """A stub type as the tables show it: `float or None`, `'dense' or 'clarabel'`."""
     t = t.replace("Sequence[float]", "list of floats").replace("Sequence[_Sphere]", "spheres")
-    for name in ("reference", "obstacle_field"):
-        t = t.replace(dict_type(name), f"dict ([`{name}`](#{name.replace('_', '-')}))")
+    for f in _core.settings_schema("env"):
+        if f["dict"] is not None:
+            name = f["dict"]
+            t = t.replace(f["type"], f"dict ([`{name}`](#{name.replace('_', '-')}))")
     if "Literal[" in t:
         head, rest = t.split("Literal[", 1)
         names, tail = rest.split("]", 1)
@@ -125,14 +126,14 @@ def typed_dicts() -> str:
     ]
     done: set[str] = set()
 
-    def emit(name: str, fields: list[dict[str, Any]]) -> None:
+    def emit(name: str, type_name: str, fields: list[dict[str, Any]]) -> None:
         for f in fields:
             if f["fields"] is not None and f["dict"] not in done:
-                emit(f["dict"], f["fields"])
+                emit(f["dict"], f["type"], f["fields"])
         if name in done:
             return
         done.add(name)
-        out.append(f"class {dict_type(name)}(TypedDict, total=False):")
+        out.append(f"class {type_name}(TypedDict, total=False):")
         out.append(f'    """The keys of a `{name}` settings dict (all optional)."""')
         out.append("")
         for f in fields:
@@ -141,9 +142,27 @@ def typed_dicts() -> str:
         out.append("")
 
     for name in ("params", *DICTS):
-        emit(name, _core.settings_schema(name))
+        emit(name, _core.settings_type_name(name), _core.settings_schema(name))
     # A blank line after the last class, as the formatter wants it.
     return "\n".join(out).rstrip() + "\n\n"
+
+
+def field_type(t: str) -> str:
+    """The type a settings class field holds: sequences are stored as tuples."""
+    return t.replace("Sequence[float]", "tuple[float, ...]")
+
+
+def shield_fields() -> str:
+    """The generated part of ``settings.py``: ShieldSettings' fields, for type checkers."""
+    out = []
+    for f in _core.settings_schema("shield"):
+        default = f["default"]
+        value = repr(tuple(default)) if isinstance(default, list) else repr(default)
+        if isinstance(default, str):
+            value = f'"{default}"'  # the formatter's quotes
+        out.append(f"        {f['key']}: {field_type(f['type'])} = {value}")
+        out.append(f'        """{f["doc"]}"""')
+    return "\n".join(out) + "\n"
 
 
 def replaced(text: str, begin: str, end: str, body: str, path: Path) -> str:
@@ -160,6 +179,7 @@ def outputs() -> dict[Path, str]:
     return {
         DOCS: replaced(DOCS.read_text(), BEGIN_MD, END_MD, markdown(), DOCS),
         STUB: replaced(STUB.read_text(), BEGIN_PY, END_PY, typed_dicts(), STUB),
+        SETTINGS: replaced(SETTINGS.read_text(), BEGIN_CLS, END_CLS, shield_fields(), SETTINGS),
     }
 
 

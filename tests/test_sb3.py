@@ -230,3 +230,8 @@ def test_sb3_vec_env_takes_a_quadshield_env_or_says_what_it_takes():
     assert one.num_envs == 1 and one.scenario == "obstacle_field"
     with pytest.raises(TypeError, match="quadshield env id"):
         SB3VecEnv(42)
+
+
+def test_sb3_vec_env_keeps_its_env_id_keyword():
+    venv = SB3VecEnv(env_id=FIELD, num_envs=2)
+    assert venv.env_id == FIELD and venv.num_envs == 2

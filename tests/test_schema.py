@@ -198,8 +198,11 @@ def test_generated_tables_and_stubs_are_up_to_date():
     for path, text in gen.outputs().items():
         assert path.read_text() == text, f"{path} is stale: run python scripts/gen_settings.py"
     stub = (ROOT / "python" / "quadshield" / "_core.pyi").read_text()
-    for name in ("env", "params", "shield", "mpc", "reference", "obstacle_field"):
-        assert f"class {gen.dict_type(name)}(TypedDict, total=False):" in stub
+    for name in ("env", "params", "shield", "mpc"):
+        assert f"class {_core.settings_type_name(name)}(TypedDict, total=False):" in stub
+    for f in schema("env"):
+        if f["dict"] is not None:
+            assert f"class {f['type']}(TypedDict, total=False):" in stub
     doc = (ROOT / "docs" / "settings.md").read_text()
     for key, _ in fields("shield"):
         assert f"| `{key}` |" in doc
@@ -217,3 +220,21 @@ def test_numpy_values_are_read_like_python_ones():
     )
     assert a["max_steps"] == 12 and a["terminate_on_collision"] is False
     assert a["start_position"] == [0.5, 0.0, 1.0] and abs(a["dt"] - 0.04) < 1e-7
+
+
+def test_the_standalone_shield_reads_only_its_world_and_vehicle():
+    assert _core.Shield().obstacles == []  # no spheres unless given
+    s = quadshield.Shield(obstacles=[((0, 1, 2), 0.5)], dt=0.02, mass=0.6, ceiling=4.0)
+    assert s.obstacles == [((0.0, 1.0, 2.0), 0.5)]
+    with pytest.raises(UnknownSettingError, match="`max_steps`"):
+        quadshield.Shield(max_steps=5)
+    with pytest.raises(ValueError, match="obstacles"):
+        quadshield.Shield(obstacles="random")
+
+
+def test_other_number_types_are_read_as_numbers():
+    from decimal import Decimal
+    from fractions import Fraction
+
+    d = _core.resolve_settings("env", {"dt": Fraction(1, 25), "start_noise": Decimal("0.1")})
+    assert d["dt"] == 0.04 and d["start_noise"] == 0.1

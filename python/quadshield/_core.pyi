@@ -29,6 +29,7 @@ __all__ = [
     "settings_defaults",
     "settings_presets",
     "settings_schema",
+    "settings_type_name",
     "shield_defaults",
     "step",
 ]
@@ -236,6 +237,9 @@ def settings_schema(name: str, preset: str | None = None) -> list[dict[str, Any]
 def settings_defaults(name: str, preset: str | None = None) -> dict[str, Any]:
     """The settings `name` of a preset as a dict."""
 
+def settings_type_name(name: str) -> str:
+    """The name of the typed dict of the settings `name` in this stub (`_ShieldDict`)."""
+
 def settings_presets() -> dict[str, list[str]]:
     """Every settings name and its presets (the default first)."""
 
@@ -369,9 +373,9 @@ class Mpc:
 class Shield:
     """The ECBF shield for given states and actions, outside any environment.
 
-    settings: shield settings (the defaults when None). env: environment settings the world and
-    the vehicle come from (`obstacles`, `dt`, `ground_height`, `ceiling`, `arena_half_width`,
-    `vehicle_radius`, the parameters; the paper scenario's when absent, its sphere included).
+    settings: shield settings (the defaults when None). env: the world and the vehicle
+    (`obstacles`, `dt`, `ground_height`, `ceiling`, `arena_half_width`, `vehicle_radius` and the
+    vehicle's parameters; the environments' defaults and no obstacles when absent).
     `filter` returns the safe actions and info columns (`shield_intervened`, `shield_correction`,
     `shield_slack`, `shield_attitude_slack`, `shield_status`, `barrier_min`, `applied_input`).
     """

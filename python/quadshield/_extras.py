@@ -22,16 +22,11 @@ class MissingDependency(ImportError):
     """A command's optional dependency is not installed; the message names the extra."""
 
 
-def missing(extra: str) -> list[str]:
-    """The modules of ``extra`` that cannot be imported here."""
-    return [m for m in EXTRAS[extra] if importlib.util.find_spec(m) is None]
-
-
-def require(command: str, extra: str) -> None:
-    """Raises :class:`MissingDependency` unless every module of ``extra`` is installed."""
-    absent = missing(extra)
+def require(what: str, extra: str, modules: tuple[str, ...] | None = None) -> None:
+    """Raises :class:`MissingDependency` naming ``extra`` unless every module of it (or only
+    ``modules`` of it) can be imported; ``what`` is who needs them (``quadshield train``)."""
+    absent = [m for m in modules or EXTRAS[extra] if importlib.util.find_spec(m) is None]
     if absent:
         raise MissingDependency(
-            f"`quadshield {command}` needs {', '.join(absent)}; install it with "
-            f"pip install 'quadshield[{extra}]'"
+            f"`{what}` needs {', '.join(absent)}; install it with pip install 'quadshield[{extra}]'"
         )

@@ -23,7 +23,7 @@ BENCH_MODES = ("matrix", "throughput", "shield", "mpc")
 
 
 def _paper(args: argparse.Namespace) -> int:
-    require("paper", "plots")
+    require("quadshield paper", "plots")
     from quadshield import paper
 
     paper.run(Path(args.out), steps=args.steps, mode=args.mpc_mode)
@@ -71,7 +71,7 @@ def _bench(args: argparse.Namespace) -> int:
         _write_json(args.out, "throughput.json", rows)
         return 0
     if mode == "mpc":
-        require("bench mpc", "bench")
+        require("quadshield bench mpc", "bench")
         from quadshield.bench import mpc
 
         horizons = tuple(int(h) for h in args.horizons.split(","))
@@ -83,9 +83,9 @@ def _bench(args: argparse.Namespace) -> int:
         return 0
     policies = args.policies.split(",")
     if args.out:
-        require("bench", "plots")
+        require("quadshield bench --out", "plots")
     if any(p.startswith("sb3:") for p in policies):
-        require("bench (sb3: policies)", "sb3")
+        require("quadshield bench --policies sb3:...", "sb3")
     from quadshield import bench
 
     shields = {"off": [False], "on": [True], "both": [False, True]}[args.shield]
@@ -104,7 +104,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    require("train", "sb3")
+    require("quadshield train", "sb3")
     from quadshield import train
 
     summary = train.train(

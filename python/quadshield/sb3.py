@@ -18,7 +18,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from quadshield._extras import MissingDependency, missing
+from quadshield._extras import require
 from quadshield.envs import (
     INPUT_DIM,
     QuadEnv,
@@ -31,11 +31,7 @@ from quadshield.envs import (
 )
 from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD
 
-if missing("sb3"):
-    raise MissingDependency(
-        f"quadshield.sb3 needs {', '.join(missing('sb3'))}; install it with "
-        "pip install 'quadshield[sb3]'"
-    )
+require("quadshield.sb3", "sb3", ("stable_baselines3",))
 
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices  # noqa: E402
 
@@ -49,7 +45,9 @@ def _source(env: Any, num_envs: int | None, kwargs: dict[str, Any]) -> tuple[str
     unwrapped = getattr(env, "unwrapped", env)
     if isinstance(unwrapped, (QuadVectorEnv, QuadEnv)):
         n = getattr(unwrapped, "num_envs", 1) if num_envs is None else num_envs
-        return unwrapped.scenario, n, {**unwrapped.env_kwargs, **kwargs}
+        spec = getattr(env, "spec", None) or getattr(unwrapped, "spec", None)
+        env_id = spec.id if spec is not None and spec.id in _SCENARIOS else unwrapped.scenario
+        return env_id, n, {**unwrapped.env_kwargs, **kwargs}
     if isinstance(env, str):
         return env, 1 if num_envs is None else num_envs, kwargs
     raise TypeError(
@@ -62,14 +60,14 @@ def _source(env: Any, num_envs: int | None, kwargs: dict[str, Any]) -> tuple[str
 class SB3VecEnv(VecEnv):
     """N vehicles as an SB3 VecEnv.
 
-    ``env``: a registered quadshield id (``"quadshield/CircleTrack-v0"``), a scenario name, or a
-    quadshield env such as ``gymnasium.make_vec(id, num_envs=8)``; from an env, its scenario,
-    number of vehicles and settings are taken (keyword arguments override them) and a batch of
-    its own is built, with the autoreset SB3 expects.
+    ``env_id``: a registered quadshield id (``"quadshield/CircleTrack-v0"``), a scenario name, or
+    a quadshield env such as ``gymnasium.make_vec(id, num_envs=8)``; from an env, its id (or
+    scenario), number of vehicles and settings are taken (keyword arguments override them) and a
+    batch of its own is built, with the autoreset SB3 expects.
     """
 
-    def __init__(self, env: Any = CIRCLE_TRACK, num_envs: int | None = None, **kwargs: Any):
-        env_id, num_envs, kwargs = _source(env, num_envs, kwargs)
+    def __init__(self, env_id: Any = CIRCLE_TRACK, num_envs: int | None = None, **kwargs: Any):
+        env_id, num_envs, kwargs = _source(env_id, num_envs, kwargs)
         scenario = _SCENARIOS.get(env_id, env_id)
         if kwargs.pop("render_mode", None) is not None:
             raise ValueError("`render_mode`: SB3VecEnv does not render; use QuadVectorEnv")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 from quadshield import _core
 
@@ -181,11 +181,69 @@ def _paper(cls):
     return cls.preset("paper")
 
 
-ShieldSettings = settings_class(
-    "shield",
-    "ShieldSettings",
-    "Settings of the shield; the defaults are the engine's. ``ShieldSettings.paper()`` is the "
-    "paper's plain ECBF. Every barrier enforces ``ḧ ≥ −k1 h − k2 ḣ`` (gains ``[k1, k2]``); "
-    "angles are in radians, lengths in metres, inputs in input units (N for kT = 1).",
-    extra={"paper": classmethod(_paper)},
-)
+if TYPE_CHECKING:
+    # What type checkers see of ShieldSettings: the class built below from the engine's
+    # declaration, its fields written out by scripts/gen_settings.py (a test checks them).
+    @dataclasses.dataclass(frozen=True)
+    class ShieldSettings:
+        """Settings of the shield (built from the engine's declaration at import)."""
+
+        KEYS: ClassVar[tuple[str, ...]]
+        # BEGIN GENERATED: ShieldSettings fields (python scripts/gen_settings.py)
+        solver: Literal["dense", "clarabel"] = "dense"
+        """The QP solver: "dense" (exact active set, the default) or "clarabel" (comparison)."""
+        sphere_gains: tuple[float, ...] = (1.65, 2.57)
+        """ECBF gains [k1, k2] of the sphere barriers: the paper's k1, critically damped."""
+        sphere_margin: float = 0.05
+        """Margin (m) added to every sphere radius (besides the vehicle radius)."""
+        ground: bool = True
+        """Keep above the ground: z ≥ ground_height + ground_margin."""
+        plane_gains: tuple[float, ...] = (1.65, 2.57)
+        """ECBF gains of the ground, ceiling and wall half-spaces."""
+        ground_margin: float = 0.05
+        """Margin (m) of the ground."""
+        ceiling: bool = True
+        """Keep below the ceiling: z ≤ ceiling − arena_margin."""
+        walls: bool = True
+        """Keep inside the walls: |x|, |y| ≤ arena_half_width − arena_margin."""
+        arena_margin: float = 0.1
+        """Margin (m) of the ceiling and the walls."""
+        tilt_max: float | None = 0.5235987755982988
+        """Tilt limit θ_max (rad) of the thrust axis from the vertical; None disables it."""
+        tilt_gains: tuple[float, ...] = (100.0, 20.0)
+        """ECBF gains of the tilt limit (the attitude is fast: much higher gains)."""
+        rate_max: float | None = 3.0
+        """Roll and pitch rate limit (rad/s) on the predicted rates of the next step; None: off."""
+        yaw_rate_max: float | None = 1.0
+        """Yaw rate limit (rad/s) on the predicted rate of the next step; None: off."""
+        lookahead_time: float = 0.2
+        """Look-ahead time T (s) of the sphere and wall barriers (length ½gT²); 0: plain barriers."""
+        slack_penalty: float = 1000000.0
+        """Penalty ρ_p of the slack of the position rows in the relaxed problem."""
+        attitude_slack_penalty: float = 1000.0
+        """Penalty ρ_a of the attitude rows' slack (lower: the attitude limits give way first)."""
+        on_infeasible: Literal["relax", "backup"] = "relax"
+        """When the QP is infeasible: "relax" (slack, reported) or "backup" (braking policy)."""
+        intervention_tol: float = 1e-09
+        """Corrections ‖u − u_nom‖ (input units) at or below this are not interventions."""
+        # END GENERATED: ShieldSettings fields
+
+        def to_dict(self) -> dict[str, Any]: ...
+        @classmethod
+        def from_dict(cls, d: Mapping[str, Any]) -> ShieldSettings: ...
+        @classmethod
+        def preset(cls, preset: str) -> ShieldSettings: ...
+        @classmethod
+        def paper(cls) -> ShieldSettings: ...
+        def validate(self) -> ShieldSettings: ...
+        def replace(self, **changes: Any) -> ShieldSettings: ...
+
+else:
+    ShieldSettings = settings_class(
+        "shield",
+        "ShieldSettings",
+        "Settings of the shield; the defaults are the engine's. ``ShieldSettings.paper()`` is the "
+        "paper's plain ECBF. Every barrier enforces ``ḧ ≥ −k1 h − k2 ḣ`` (gains ``[k1, k2]``); "
+        "angles are in radians, lengths in metres, inputs in input units (N for kT = 1).",
+        extra={"paper": classmethod(_paper)},
+    )

@@ -75,7 +75,7 @@ class Shield:
         d = shield_settings_dict(True if settings is None else settings)
         if d is None:
             raise ValueError("`settings` must not be False: a Shield always filters")
-        world = {**dict(params or {}), **env, "obstacles": list(obstacles or [])}
+        world = {**dict(params or {}), **env, "obstacles": [] if obstacles is None else obstacles}
         self._core = _core.Shield(settings=d, env=world)
 
     @property

@@ -11,6 +11,7 @@ with one row per combination and every column of `COLUMNS` in each row.
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import math
 import time
@@ -176,7 +177,8 @@ def run_matrix(
 ) -> list[dict[str, Any]]:
     combos = [(p, s, sc, sd) for p in policies for sc in scenarios for sd in seeds for s in shields]
     bar = None
-    if show_progress:
+    # The progress bar comes with tqdm (in the sb3 extra); without it the bench runs silently.
+    if show_progress and importlib.util.find_spec("tqdm") is not None:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(combos) * steps, desc="bench", unit="step")

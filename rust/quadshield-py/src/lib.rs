@@ -27,6 +27,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(settings::settings_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(settings::settings_presets, m)?)?;
     m.add_function(wrap_pyfunction!(settings::resolve_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(settings::settings_type_name, m)?)?;
     m.add_function(wrap_pyfunction!(settings::shield_defaults, m)?)?;
     m.add("UnknownSettingError", errors::unknown_setting_type(py)?)?;
     m.add("STATE_DIM", quadshield::STATE_DIM)?;

@@ -6,15 +6,16 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use quadshield::schema::dict_type_name;
 use quadshield::{
-    EnvSettings, FieldSpec, MpcMode, MpcSettings, QuadParams, Settings, ShieldSettings, Value,
+    EnvSettings, FieldSpec, MpcSettings, QuadParams, Settings, ShieldSettings, Value,
 };
 
 use crate::errors::to_py;
 use crate::value::{to_object, value_of};
 
 /// The dict as a value (`None`: an empty dict).
-fn map_value(d: Option<&Bound<'_, PyAny>>) -> PyResult<Value> {
+pub fn map_value(d: Option<&Bound<'_, PyAny>>) -> PyResult<Value> {
     match d {
         Some(d) if !d.is_none() => value_of(d),
         _ => Ok(Value::Map(Vec::new())),
@@ -75,65 +76,90 @@ fn specs_list<'py>(py: Python<'py>, fields: &[FieldSpec]) -> PyResult<Bound<'py,
     Ok(out)
 }
 
-/// The names of the declared settings and their presets (the first is the default).
-pub const SCHEMAS: &[(&str, &[&str])] = &[
-    ("env", &["paper", "obstacle_field"]),
+/// One of the declared settings structs, at one of its presets.
+enum Declared {
+    Env(EnvSettings),
+    Params(QuadParams),
+    Shield(ShieldSettings),
+    Mpc(MpcSettings),
+}
+
+/// The declared settings by name, with their presets (the default first).
+const NAMES: &[(&str, &[&str])] = &[
+    ("env", EnvSettings::PRESETS),
     ("params", &["paper"]),
-    ("shield", &["default", "paper"]),
-    ("mpc", &["preview", "paper"]),
+    ("shield", ShieldSettings::PRESETS),
+    ("mpc", MpcSettings::PRESETS),
 ];
 
-fn unknown(what: &str, got: &str, options: &[&str]) -> PyErr {
-    let listed: Vec<String> = options.iter().map(|o| format!("'{o}'")).collect();
-    PyValueError::new_err(format!(
-        "`{what}` must be one of {}, got '{got}'",
-        listed.join(", ")
-    ))
-}
-
-fn presets(name: &str) -> PyResult<&'static [&'static str]> {
-    SCHEMAS
-        .iter()
-        .find(|(n, _)| *n == name)
-        .map(|(_, p)| *p)
-        .ok_or_else(|| {
-            let names: Vec<&str> = SCHEMAS.iter().map(|(n, _)| *n).collect();
-            unknown("name", name, &names)
+impl Declared {
+    /// The settings `name` at `preset` (its default preset when `None`).
+    fn of(name: &str, preset: Option<&str>) -> PyResult<Self> {
+        let presets = NAMES
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, p)| *p)
+            .ok_or_else(|| {
+                let names: Vec<&str> = NAMES.iter().map(|(n, _)| *n).collect();
+                PyValueError::new_err(format!(
+                    "`name` must be one of {}, got '{name}'",
+                    names.join(", ")
+                ))
+            })?;
+        let preset = preset.unwrap_or(presets[0]);
+        if !presets.contains(&preset) {
+            return Err(PyValueError::new_err(format!(
+                "`preset` of {name} must be one of {}, got '{preset}'",
+                presets.join(", ")
+            )));
+        }
+        Ok(match name {
+            "env" => Declared::Env(EnvSettings::preset(preset).map_err(to_py)?),
+            "params" => Declared::Params(QuadParams::default()),
+            "shield" => Declared::Shield(ShieldSettings::preset(preset).map_err(to_py)?),
+            _ => Declared::Mpc(MpcSettings::preset(preset).map_err(to_py)?),
         })
-}
-
-/// Calls `f` with the preset `preset` of the settings `name` (as a value and its specs).
-fn with_preset<T>(
-    name: &str,
-    preset: Option<&str>,
-    f: impl FnOnce(Value, Vec<FieldSpec>) -> PyResult<T>,
-) -> PyResult<T> {
-    let options = presets(name)?;
-    let preset = preset.unwrap_or(options[0]);
-    if !options.contains(&preset) {
-        return Err(unknown("preset", preset, options));
     }
-    match name {
-        "env" => {
-            let s = EnvSettings::preset(preset).map_err(to_py)?;
-            f(s.to_map(), s.specs())
+
+    fn specs(&self) -> Vec<FieldSpec> {
+        match self {
+            Declared::Env(s) => s.specs(),
+            Declared::Params(s) => s.specs(),
+            Declared::Shield(s) => s.specs(),
+            Declared::Mpc(s) => s.specs(),
         }
-        "params" => {
-            let s = QuadParams::default();
-            f(s.to_map(), s.specs())
+    }
+
+    fn to_map(&self) -> Value {
+        match self {
+            Declared::Env(s) => s.to_map(),
+            Declared::Params(s) => s.to_map(),
+            Declared::Shield(s) => s.to_map(),
+            Declared::Mpc(s) => s.to_map(),
         }
-        "shield" => {
-            let s = ShieldSettings::preset(preset).map_err(to_py)?;
-            f(s.to_map(), s.specs())
-        }
-        _ => {
-            let s = MpcSettings::for_mode(if preset == "paper" {
-                MpcMode::Paper
-            } else {
-                MpcMode::Preview
-            });
-            f(s.to_map(), s.specs())
-        }
+    }
+
+    /// These settings with the keys of the map `v` applied, validated, as a map (an MPC `mode`
+    /// in `v` chooses its own preset, as everywhere).
+    fn resolve(self, v: &Value) -> quadshield::Result<Value> {
+        Ok(match self {
+            Declared::Env(s) => EnvSettings::from_value_on(s, "", v)?.to_map(),
+            Declared::Params(s) => QuadParams::from_value_on(s, "", v)?.to_map(),
+            Declared::Shield(s) => ShieldSettings::from_value_on(s, "shield.", v)?.to_map(),
+            Declared::Mpc(_) if v.get("mode").is_some() => MpcSettings::from_value(v)?.to_map(),
+            Declared::Mpc(s) => MpcSettings::from_value_on(s, "", v)?.to_map(),
+        })
+    }
+
+    /// The stub type of the dict (`_ShieldDict`).
+    fn type_name(&self) -> String {
+        let name = match self {
+            Declared::Env(_) => EnvSettings::NAME,
+            Declared::Params(_) => QuadParams::NAME,
+            Declared::Shield(_) => ShieldSettings::NAME,
+            Declared::Mpc(_) => MpcSettings::NAME,
+        };
+        dict_type_name(name)
     }
 }
 
@@ -147,7 +173,7 @@ pub fn settings_schema<'py>(
     name: &str,
     preset: Option<&str>,
 ) -> PyResult<Bound<'py, PyList>> {
-    with_preset(name, preset, |_, specs| specs_list(py, &specs))
+    specs_list(py, &Declared::of(name, preset)?.specs())
 }
 
 /// `_core.settings_defaults(name, preset=None)`: the settings `name` of a preset as a dict.
@@ -158,7 +184,14 @@ pub fn settings_defaults<'py>(
     name: &str,
     preset: Option<&str>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    with_preset(name, preset, |v, _| to_object(py, &v))
+    to_object(py, &Declared::of(name, preset)?.to_map())
+}
+
+/// `_core.settings_type_name(name)`: the name of the typed dict of the settings `name` in
+/// `_core.pyi` (the nested dicts' names are the `type` of their fields).
+#[pyfunction]
+pub fn settings_type_name(name: &str) -> PyResult<String> {
+    Ok(Declared::of(name, None)?.type_name())
 }
 
 /// `_core.resolve_settings(name, settings=None, preset=None)`: the settings `name` of a preset
@@ -172,29 +205,7 @@ pub fn resolve_settings<'py>(
     settings: Option<&Bound<'py, PyAny>>,
     preset: Option<&str>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let options = presets(name)?;
-    let preset = preset.unwrap_or(options[0]);
-    if !options.contains(&preset) {
-        return Err(unknown("preset", preset, options));
-    }
-    let v = map_value(settings)?;
-    let resolved = match name {
-        "env" => EnvSettings::from_value(preset, &v).map(|s| s.to_map()),
-        "params" => QuadParams::from_value_on(QuadParams::default(), "", &v).map(|s| s.to_map()),
-        "shield" => ShieldSettings::from_value_on(
-            ShieldSettings::preset(preset).map_err(to_py)?,
-            "shield.",
-            &v,
-        )
-        .map(|s| s.to_map()),
-        _ => {
-            let mut with_mode = v.clone();
-            if let (Value::Map(items), true) = (&mut with_mode, v.get("mode").is_none()) {
-                items.push(("mode".into(), Value::Str(preset.into())));
-            }
-            MpcSettings::from_value(&with_mode).map(|s| s.to_map())
-        }
-    };
+    let resolved = Declared::of(name, preset)?.resolve(&map_value(settings)?);
     to_object(py, &resolved.map_err(to_py)?)
 }
 
@@ -202,7 +213,7 @@ pub fn resolve_settings<'py>(
 #[pyfunction]
 pub fn settings_presets<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    for (name, presets) in SCHEMAS {
+    for (name, presets) in NAMES {
         d.set_item(name, presets.to_vec())?;
     }
     Ok(d)

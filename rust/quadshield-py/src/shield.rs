@@ -12,7 +12,7 @@ use quadshield::{
 };
 
 use crate::errors::to_py;
-use crate::settings::{env_settings, shield_settings, to_dict};
+use crate::settings::{map_value, shield_settings, to_dict};
 
 /// Writes the shield columns of `items` into `info` (the names the envs use): one entry per item,
 /// `report` picks its shield report.
@@ -44,41 +44,34 @@ pub fn shield_info<T>(
 #[pyclass(module = "quadshield._core", name = "Shield")]
 pub struct PyShield {
     shield: Shield,
-    /// The world and the vehicle: environment settings (the paper scenario's, then the keys given).
+    /// The world and the vehicle (`World::settings_from_value`); its obstacles are a list.
     env: EnvSettings,
-    spheres: Vec<Sphere>,
 }
 
 impl PyShield {
+    fn spheres(&self) -> &[Sphere] {
+        match &self.env.obstacles {
+            Obstacles::Fixed(spheres) => spheres,
+            Obstacles::Random => &[],
+        }
+    }
+
     fn world(&self) -> World<'_> {
-        World::of(&self.env, &self.spheres)
+        World::of(&self.env, self.spheres())
     }
 }
 
 #[pymethods]
 impl PyShield {
-    /// `settings`: shield settings (a dict; the defaults when absent). `env`: environment
-    /// settings the shield's world and vehicle come from (`obstacles`, `dt`, `ground_height`,
-    /// `ceiling`, `arena_half_width`, `vehicle_radius`, the vehicle's parameters; the paper
-    /// scenario's when absent, its sphere included).
+    /// `settings`: shield settings (a dict; the defaults when absent). `env`: the world and the
+    /// vehicle (`obstacles`, `dt`, `ground_height`, `ceiling`, `arena_half_width`,
+    /// `vehicle_radius` and the vehicle's parameters; the environments' defaults, no obstacles).
     #[new]
     #[pyo3(signature = (settings=None, env=None))]
     fn new(settings: Option<&Bound<'_, PyAny>>, env: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let shield = Shield::new(shield_settings(settings)?).map_err(to_py)?;
-        let env = env_settings("paper", env)?;
-        let spheres = match &env.obstacles {
-            Obstacles::Fixed(spheres) => spheres.clone(),
-            Obstacles::Random => {
-                return Err(PyValueError::new_err(
-                    "`obstacles`: the standalone shield needs a list of spheres, not 'random'",
-                ))
-            }
-        };
-        Ok(PyShield {
-            shield,
-            env,
-            spheres,
-        })
+        let env = World::settings_from_value(&map_value(env)?).map_err(to_py)?;
+        Ok(PyShield { shield, env })
     }
 
     /// Filters `actions` (N × 4, normalised) at `states` (N × 13): `(safe_actions, info)`.
@@ -133,7 +126,7 @@ impl PyShield {
     fn obstacles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         PyList::new(
             py,
-            self.spheres
+            self.spheres()
                 .iter()
                 .map(|s| ((s.center[0], s.center[1], s.center[2]), s.radius)),
         )

@@ -47,6 +47,18 @@ pub fn value_of(obj: &Bound<'_, PyAny>) -> PyResult<Value> {
     if obj.cast::<PySequence>().is_ok() && !obj.hasattr("decode")? {
         return list_of(obj);
     }
+    if obj.hasattr("__index__")? {
+        // Another integer type.
+        if let Ok(i) = obj.extract::<i64>() {
+            return Ok(Value::Int(i));
+        }
+    }
+    if obj.hasattr("__float__")? {
+        // Another real number type (Fraction, Decimal, a 0-d tensor).
+        if let Ok(f) = obj.extract::<f64>() {
+            return Ok(Value::Float(f));
+        }
+    }
     Ok(Value::Other(type_name(obj)))
 }
 
@@ -78,8 +90,8 @@ fn type_name(obj: &Bound<'_, PyAny>) -> String {
 }
 
 fn is_numpy(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
-    let module: String = obj.get_type().getattr("__module__")?.extract()?;
-    Ok(module == "numpy")
+    let module = obj.get_type().getattr("__module__")?;
+    Ok(module.extract::<String>().is_ok_and(|m| m == "numpy"))
 }
 
 fn is_numpy_bool(obj: &Bound<'_, PyAny>) -> PyResult<bool> {

@@ -16,7 +16,7 @@
 use std::time::Instant;
 
 use quadshield::qp::{DenseQp, QpStatus};
-use quadshield::testing::{self, median, Ready, ShieldHooks, ShieldQp};
+use quadshield::testing::{self, median, BenchModes, Ready, ShieldQp};
 use quadshield::*;
 
 /// The QPs a random policy meets in fields of 8 spheres, started amid the spheres.
@@ -34,7 +34,7 @@ fn record_qps(shield: &Shield, n: usize, steps: usize) -> (EnvSettings, Vec<Shie
                 let u: Input =
                     std::array::from_fn(|k| v.params.action_to_input(acts[4 * i + k] as f64));
                 let mut qp = ShieldQp::new();
-                shield.build_qp(
+                shield.row_builder().build(
                     &v.params,
                     &World::of(&f, &v.obstacles),
                     &v.state,
@@ -171,7 +171,9 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
         let mut qp = ShieldQp::new();
         let mut seen = std::collections::BTreeSet::new();
         for (x, p, sp, u) in &cases {
-            shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+            shield
+                .row_builder()
+                .build(p, &World::of(&f, sp), x, u, &mut qp);
             let r = qp.solve_dense();
             if r.status != QpStatus::Solved || !seen.insert(r.iterations) || r.iterations > 5 {
                 continue;
@@ -185,7 +187,9 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
             let ns = t.elapsed().as_nanos() as f64 / reps as f64;
             let t = Instant::now();
             for _ in 0..reps {
-                shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+                shield
+                    .row_builder()
+                    .build(p, &World::of(&f, sp), x, u, &mut qp);
                 a += qp.rows.rhs(0);
             }
             let nb = t.elapsed().as_nanos() as f64 / reps as f64;
@@ -251,7 +255,7 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
             for _ in 0..5 {
                 let t = Instant::now();
                 for _ in 0..reps {
-                    sh.build_qp(p, &w, x, u, &mut qp);
+                    sh.row_builder().build(p, &w, x, u, &mut qp);
                     a += qp.barrier_min;
                 }
                 best = best.min(t.elapsed().as_nanos() as f64 / reps as f64);
@@ -272,13 +276,17 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
     for _ in 0..40 {
         let t = Instant::now();
         for (x, p, sp, u) in &cases {
-            shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+            shield
+                .row_builder()
+                .build(p, &World::of(&f, sp), x, u, &mut qp);
             acc += qp.rows.len() as f64;
         }
         tb.push(t.elapsed().as_nanos() as f64 / m);
         let t = Instant::now();
         for (x, p, sp, u) in &cases {
-            shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+            shield
+                .row_builder()
+                .build(p, &World::of(&f, sp), x, u, &mut qp);
             let r = qp.solve_dense();
             acc += r.x[0];
             stats[0] += r.iterations;
@@ -295,7 +303,9 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
         // from its active set (same settings; no clipping or report).
         let t = Instant::now();
         for (x, p, sp, u) in &cases {
-            shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+            shield
+                .row_builder()
+                .build(p, &World::of(&f, sp), x, u, &mut qp);
             unreachable += qp.unreachable_row.is_some() as usize;
             let h = qp.solve_dense();
             acc += if h.status == QpStatus::Solved {
@@ -309,7 +319,9 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
     }
     let mut comp = std::collections::BTreeMap::new();
     for (x, p, sp, u) in &cases {
-        shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+        shield
+            .row_builder()
+            .build(p, &World::of(&f, sp), x, u, &mut qp);
         stats[2] += qp.rows.len();
         let r = qp.solve_dense();
         let m = qp.rows.len();
@@ -340,7 +352,9 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
     );
     let mut unreachable_kind = [0usize; 2];
     for (x, p, sp, u) in &cases {
-        shield.build_qp(p, &World::of(&f, sp), x, u, &mut qp);
+        shield
+            .row_builder()
+            .build(p, &World::of(&f, sp), x, u, &mut qp);
         let h = qp.solve_dense();
         if h.status == QpStatus::Solved {
             continue;
@@ -403,7 +417,9 @@ fn hot_one() {
     let w = World::of(&f, &v.obstacles);
     let mut a = 0.0;
     for _ in 0..100_000 {
-        shield.build_qp(&v.params, &w, &v.state, &u, &mut qp);
+        shield
+            .row_builder()
+            .build(&v.params, &w, &v.state, &u, &mut qp);
         a += qp.solve_dense().x[0];
     }
     let hv = [v.params.hover_input(); 4];
@@ -415,12 +431,9 @@ fn hot_one() {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with('-'))
-        .collect();
-    let want = |m: &str| args.iter().any(|a| a == m);
-    if args.is_empty() || want("qp") {
+    let modes = BenchModes::from_args("qp");
+    let want = |m: &str| modes.want(m);
+    if want("qp") {
         qp_bench();
     }
     if want("split") {

@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use quadshield::testing::{self, pd_tracking_actions, Policy, Tally};
+use quadshield::testing::{self, pd_tracking_actions, BenchModes, Policy, Tally};
 use quadshield::*;
 
 /// `n` vehicles (seeds `i + 100 000 · seed`) for `steps` steps; random actions from
@@ -168,12 +168,9 @@ fn long() {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with('-'))
-        .collect();
-    let want = |m: &str| args.iter().any(|a| a == m);
-    if args.is_empty() || want("long") {
+    let modes = BenchModes::from_args("long");
+    let want = |m: &str| modes.want(m);
+    if want("long") {
         long();
     }
     if want("exp") {

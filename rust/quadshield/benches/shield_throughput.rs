@@ -12,7 +12,7 @@
 
 use std::time::Instant;
 
-use quadshield::testing::{self, median, pd_tracking_actions, Ready};
+use quadshield::testing::{self, median, pd_tracking_actions, BenchModes, Ready};
 use quadshield::*;
 
 /// Batches of 4096 vehicles on one thread, fastest of 20 blocks of 20 steps (a steadier figure
@@ -118,12 +118,9 @@ fn throughput() {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with('-'))
-        .collect();
-    let want = |m: &str| args.iter().any(|a| a == m);
-    if args.is_empty() || want("throughput") {
+    let modes = BenchModes::from_args("throughput");
+    let want = |m: &str| modes.want(m);
+    if want("throughput") {
         throughput();
     }
     if want("batch") {

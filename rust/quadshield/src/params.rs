@@ -64,11 +64,7 @@ impl SettingsCheck for QuadParams {
 }
 
 impl QuadParams {
-    /// Checks every field but the motor limits.
-    pub fn validate_physical(&self) -> Result<()> {
-        self.validate_physical_in("")
-    }
-
+    /// Checks every field but the motor limits; errors name the keys with `prefix`.
     fn validate_physical_in(&self, prefix: &str) -> Result<()> {
         let with_limits = QuadParams {
             motor_min: 0.0,

@@ -263,6 +263,20 @@ impl ObstacleField {
     }
 }
 
+/// Checks a list of spheres (at most [`MAX_OBSTACLES`], each valid); errors name `key[i]`.
+pub fn validate_spheres(key: &str, spheres: &[Sphere]) -> Result<()> {
+    if spheres.len() > MAX_OBSTACLES {
+        return Err(Error::invalid(
+            key,
+            format!("at most {MAX_OBSTACLES} spheres, got {}", spheres.len()),
+        ));
+    }
+    for (i, s) in spheres.iter().enumerate() {
+        s.validate(&format!("{key}[{i}]"))?;
+    }
+    Ok(())
+}
+
 /// Where a vehicle's obstacles come from at each reset.
 ///
 /// As a setting: a list of spheres (`[]` for none) or the string `"random"`.
@@ -324,18 +338,10 @@ impl Setting for Obstacles {
         Ok(())
     }
     fn check(&self, key: &str, _range: &Range) -> Result<()> {
-        if let Obstacles::Fixed(spheres) = self {
-            if spheres.len() > MAX_OBSTACLES {
-                return Err(Error::invalid(
-                    key,
-                    format!("at most {MAX_OBSTACLES} spheres, got {}", spheres.len()),
-                ));
-            }
-            for (i, s) in spheres.iter().enumerate() {
-                s.validate(&format!("{key}[{i}]"))?;
-            }
+        match self {
+            Obstacles::Fixed(spheres) => validate_spheres(key, spheres),
+            Obstacles::Random => Ok(()),
         }
-        Ok(())
     }
 }
 

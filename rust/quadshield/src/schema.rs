@@ -80,6 +80,17 @@ impl Value {
         }
     }
 
+    /// A map from pairs (tests).
+    #[cfg(test)]
+    pub(crate) fn map(items: &[(&str, Value)]) -> Value {
+        Value::Map(
+            items
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.clone()))
+                .collect(),
+        )
+    }
+
     fn list_of_f64(values: &[f64]) -> Value {
         Value::List(values.iter().map(|&v| Value::Float(v)).collect())
     }
@@ -184,11 +195,11 @@ impl Range {
 
     /// Checks a real number; the error names `key`.
     pub fn check_f64(&self, key: &str, v: f64) -> Result<()> {
-        let (ok, expected) = match *self {
-            Range::Any => (true, String::new()),
-            Range::Finite => (v.is_finite(), "a finite number".to_string()),
-            Range::Positive => (v.is_finite() && v > 0.0, "a finite number > 0".into()),
-            Range::NonNegative => (v.is_finite() && v >= 0.0, "a finite number >= 0".into()),
+        let ok = match *self {
+            Range::Any => true,
+            Range::Finite => v.is_finite(),
+            Range::Positive => v.is_finite() && v > 0.0,
+            Range::NonNegative => v.is_finite() && v >= 0.0,
             Range::Interval {
                 lo,
                 hi,
@@ -197,18 +208,24 @@ impl Range {
             } => {
                 let above = if lo_closed { v >= lo } else { v > lo };
                 let below = if hi_closed { v <= hi } else { v < hi };
-                (
-                    v.is_finite() && above && below,
-                    format!("a value in {}", self.describe()),
-                )
+                v.is_finite() && above && below
             }
-            Range::Count { .. } => (true, String::new()),
+            Range::Count { .. } => {
+                debug_assert!(false, "`{key}`: an integer range on a real number");
+                true
+            }
         };
         if ok {
-            Ok(())
-        } else {
-            Err(Error::invalid(key, format!("expected {expected}, got {v}")))
+            return Ok(());
         }
+        // The message only when it is needed (checks run on every call that takes settings).
+        let expected = match *self {
+            Range::Finite => "a finite number".to_string(),
+            Range::Positive => "a finite number > 0".to_string(),
+            Range::NonNegative => "a finite number >= 0".to_string(),
+            _ => format!("a value in {}", self.describe()),
+        };
+        Err(Error::invalid(key, format!("expected {expected}, got {v}")))
     }
 
     /// Checks an integer; the error names `key`.
@@ -222,7 +239,11 @@ impl Range {
                 };
                 Err(Error::invalid(key, format!("expected {expected}, got {v}")))
             }
-            _ => Ok(()),
+            Range::Count { .. } | Range::Any => Ok(()),
+            _ => {
+                debug_assert!(false, "`{key}`: a real range on an integer");
+                Ok(())
+            }
         }
     }
 }
@@ -473,6 +494,9 @@ pub trait Settings: SettingsCheck + Sized + Clone + Default {
     /// Checks every field against its declared range (nested settings included), then the
     /// rules between fields ([`SettingsCheck::check_fields`]); errors name the key with `prefix`.
     fn validate_in(&self, prefix: &str) -> Result<()>;
+    /// Derives what follows from the keys given: the flattened members'
+    /// [`SettingsCheck::finish_fields`], then this struct's.
+    fn finish(&mut self, prefix: &str, given: &[&str]) -> Result<()>;
 
     /// Checks every field; errors name the key as typed.
     fn validate(&self) -> Result<()> {
@@ -480,7 +504,7 @@ pub trait Settings: SettingsCheck + Sized + Clone + Default {
     }
 
     /// Applies the keys of the map `v` onto `self` (absent keys keep their value), then
-    /// [`SettingsCheck::finish_fields`]. Does not validate: the caller validates the whole once.
+    /// [`Settings::finish`]. Does not validate: the caller validates the whole once.
     fn apply(&mut self, prefix: &str, v: &Value) -> Result<()> {
         let Value::Map(items) = v else {
             let name = prefix.trim_end_matches('.');
@@ -498,7 +522,7 @@ pub trait Settings: SettingsCheck + Sized + Clone + Default {
             }
             given.push(key.as_str());
         }
-        self.finish_fields(prefix, &given)
+        self.finish(prefix, &given)
     }
 
     /// `base` with the keys of `v` applied, validated (errors prefixed with `prefix`).
@@ -659,6 +683,10 @@ macro_rules! settings {
                 <$name as $crate::schema::SettingsCheck>::check_fields(self, prefix)
             }
 
+            fn finish(&mut self, prefix: &str, given: &[&str]) -> $crate::error::Result<()> {
+                $($( $crate::schema::Settings::finish(&mut self.$ffield, prefix, given)?; )*)?
+                <$name as $crate::schema::SettingsCheck>::finish_fields(self, prefix, given)
+            }
         }
 
         impl $crate::schema::Setting for $name {
@@ -696,8 +724,7 @@ pub trait SettingsCheck {
     }
 }
 
-/// The stub type of a nested dict named `dict` (`reference` → `_ReferenceDict`).
-#[doc(hidden)]
+/// The stub type of a settings dict named `dict` (`reference` → `_ReferenceDict`).
 pub fn dict_type_name(dict: &str) -> String {
     let camel: String = dict
         .split('_')
@@ -839,15 +866,6 @@ mod tests {
         }
     }
 
-    fn map(items: &[(&str, Value)]) -> Value {
-        Value::Map(
-            items
-                .iter()
-                .map(|(k, v)| (k.to_string(), v.clone()))
-                .collect(),
-        )
-    }
-
     fn err(v: Value) -> Error {
         Outer::from_value_on(Outer::default(), "p.", &v).unwrap_err()
     }
@@ -856,10 +874,10 @@ mod tests {
     fn reads_writes_and_documents_every_field() {
         let keys = Outer::keys();
         assert_eq!(keys, ["n", "pair", "inner", "pick", "limit", "x"]);
-        let v = map(&[
+        let v = Value::map(&[
             ("n", Value::Int(7)),
             ("pair", Value::Float(0.75)),
-            ("inner", map(&[("x", Value::Int(4))])),
+            ("inner", Value::map(&[("x", Value::Int(4))])),
             ("pick", Value::Str("two".into())),
             ("limit", Value::Float(1.5)),
             ("x", Value::Float(9.0)),
@@ -888,9 +906,12 @@ mod tests {
 
     #[test]
     fn one_error_rule_naming_the_key_as_typed() {
-        let unknown = err(map(&[("nope", Value::Int(1))]));
+        let unknown = err(Value::map(&[("nope", Value::Int(1))]));
         assert!(matches!(unknown, Error::UnknownKey { ref name, .. } if name == "p.nope"));
-        let nested = err(map(&[("inner", map(&[("y", Value::Int(1))]))]));
+        let nested = err(Value::map(&[(
+            "inner",
+            Value::map(&[("y", Value::Int(1))]),
+        )]));
         assert!(matches!(nested, Error::UnknownKey { ref name, .. } if name == "p.inner.y"));
         for (bad, key) in [
             (("n", Value::Float(2.0)), "p.n"),
@@ -900,7 +921,7 @@ mod tests {
             (("limit", Value::Str("x".into())), "p.limit"),
             (("inner", Value::Int(1)), "p.inner"),
         ] {
-            match err(map(&[bad])) {
+            match err(Value::map(&[bad])) {
                 Error::Type { name, .. } => assert_eq!(name, key),
                 e => panic!("{e:?}"),
             }
@@ -912,14 +933,17 @@ mod tests {
             (("pair", Value::Float(-1.0)), "p.pair[0]"),
             (("pick", Value::Str("three".into())), "p.pick"),
             (("limit", Value::Float(2.0)), "p.limit"),
-            (("inner", map(&[("x", Value::Float(0.0))])), "p.inner.x"),
+            (
+                ("inner", Value::map(&[("x", Value::Float(0.0))])),
+                "p.inner.x",
+            ),
             (("x", Value::Float(f64::NAN)), "p.x"),
             (
                 ("pair", Value::List(vec![Value::Int(0), Value::Int(1)])),
                 "p.pair",
             ),
         ] {
-            match err(map(&[bad])) {
+            match err(Value::map(&[bad])) {
                 Error::InvalidArgument { name, .. } => assert_eq!(name, key),
                 e => panic!("{e:?}"),
             }

@@ -84,17 +84,20 @@ impl SettingsCheck for EnvSettings {
         Ok(())
     }
 
-    /// Giving `obstacle_field` without `obstacles` makes the obstacles random; the motor limits
-    /// follow the mass unless given ([`QuadParams`]).
-    fn finish_fields(&mut self, prefix: &str, given: &[&str]) -> Result<()> {
+    /// Giving `obstacle_field` without `obstacles` makes the obstacles random (the motor limits
+    /// follow the mass unless given: [`QuadParams`]'s rule, applied as a flattened member's).
+    fn finish_fields(&mut self, _prefix: &str, given: &[&str]) -> Result<()> {
         if given.contains(&"obstacle_field") && !given.contains(&"obstacles") {
             self.obstacles = Obstacles::Random;
         }
-        self.params.finish_fields(prefix, given)
+        Ok(())
     }
 }
 
 impl EnvSettings {
+    /// The presets of [`EnvSettings::preset`], the default first.
+    pub const PRESETS: &'static [&'static str] = &["paper", "obstacle_field"];
+
     /// The random obstacle field scenario (`quadshield/ObstacleField-v0`).
     pub fn obstacle_field() -> Self {
         EnvSettings {
@@ -142,18 +145,10 @@ pub enum Autoreset {
 mod tests {
     use super::*;
 
-    fn map(items: &[(&str, Value)]) -> Value {
-        Value::Map(
-            items
-                .iter()
-                .map(|(k, v)| (k.to_string(), v.clone()))
-                .collect(),
-        )
-    }
-
     #[test]
     fn flattened_keys_and_derived_limits() {
-        let s = EnvSettings::from_value("paper", &map(&[("mass", Value::Float(1.0))])).unwrap();
+        let s =
+            EnvSettings::from_value("paper", &Value::map(&[("mass", Value::Float(1.0))])).unwrap();
         assert_eq!(s.params.mass, 1.0);
         assert_eq!(
             s.params,
@@ -165,21 +160,26 @@ mod tests {
         );
         let s = EnvSettings::from_value(
             "paper",
-            &map(&[
+            &Value::map(&[
                 ("mass", Value::Float(1.0)),
                 ("motor_max", Value::Float(4.0)),
             ]),
         )
         .unwrap();
         assert_eq!(s.params.motor_min, QuadParams::default().motor_min);
-        let e = EnvSettings::from_value("paper", &map(&[("tracking_scale", Value::Float(0.0))]));
+        let e = EnvSettings::from_value(
+            "paper",
+            &Value::map(&[("tracking_scale", Value::Float(0.0))]),
+        );
         assert!(
             matches!(e, Err(Error::InvalidArgument { ref name, .. }) if name == "tracking_scale")
         );
-        let s = EnvSettings::from_value("paper", &map(&[("obstacle_field", map(&[]))])).unwrap();
+        let s =
+            EnvSettings::from_value("paper", &Value::map(&[("obstacle_field", Value::map(&[]))]))
+                .unwrap();
         assert_eq!(s.obstacles, Obstacles::Random);
         assert_eq!(
-            EnvSettings::from_value("obstacle_field", &map(&[])).unwrap(),
+            EnvSettings::from_value("obstacle_field", &Value::map(&[])).unwrap(),
             EnvSettings::obstacle_field()
         );
         let keys = EnvSettings::keys();

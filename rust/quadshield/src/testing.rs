@@ -6,14 +6,36 @@ use nalgebra::Vector3;
 
 use crate::batch::{Batch, StepReport};
 use crate::controllers::track_acceleration;
-use crate::model::{self, Input, State, INPUT_DIM};
-use crate::params::QuadParams;
+use crate::model::{self, INPUT_DIM};
 use crate::rng::Rng;
 use crate::scenario::{ObstacleField, Obstacles};
 use crate::settings::{Autoreset, EnvSettings};
-use crate::shield::{Shield, ShieldSettings, ShieldStatus, World};
+use crate::shield::{ShieldSettings, ShieldStatus};
 
 pub use crate::shield::{RowBuilder, ShieldQp};
+
+/// The modes a bench was asked for on its command line (`cargo bench ... -- MODE...`; cargo's
+/// own flags left out), or the default one: `want(mode)` says whether to run one.
+pub struct BenchModes(Vec<String>);
+
+impl BenchModes {
+    /// The modes of this process's command line; `default` when none is given.
+    pub fn from_args(default: &str) -> Self {
+        let mut args: Vec<String> = std::env::args()
+            .skip(1)
+            .filter(|a| !a.starts_with('-'))
+            .collect();
+        if args.is_empty() {
+            args.push(default.to_string());
+        }
+        BenchModes(args)
+    }
+
+    /// Whether `mode` was asked for.
+    pub fn want(&self, mode: &str) -> bool {
+        self.0.iter().any(|a| a == mode)
+    }
+}
 
 /// The median of `v` (the upper one for an even length).
 pub fn median(mut v: Vec<f64>) -> f64 {
@@ -248,49 +270,4 @@ pub fn run(
         }
     }
     t
-}
-
-/// The row builds of a [`Shield`] as the tests and benches call them.
-pub trait ShieldHooks {
-    /// The QP of one vehicle-step (the fast build the filter uses).
-    fn build_qp(
-        &self,
-        p: &QuadParams,
-        world: &World<'_>,
-        x: &State,
-        u_nom: &Input,
-        qp: &mut ShieldQp,
-    );
-    /// The same QP through the generic barrier evaluations (the reference).
-    fn build_qp_reference(
-        &self,
-        p: &QuadParams,
-        world: &World<'_>,
-        x: &State,
-        u_nom: &Input,
-        qp: &mut ShieldQp,
-    );
-}
-
-impl ShieldHooks for Shield {
-    fn build_qp(
-        &self,
-        p: &QuadParams,
-        world: &World<'_>,
-        x: &State,
-        u_nom: &Input,
-        qp: &mut ShieldQp,
-    ) {
-        self.row_builder().build(p, world, x, u_nom, qp)
-    }
-    fn build_qp_reference(
-        &self,
-        p: &QuadParams,
-        world: &World<'_>,
-        x: &State,
-        u_nom: &Input,
-        qp: &mut ShieldQp,
-    ) {
-        self.row_builder().build_reference(p, world, x, u_nom, qp)
-    }
 }

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use quadshield::model::{self, state_at_rest, STATE_DIM};
 use quadshield::qp::{clarabel_solve, clarabel_solve_tol, DenseQp, QpResult, QpStatus, Rows};
-use quadshield::testing::{self, pd_tracking_actions, Policy, ShieldHooks, ShieldQp};
+use quadshield::testing::{self, pd_tracking_actions, Policy, ShieldQp};
 use quadshield::*;
 
 fn random_state(rng: &mut Rng) -> State {
@@ -313,8 +313,10 @@ fn fast_qp_build_matches_the_generic_barriers() {
         let shield = Shield::new(variants[case % variants.len()]).unwrap();
         let x = random_state(&mut rng);
         let u: Input = std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max));
-        shield.build_qp(&p, &world, &x, &u, &mut fast);
-        shield.build_qp_reference(&p, &world, &x, &u, &mut slow);
+        shield.row_builder().build(&p, &world, &x, &u, &mut fast);
+        shield
+            .row_builder()
+            .build_reference(&p, &world, &x, &u, &mut slow);
         assert_eq!(fast.rows.len(), slow.rows.len(), "case {case}");
         assert_eq!(fast.position_rows, slow.position_rows, "case {case}");
         assert_eq!(fast.unreachable_row, slow.unreachable_row, "case {case}");
@@ -420,7 +422,7 @@ fn unreachable_rows_prove_the_hard_qp_infeasible() {
     for _ in 0..20_000 {
         let x = random_state(&mut rng);
         let u_nom: Input = std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max));
-        shield.build_qp(&p, &world, &x, &u_nom, &mut qp);
+        shield.row_builder().build(&p, &world, &x, &u_nom, &mut qp);
         let hard = qp.solve_dense();
         infeasible += (hard.status == QpStatus::Infeasible) as usize;
         let Some(j) = qp.unreachable_row else {
@@ -494,7 +496,7 @@ fn relaxed_problem_matches_between_solvers() {
     for _ in 0..20_000 {
         let x = random_state(&mut rng);
         let u_nom: Input = std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max));
-        shield.build_qp(&p, &world, &x, &u_nom, &mut qp);
+        shield.row_builder().build(&p, &world, &x, &u_nom, &mut qp);
         let hard = qp.solve_dense();
         if hard.status != QpStatus::Infeasible {
             continue;

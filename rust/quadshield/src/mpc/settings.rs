@@ -131,6 +131,16 @@ impl MpcSettings {
         }
     }
 
+    /// The presets of [`MpcSettings::preset`] (the modes), the default first.
+    pub const PRESETS: &'static [&'static str] = &["preview", "paper"];
+
+    /// The preset of a mode's name.
+    pub fn preset(name: &str) -> Result<Self> {
+        let mut mode = MpcMode::Preview;
+        mode.read("preset", &Value::Str(name.to_string()))?;
+        Ok(Self::for_mode(mode))
+    }
+
     /// The preset of the map's `mode` (preview when absent) with every key of `v` applied,
     /// validated.
     pub fn from_value(v: &Value) -> Result<Self> {

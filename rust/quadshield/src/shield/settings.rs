@@ -98,6 +98,9 @@ impl ShieldSettings {
         }
     }
 
+    /// The presets of [`ShieldSettings::preset`], the default first.
+    pub const PRESETS: &'static [&'static str] = &["default", "paper"];
+
     /// The preset of a name: `"default"` or `"paper"`.
     pub fn preset(name: &str) -> Result<Self> {
         match name {
