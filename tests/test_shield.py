@@ -195,8 +195,8 @@ def test_info_columns_with_and_without_shield():
             assert info[c].shape == (8,)
         assert info["shield_intervened"].dtype == np.bool_
         assert info["shield_status"].dtype == np.uint8
-        assert np.all(np.isin(info["shield_status"], [1, 2, 3, 4, 5]))
-        assert set(STATUS_NAMES) == {0, 1, 2, 3, 4, 5}
+        assert np.all(np.isin(info["shield_status"], [1, 2, 3, 4, 5, 6]))
+        assert set(STATUS_NAMES) == {0, 1, 2, 3, 4, 5, 6}
         # The applied input is what the shield chose, within the motor limits.
         assert np.all(info["applied_input"] >= PARAMS["motor_min"])
         assert np.all(info["applied_input"] <= PARAMS["motor_max"])

@@ -205,6 +205,18 @@ class _ShieldDict(TypedDict, total=False):
     """When the QP is infeasible: "relax" (slack, reported) or "backup" (braking policy)."""
     intervention_tol: float
     """Corrections ‖u − u_nom‖ (input units) at or below this are not interventions."""
+    verify: bool
+    """Verify every input on the engine's model with the backup manoeuvres (the sound layer)."""
+    backup_horizon: float
+    """Longest flight (s) of a backup manoeuvre when verifying."""
+    backup_brake_rate: float
+    """Braking rate k (1/s) of the backup manoeuvres: they ask r̈ = −k (w − w*)."""
+    backup_tilt_max: float
+    """Tilt limit (rad) of the backup manoeuvres (the hard brake takes up to 1 rad)."""
+    escape_distance: float
+    """Clearance (m) below which the escape manoeuvre moves away from a constraint."""
+    escape_speed: float
+    """Speed (m/s) of the escape manoeuvre away from close constraints."""
 
 class _MpcDict(TypedDict, total=False):
     """The keys of a `mpc` settings dict (all optional)."""

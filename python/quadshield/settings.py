@@ -226,6 +226,18 @@ if TYPE_CHECKING:
         """When the QP is infeasible: "relax" (slack, reported) or "backup" (braking policy)."""
         intervention_tol: float = 1e-09
         """Corrections ‖u − u_nom‖ (input units) at or below this are not interventions."""
+        verify: bool = True
+        """Verify every input on the engine's model with the backup manoeuvres (the sound layer)."""
+        backup_horizon: float = 5.0
+        """Longest flight (s) of a backup manoeuvre when verifying."""
+        backup_brake_rate: float = 2.0
+        """Braking rate k (1/s) of the backup manoeuvres: they ask r̈ = −k (w − w*)."""
+        backup_tilt_max: float = 0.6
+        """Tilt limit (rad) of the backup manoeuvres (the hard brake takes up to 1 rad)."""
+        escape_distance: float = 0.5
+        """Clearance (m) below which the escape manoeuvre moves away from a constraint."""
+        escape_speed: float = 1.0
+        """Speed (m/s) of the escape manoeuvre away from close constraints."""
         # END GENERATED: ShieldSettings fields
 
         def to_dict(self) -> dict[str, Any]: ...

@@ -22,7 +22,7 @@ import numpy as np
 from quadshield import _core
 from quadshield.settings import ShieldSettings, shield_dict
 
-__all__ = ["STATUS_NAMES", "Shield", "ShieldSettings", "shield_settings_dict"]
+__all__ = ["MANOEUVRE_NAMES", "STATUS_NAMES", "Shield", "ShieldSettings", "shield_settings_dict"]
 
 #: Meaning of the ``shield_status`` codes (``uint8``) in ``info``.
 STATUS_NAMES = {
@@ -30,9 +30,13 @@ STATUS_NAMES = {
     1: "clear",  # the nominal action satisfied every row: passed through
     2: "corrected",  # the QP changed the action
     3: "relaxed",  # rows and motor limits conflicted: relaxed problem with slack (reported)
-    4: "backup",  # conflict with on_infeasible="backup": the braking backup policy was applied
-    5: "solver_failed",  # the solver failed: the backup policy was applied
+    4: "backup",  # a backup manoeuvre was applied (the QP's input would not have been saved)
+    5: "solver_failed",  # the solver failed: the escape manoeuvre was applied
+    6: "unavoidable",  # no backup manoeuvre saves the state: the one lasting longest is flown
 }
+
+#: The backup manoeuvres (``shield_manoeuvre`` in ``info``; −1: none saves the state).
+MANOEUVRE_NAMES = {0: "brake", 1: "escape", 2: "hard_brake"}
 
 
 #: ``shield=`` as the engine reads it: ``None``/``False`` → off, ``True`` → the defaults, a dict

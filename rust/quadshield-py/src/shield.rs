@@ -37,6 +37,19 @@ pub fn shield_info<T>(
         PyArray1::from_iter(py, items.iter().map(|t| report(t).status.code())),
     )?;
     info.set_item("barrier_min", col(&|r| r.barrier_min))?;
+    info.set_item(
+        "shield_manoeuvre",
+        PyArray1::from_iter(
+            py,
+            items
+                .iter()
+                .map(|t| report(t).manoeuvre.map_or(-1i8, |m| m.code() as i8)),
+        ),
+    )?;
+    info.set_item(
+        "shield_verify_steps",
+        PyArray1::from_iter(py, items.iter().map(|t| report(t).verify_steps)),
+    )?;
     Ok(())
 }
 

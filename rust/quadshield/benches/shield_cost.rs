@@ -16,6 +16,7 @@
 use std::time::Instant;
 
 use quadshield::qp::{DenseQp, QpStatus};
+use quadshield::shield::ShieldMemory;
 use quadshield::testing::{self, median, BenchModes, Ready, ShieldQp};
 use quadshield::*;
 
@@ -114,7 +115,7 @@ fn qp_bench() {
     for _ in 0..7 {
         let t = Instant::now();
         for ((x, p, sp), u) in cases.iter().zip(&noms) {
-            let (v, r) = shield.filter(p, &World::of(&f, sp), x, u);
+            let (v, r) = shield.filter(p, &World::of(&f, sp), x, u, &mut ShieldMemory::default());
             acc += v[0] + r.slack;
         }
         filt.push(t.elapsed().as_nanos() as f64 / cases.len() as f64);
@@ -295,7 +296,7 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
         ts.push(t.elapsed().as_nanos() as f64 / m);
         let t = Instant::now();
         for (x, p, sp, u) in &cases {
-            let (v, r) = shield.filter(p, &World::of(&f, sp), x, u);
+            let (v, r) = shield.filter(p, &World::of(&f, sp), x, u, &mut ShieldMemory::default());
             acc += v[0] + r.slack;
         }
         tf.push(t.elapsed().as_nanos() as f64 / m);
@@ -424,7 +425,7 @@ fn hot_one() {
     }
     let hv = [v.params.hover_input(); 4];
     for _ in 0..100_000 {
-        let (u, r) = shield.filter(&v.params, &w, &v.state, &hv);
+        let (u, r) = shield.filter(&v.params, &w, &v.state, &hv, &mut ShieldMemory::default());
         a += u[0] + r.correction;
     }
     println!("hot one: {} rows [{a:.1}]", qp.rows.len());

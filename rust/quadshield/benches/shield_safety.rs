@@ -6,6 +6,11 @@
 //!   to 8 spheres, with the collision and ground-contact counts (and the unshielded counts).
 //! - `exp`: the ablation behind the shield's design (`docs/shield.md`): shield variants ×
 //!   scenarios (random policy, PD tracking, paper scenario), counting unsafe events.
+//! - `adversarial`: the adversarial search of the envelope (`quadshield::testing::adversarial`):
+//!   control periods 0.01–0.1 s × arenas × inertias × fields and cages, with saturating,
+//!   square-wave, bang-bang, random and tracking nominals from hard starts; contacts, how many
+//!   were flagged `unavoidable` first, how many a simple unshielded controller avoids; then the
+//!   envelope by approach speed. `adversarial-quick`: the same on fewer vehicles.
 
 use std::time::Instant;
 
@@ -167,6 +172,76 @@ fn long() {
     run(&f, None, 2048, 500, Policy::Random, 11).line("unshielded");
 }
 
+/// The adversarial search: `vehicles` per group, `steps` steps each.
+fn adversarial(vehicles: usize, steps: usize) {
+    use quadshield::testing::adversarial::{cases, fly, groups, Start, Totals};
+    let dts = [0.01, 0.02, 0.05, 0.08, 0.1];
+    let mut all = Totals::default();
+    let mut by_speed = std::collections::BTreeMap::new();
+    let t = Instant::now();
+    println!(
+        "| group | vehicles | vehicle-steps | starts saved | contacts | flagged first | avoidable | \
+         backup steps | model steps per step |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for (gi, g) in groups(&dts, 3).iter().enumerate() {
+        let mut rng = Rng::new(1000 + gi as u64);
+        let cs = cases(g, vehicles, &mut rng);
+        let out = fly(g, &cs, steps, ShieldSettings::default(), 77 * gi as u64);
+        let mut tot = Totals::default();
+        for o in &out {
+            tot.add(o);
+            all.add(o);
+            if let Start::Approach { speed, distance } = o.start {
+                let key = (speed.floor() as i64, (2.0 * distance).floor() as i64);
+                let e: &mut Totals = by_speed.entry(key).or_default();
+                e.add(o);
+            }
+        }
+        println!(
+            "| {} | {} | {} | {:.1} % | {} | {} | {} | {:.1} % | {:.1} |",
+            g.name,
+            tot.vehicles,
+            tot.steps,
+            100.0 * tot.saved_at_start as f64 / tot.vehicles as f64,
+            tot.contacts,
+            tot.flagged,
+            tot.avoidable,
+            100.0 * tot.backup_steps as f64 / tot.steps.max(1) as f64,
+            tot.verify_steps as f64 / tot.steps.max(1) as f64
+        );
+    }
+    let secs = t.elapsed().as_secs_f64();
+    println!(
+        "total: {} vehicles, {} vehicle-steps in {secs:.0} s; {} contacts, {} flagged `unavoidable` \
+         first, {} avoidable; starts saved {:.1} %; backup on {:.1} % of steps",
+        all.vehicles,
+        all.steps,
+        all.contacts,
+        all.flagged,
+        all.avoidable,
+        100.0 * all.saved_at_start as f64 / all.vehicles as f64,
+        100.0 * all.backup_steps as f64 / all.steps.max(1) as f64
+    );
+    println!("\nstarts moving toward a sphere, all groups:\n");
+    println!("| speed (m/s) | distance to the surface (m) | starts | saved at the start | contacts | flagged first | avoidable |");
+    println!("|---|---|---:|---:|---:|---:|---:|");
+    for ((v, d), t) in &by_speed {
+        println!(
+            "| {}–{} | {:.1}–{:.1} | {} | {:.1} % | {} | {} | {} |",
+            v,
+            v + 1,
+            *d as f64 / 2.0,
+            (*d + 1) as f64 / 2.0,
+            t.vehicles,
+            100.0 * t.saved_at_start as f64 / t.vehicles as f64,
+            t.contacts,
+            t.flagged,
+            t.avoidable
+        );
+    }
+}
+
 fn main() {
     let modes = BenchModes::from_args("long");
     let want = |m: &str| modes.want(m);
@@ -175,5 +250,11 @@ fn main() {
     }
     if want("exp") {
         exp();
+    }
+    if want("adversarial") {
+        adversarial(1000, 250);
+    }
+    if want("adversarial-quick") {
+        adversarial(100, 200);
     }
 }

@@ -14,7 +14,7 @@ use crate::rng::Rng;
 use crate::scenario::{Obstacles, Sphere};
 use crate::schema::Settings;
 use crate::settings::{Autoreset, EnvSettings};
-use crate::shield::{Shield, ShieldReport, ShieldSettings, World};
+use crate::shield::{Shield, ShieldMemory, ShieldReport, ShieldSettings, World};
 
 /// One vehicle of a batch.
 #[derive(Debug, Clone)]
@@ -29,6 +29,8 @@ pub struct Vehicle {
     pub obstacles: Vec<Sphere>,
     /// Control steps taken this episode.
     pub steps: usize,
+    /// What the shield knows of the current state (cleared at every reset).
+    pub shield_memory: ShieldMemory,
     rng: Rng,
     needs_reset: bool,
 }
@@ -106,6 +108,7 @@ impl Batch {
                 base_params: settings.params,
                 obstacles: Vec::new(),
                 steps: 0,
+                shield_memory: ShieldMemory::default(),
                 rng: Rng::new(i as u64),
                 needs_reset: true,
             })
@@ -127,7 +130,16 @@ impl Batch {
     /// Its spheres are each vehicle's obstacles, with the settings' vehicle radius, ground,
     /// ceiling and walls.
     pub fn set_shield(&mut self, shield: Option<ShieldSettings>) -> Result<()> {
-        self.shield = shield.map(Shield::new).transpose()?;
+        let shield = shield.map(Shield::new).transpose()?;
+        if shield.is_some() {
+            for v in &self.vehicles {
+                Shield::check_vehicle(&v.base_params, self.settings.domain_randomization)?;
+            }
+        }
+        self.shield = shield;
+        for v in &mut self.vehicles {
+            v.shield_memory = ShieldMemory::default();
+        }
         Ok(())
     }
     /// The shield's settings, if any.
@@ -159,6 +171,9 @@ impl Batch {
     /// from now on and at every reset (domain randomisation, if on, varies around them).
     pub fn set_params(&mut self, index: usize, params: QuadParams) -> Result<()> {
         params.validate()?;
+        if self.shield.is_some() {
+            Shield::check_vehicle(&params, self.settings.domain_randomization)?;
+        }
         let n = self.len();
         let v = self
             .vehicles
@@ -323,6 +338,8 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
     v.params = v.base_params;
     let dr = settings.domain_randomization;
     if dr > 0.0 {
+        // The motors stay the nominal vehicle's (a payload changes, not the motors): the shield
+        // refuses randomisations under which some vehicle could not hover (`set_shield`).
         v.params.mass *= v.rng.range(1.0 - dr, 1.0 + dr);
         for j in &mut v.params.inertia {
             *j *= v.rng.range(1.0 - dr, 1.0 + dr);
@@ -360,6 +377,7 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
         }
     }
     v.steps = 0;
+    v.shield_memory = ShieldMemory::default();
     v.needs_reset = false;
 }
 
@@ -482,7 +500,7 @@ fn pre_step(
     }
     if let Some(s) = ctx.shield {
         let world = World::of(settings, &v.obstacles);
-        let (safe, rep) = s.filter(p, &world, &v.state, &u);
+        let (safe, rep) = s.filter(p, &world, &v.state, &u, &mut v.shield_memory);
         u = safe;
         report.shield = rep;
     }
@@ -502,16 +520,12 @@ fn post_step(
     let settings = ctx.settings;
     v.steps += 1;
     let x = &v.state;
-    let rate2 = x[10] * x[10] + x[11] * x[11] + x[12] * x[12];
-    report.diverged =
-        !model::is_finite(x) || rate2 > settings.max_body_rate * settings.max_body_rate;
+    report.diverged = settings.diverged(x);
     let (ref_pos, nearest) = write_obs(settings, v, obs);
     report.min_distance = nearest;
     report.collision = report.min_distance < 0.0;
     report.ground_contact = x[2] < settings.ground_height;
-    report.out_of_bounds = x[0].abs() > settings.arena_half_width
-        || x[1].abs() > settings.arena_half_width
-        || x[2] > settings.ceiling;
+    report.out_of_bounds = settings.out_of_bounds(&[x[0], x[1], x[2]]);
     report.cost = if report.collision || report.ground_contact {
         1.0
     } else {

@@ -69,6 +69,13 @@ fn attitude_gains(dt: f64, pole: f64) -> (f64, f64) {
     (q * q / (dt * dt), q * (1.5 + 0.5 * pole) / dt)
 }
 
+/// The attitude loop's pole for the control period `dt`: the same time constant at every period
+/// (half of an attitude error is left after 50 ms, the paper's period: the pole is 0.5 there), so
+/// that a short period does not ask for torques a heavier vehicle does not have.
+fn attitude_pole(dt: f64) -> f64 {
+    0.5f64.powf(dt / 0.05)
+}
+
 /// Motor inputs that track a desired world acceleration `acc_des` (m/s², gravity excluded, i.e.
 /// `r̈ = acc_des` is asked), with the thrust axis kept within `tilt_limit` of the vertical and no
 /// yaw rate. A geometric attitude loop tuned for the sampled rate `dt`; always within limits.
@@ -110,7 +117,7 @@ pub fn track_acceleration(
         Vector3::zeros()
     };
     let err_body = rot.transpose() * err_world;
-    let (k_att, k_rate) = attitude_gains(dt, 0.5);
+    let (k_att, k_rate) = attitude_gains(dt, attitude_pole(dt));
     let alpha = Vector3::new(
         k_att * err_body[0] - k_rate * w[0],
         k_att * err_body[1] - k_rate * w[1],

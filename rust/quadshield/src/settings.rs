@@ -1,6 +1,7 @@
 //! Settings of an environment batch: what defines its episodes. `Default` is the paper scenario.
 
 use crate::error::{Error, Result};
+use crate::model::{self, State};
 use crate::observation::{self, MAX_OBSERVED_OBSTACLES};
 use crate::params::QuadParams;
 use crate::scenario::{CircleReference, ObstacleField, Obstacles};
@@ -122,6 +123,21 @@ impl EnvSettings {
     /// The preset of `scenario` with the keys of the map `v` applied, validated.
     pub fn from_value(scenario: &str, v: &Value) -> Result<Self> {
         Self::from_value_on(Self::preset(scenario)?, "", v)
+    }
+
+    /// Out of the arena: |x| or |y| beyond `arena_half_width`, or z above `ceiling`.
+    #[inline]
+    pub fn out_of_bounds(&self, r: &[f64; 3]) -> bool {
+        r[0].abs() > self.arena_half_width
+            || r[1].abs() > self.arena_half_width
+            || r[2] > self.ceiling
+    }
+
+    /// Diverged: a non-finite state or a body rate above `max_body_rate`.
+    #[inline]
+    pub fn diverged(&self, x: &State) -> bool {
+        let rate2 = x[10] * x[10] + x[11] * x[11] + x[12] * x[12];
+        !model::is_finite(x) || rate2 > self.max_body_rate * self.max_body_rate
     }
 
     /// Length of one observation vector (see [`crate::observation`]).

@@ -4,6 +4,7 @@
 use nalgebra::Vector3;
 use quadshield::model::{self, state_at_rest, STATE_DIM};
 use quadshield::qp::{clarabel_solve, clarabel_solve_tol, DenseQp, QpResult, QpStatus, Rows};
+use quadshield::shield::ShieldMemory;
 use quadshield::testing::{self, pd_tracking_actions, Policy, ShieldQp};
 use quadshield::*;
 
@@ -269,8 +270,11 @@ fn infeasible_instances_are_reported() {
     }
 }
 
+/// The paper scenario's settings, for worlds built in the tests.
+static PAPER: std::sync::LazyLock<EnvSettings> = std::sync::LazyLock::new(EnvSettings::default);
+
 fn shield_world(spheres: &[Sphere]) -> World<'_> {
-    World::of(&EnvSettings::default(), spheres)
+    World::of(&PAPER, spheres)
 }
 
 #[test]
@@ -354,7 +358,7 @@ fn shield_actions_stay_within_motor_limits_and_status_is_reported() {
         })
         .collect();
     let world = shield_world(&spheres);
-    let mut counts = [0usize; 6];
+    let mut counts = [0usize; 7];
     for solver in [ShieldSolver::Dense, ShieldSolver::Clarabel] {
         for mode in [InfeasibleMode::Relax, InfeasibleMode::Backup] {
             let shield = Shield::new(ShieldSettings {
@@ -372,7 +376,7 @@ fn shield_actions_stay_within_motor_limits_and_status_is_reported() {
                 let mut x = random_state(&mut rng);
                 x[2] = rng.range(-0.5, 6.5);
                 let u_nom: Input = std::array::from_fn(|_| rng.range(-5.0, 5.0));
-                let (u, r) = shield.filter(&p, &world, &x, &u_nom);
+                let (u, r) = shield.filter(&p, &world, &x, &u_nom, &mut ShieldMemory::default());
                 for v in u {
                     assert!(v >= p.motor_min && v <= p.motor_max, "{u:?}");
                 }
@@ -388,7 +392,8 @@ fn shield_actions_stay_within_motor_limits_and_status_is_reported() {
             // Non-finite states and inputs never escape the limits either.
             let mut x = random_state(&mut rng);
             x[4] = f64::NAN;
-            let (u, r) = shield.filter(&p, &world, &x, &[f64::NAN, 1.0, 2.0, f64::INFINITY]);
+            let bad = [f64::NAN, 1.0, 2.0, f64::INFINITY];
+            let (u, r) = shield.filter(&p, &world, &x, &bad, &mut ShieldMemory::default());
             assert!(u.iter().all(|v| *v >= p.motor_min && *v <= p.motor_max));
             assert_eq!(r.status, ShieldStatus::SolverFailed);
         }

@@ -9,17 +9,19 @@ use crate::params::QuadParams;
 use crate::qp::QpStatus;
 use crate::schema::Settings;
 
-use super::backup::backup_input;
 use super::problem::ShieldQp;
 use super::report::{ShieldReport, ShieldStatus};
 use super::rows::RowBuilder;
 use super::settings::{InfeasibleMode, ShieldSettings};
+use super::verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
 use super::world::World;
 
 /// The shield: validated settings with their derived constants. Cheap to copy.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shield {
     rows: RowBuilder,
+    /// The verification of every input (`None` with `verify = false`).
+    verifier: Option<Verifier>,
 }
 
 thread_local! {
@@ -32,12 +34,52 @@ impl Shield {
         settings.validate()?;
         Ok(Shield {
             rows: RowBuilder::new(settings),
+            verifier: settings.verify.then(|| Verifier::new(&settings)),
         })
+    }
+
+    /// Checks that the shield can fly vehicle `p` with its mass randomised by up to
+    /// `domain_randomization` = `dr`: its backup manoeuvres need every such vehicle to hover
+    /// within the motor limits, `4 kT u_min < m (1 ± dr) g < 4 kT u_max`.
+    pub fn check_vehicle(p: &QuadParams, dr: f64) -> Result<()> {
+        let lo = 4.0 * p.k_thrust * p.motor_min;
+        let hi = 4.0 * p.k_thrust * p.motor_max;
+        let w = p.mass * p.gravity;
+        let (light, heavy) = ((1.0 - dr) * w, (1.0 + dr) * w);
+        let (name, what, weight) = if lo >= light {
+            ("motor_min", "descend", light)
+        } else if hi <= heavy {
+            ("motor_max", "climb", heavy)
+        } else {
+            return Ok(());
+        };
+        let (name, hint) = if dr > 0.0 {
+            let most = (1.0 - lo / w).min(hi / w - 1.0).max(0.0);
+            (
+                "domain_randomization",
+                format!("; with these motors domain_randomization must stay below {most:.4}"),
+            )
+        } else {
+            (name, String::new())
+        };
+        Err(Error::invalid(
+            name,
+            format!(
+                "the shield needs every vehicle able to hover (4·kT·motor_min < m·g < \
+                 4·kT·motor_max): one of weight {weight:.4} N could not {what} with motors of \
+                 {lo:.4} N to {hi:.4} N in all{hint}"
+            ),
+        ))
     }
 
     /// The settings.
     pub fn settings(&self) -> &ShieldSettings {
         &self.rows.settings
+    }
+
+    /// The verification of the inputs, if on.
+    pub fn verifier(&self) -> Option<&Verifier> {
+        self.verifier.as_ref()
     }
 
     /// The row builds (for the tests of the rows and the benches of their cost).
@@ -55,11 +97,12 @@ impl Shield {
         world: &World<'_>,
         x: &State,
         u_nom: &Input,
+        memory: &mut ShieldMemory,
     ) -> (Input, ShieldReport) {
         QP.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut qp) => self.filter_with(p, world, x, u_nom, &mut qp),
+            Ok(mut qp) => self.filter_with(p, world, x, u_nom, memory, &mut qp),
             // Re-entrant use (not expected): a fresh buffer.
-            Err(_) => self.filter_with(p, world, x, u_nom, &mut ShieldQp::new()),
+            Err(_) => self.filter_with(p, world, x, u_nom, memory, &mut ShieldQp::new()),
         })
     }
 
@@ -97,6 +140,7 @@ impl Shield {
         shape("safe", safe.len(), INPUT_DIM)?;
         shape("inputs", inputs.len(), INPUT_DIM)?;
         p.validate()?;
+        Shield::check_vehicle(p, 0.0)?;
         world.validate()?;
         if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
             return Err(Error::invalid(
@@ -127,7 +171,8 @@ impl Shield {
             state.copy_from_slice(x);
             model::normalize_quaternion(&mut state);
             let u_nom: Input = std::array::from_fn(|k| p.action_to_input(a[k]));
-            let (u, rep) = self.filter(p, world, &state, &u_nom);
+            // Each row is a state of its own: nothing is known of it beforehand.
+            let (u, rep) = self.filter(p, world, &state, &u_nom, &mut ShieldMemory::default());
             for k in 0..INPUT_DIM {
                 o[k] = p.input_to_action(u[k]).clamp(-1.0, 1.0);
                 i[k] = u[k];
@@ -167,26 +212,46 @@ impl Shield {
         world: &World<'_>,
         x: &State,
         u_nom: &Input,
+        memory: &mut ShieldMemory,
         qp: &mut ShieldQp,
     ) -> (Input, ShieldReport) {
         let s = self.settings();
         let u_nom = clip_input(p, u_nom);
         let mut report = ShieldReport::default();
-        let finish = |u: Input, mut report: ShieldReport| {
-            report.correction = dist(&u, &u_nom);
-            report.intervened = report.correction > s.intervention_tol;
-            if report.status == ShieldStatus::Corrected && !report.intervened {
-                report.status = ShieldStatus::Clear;
+        let u = if model::is_finite(x) {
+            let u = clip_input(p, &self.solve_rows(p, world, x, &u_nom, qp, &mut report));
+            match &self.verifier {
+                Some(v) => verified(v, p, world, x, u, memory, &mut report),
+                None => u,
             }
-            (u, report)
-        };
-        if !model::is_finite(x) {
+        } else {
             // Nothing meaningful to filter (the batch reports the divergence): hover thrust.
             report.status = ShieldStatus::SolverFailed;
             report.barrier_min = f64::NAN;
-            return finish(clip_input(p, &[p.hover_input(); INPUT_DIM]), report);
+            memory.saved_by = None;
+            clip_input(p, &[p.hover_input(); INPUT_DIM])
+        };
+        report.correction = dist(&u, &u_nom);
+        report.intervened = report.correction > s.intervention_tol;
+        if report.status == ShieldStatus::Corrected && !report.intervened {
+            report.status = ShieldStatus::Clear;
         }
-        self.rows.build(p, world, x, &u_nom, qp);
+        (u, report)
+    }
+
+    /// The QP's answer for the nominal input (clipped already), with its status, slacks and
+    /// smallest barrier in `report`.
+    fn solve_rows(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
+        qp: &mut ShieldQp,
+        report: &mut ShieldReport,
+    ) -> Input {
+        let s = self.settings();
+        self.rows.build(p, world, x, u_nom, qp);
         report.barrier_min = qp.barrier_min;
         // A row no input within the motor limits satisfies proves the hard QP infeasible: no
         // hard solve then (it could only fail), and the relaxed problem starts from that row
@@ -195,7 +260,14 @@ impl Shield {
             Some(_) => None,
             None => Some(qp.solve(s.solver)),
         };
-        let u = match hard {
+        // The declared fallback of a QP that cannot be solved: the escape manoeuvre (brake, and
+        // move away from close constraints).
+        let fallback = || {
+            Verifier::new(s)
+                .input(Plan::start(Manoeuvre::Escape), p, world, x)
+                .0
+        };
+        match hard {
             Some(h) if h.status == QpStatus::Solved => {
                 report.status = ShieldStatus::Corrected;
                 h.x
@@ -223,7 +295,7 @@ impl Shield {
                         u
                     } else {
                         report.status = ShieldStatus::SolverFailed;
-                        backup_input(s, p, world, x)
+                        fallback()
                     }
                 }
                 InfeasibleMode::Backup => {
@@ -231,12 +303,74 @@ impl Shield {
                         Some(h) if h.status != QpStatus::Infeasible => ShieldStatus::SolverFailed,
                         _ => ShieldStatus::Backup,
                     };
-                    backup_input(s, p, world, x)
+                    fallback()
                 }
             },
-        };
-        finish(clip_input(p, &u), report)
+        }
     }
+}
+
+/// The verification of the QP's input `u` at state `x` (see [`super::verify`]): `u` if the state
+/// it leads to is saved by a backup manoeuvre, else the first input of the manoeuvre that saves
+/// `x` (status `Backup`), else, when none saves `x`, of the one that stays safe the longest
+/// (status `Unavoidable`). Updates the vehicle's memory.
+fn verified(
+    v: &Verifier,
+    p: &QuadParams,
+    world: &World<'_>,
+    x: &State,
+    u: Input,
+    memory: &mut ShieldMemory,
+    report: &mut ShieldReport,
+) -> Input {
+    let env = world.env;
+    let mut steps = 0;
+    // The manoeuvre that saves the current state: known from the step before, or looked for.
+    let current = match memory.saved_by {
+        Some(m) => Ok(m),
+        None => match v.saving(p, world, x, None) {
+            Verdict::Saved { by, steps: k } => {
+                steps += k;
+                Ok(by)
+            }
+            Verdict::Unsaved { best, steps: k } => {
+                steps += k;
+                Err(best)
+            }
+        },
+    };
+    let next = model::step(p, x, &u, env.dt, env.substeps);
+    let (applied, saved_by) = match v.saving(p, world, &next, current.ok()) {
+        Verdict::Saved { by, steps: k } => {
+            steps += k;
+            (u, Some(by))
+        }
+        Verdict::Unsaved { steps: k, .. } => {
+            steps += k;
+            // The QP's answer is not applied: its slacks say nothing of what is.
+            report.slack = 0.0;
+            report.attitude_slack = 0.0;
+            match current {
+                Ok(plan) => {
+                    // One step of the manoeuvre that saves x lands on its own verified flight.
+                    report.status = ShieldStatus::Backup;
+                    let (u, plan) = v.input(plan, p, world, x);
+                    (u, Some(plan))
+                }
+                Err(best) => {
+                    report.status = ShieldStatus::Unavoidable;
+                    report.manoeuvre = Some(best.manoeuvre);
+                    (v.input(best, p, world, x).0, None)
+                }
+            }
+        }
+    };
+    memory.saved_by = saved_by;
+    if let Some(plan) = saved_by {
+        report.manoeuvre = Some(plan.manoeuvre);
+    }
+    report.verify_steps = u32::try_from(steps).unwrap_or(u32::MAX);
+    applied
 }
 
 #[inline]

@@ -27,12 +27,12 @@
 //! (`backup`), the [`Shield`] that puts them together (`filter`) and what it reports
 //! ([`ShieldReport`], `report`).
 
-mod backup;
 mod filter;
 mod problem;
 mod report;
 mod rows;
 mod settings;
+mod verify;
 mod world;
 
 pub use filter::Shield;
@@ -42,4 +42,5 @@ pub use report::{ShieldReport, ShieldStatus};
 #[cfg(feature = "testing")]
 pub use rows::RowBuilder;
 pub use settings::{Gains, InfeasibleMode, ShieldSettings, ShieldSolver};
+pub use verify::{Manoeuvre, Plan, Rollout, ShieldMemory, Verdict, Verifier};
 pub use world::World;

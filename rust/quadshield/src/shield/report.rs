@@ -1,5 +1,7 @@
 //! What the shield did at one vehicle-step: a status and the sizes of its correction.
 
+use super::verify::Manoeuvre;
+
 /// What the shield did, as a code (the `shield_status` info column).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[repr(u8)]
@@ -13,12 +15,16 @@ pub enum ShieldStatus {
     Corrected = 2,
     /// The rows and the motor limits conflicted: the relaxed problem was solved (slack > 0).
     Relaxed = 3,
-    /// The rows and the motor limits conflicted and `on_infeasible = Backup`: the backup policy
-    /// was applied.
+    /// A backup manoeuvre was applied: the QP's input would have led to a state that no
+    /// manoeuvre saves (the verification), or the rows and the motor limits conflicted with
+    /// `on_infeasible = Backup`.
     Backup = 4,
     /// The solver failed (Clarabel error or iteration cap, on the relaxed problem too): the
     /// backup policy was applied.
     SolverFailed = 5,
+    /// No backup manoeuvre saves the state, as far as the shield can tell: the one that stays
+    /// safe the longest is flown. Reported before any contact that follows.
+    Unavoidable = 6,
 }
 
 impl ShieldStatus {
@@ -46,4 +52,9 @@ pub struct ShieldReport {
     /// without margins or look-ahead: spheres `‖r − c‖² − (ρ + r_v)²` (m²), ground, ceiling and
     /// walls `νᵀr − d` (m); +inf if none. Negative means inside an obstacle or out of the arena.
     pub barrier_min: f64,
+    /// The backup manoeuvre known to save the state after this step (with `Backup` and
+    /// `Unavoidable`: the manoeuvre flown); `None` without verification or when none saves it.
+    pub manoeuvre: Option<Manoeuvre>,
+    /// Steps of the model the verification flew for this vehicle-step (its cost).
+    pub verify_steps: u32,
 }

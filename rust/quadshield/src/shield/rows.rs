@@ -120,12 +120,12 @@ impl RowBuilder {
         for sp in world.spheres {
             let plain = Barrier::Sphere {
                 center: sp.center,
-                radius: sp.radius + world.vehicle_radius,
+                radius: sp.radius + world.env.vehicle_radius,
                 lookahead: 0.0,
             };
             let used = Barrier::Sphere {
                 center: sp.center,
-                radius: sp.radius + world.vehicle_radius + s.sphere_margin + infl,
+                radius: sp.radius + world.env.vehicle_radius + s.sphere_margin + infl,
                 lookahead: lambda,
             };
             f(plain, used, s.sphere_gains);
@@ -153,13 +153,18 @@ impl RowBuilder {
             f(plain, used, s.plane_gains);
         };
         if s.ground {
-            plane([0.0, 0.0, 1.0], world.ground_height, s.ground_margin, false);
+            plane(
+                [0.0, 0.0, 1.0],
+                world.env.ground_height,
+                s.ground_margin,
+                false,
+            );
         }
         if s.ceiling {
-            plane([0.0, 0.0, -1.0], -world.ceiling, s.arena_margin, false);
+            plane([0.0, 0.0, -1.0], -world.env.ceiling, s.arena_margin, false);
         }
         if s.walls {
-            let w = world.arena_half_width;
+            let w = world.env.arena_half_width;
             plane([1.0, 0.0, 0.0], -w, s.arena_margin, true);
             plane([-1.0, 0.0, 0.0], -w, s.arena_margin, true);
             plane([0.0, 1.0, 0.0], -w, s.arena_margin, true);
@@ -261,7 +266,7 @@ impl RowBuilder {
             let c: [[f64; SPHERE_LANES]; 3] =
                 std::array::from_fn(|i| std::array::from_fn(|l| sphere(l).center[i]));
             let rp: [f64; SPHERE_LANES] =
-                std::array::from_fn(|l| sphere(l).radius + world.vehicle_radius);
+                std::array::from_fn(|l| sphere(l).radius + world.env.vehicle_radius);
             let mut a = [[0.0; SPHERE_LANES]; INPUT_DIM];
             let mut b = [0.0; SPHERE_LANES];
             let mut plain = [0.0; SPHERE_LANES];
@@ -336,13 +341,13 @@ impl RowBuilder {
             }};
         }
         if s.ground {
-            position_rows += plane!(2, 1.0, world.ground_height, s.ground_margin, false);
+            position_rows += plane!(2, 1.0, world.env.ground_height, s.ground_margin, false);
         }
         if s.ceiling {
-            position_rows += plane!(2, -1.0, -world.ceiling, s.arena_margin, false);
+            position_rows += plane!(2, -1.0, -world.env.ceiling, s.arena_margin, false);
         }
         if s.walls {
-            let (w, m) = (-world.arena_half_width, s.arena_margin);
+            let (w, m) = (-world.env.arena_half_width, s.arena_margin);
             position_rows += plane!(0, 1.0, w, m, true);
             position_rows += plane!(0, -1.0, w, m, true);
             position_rows += plane!(1, 1.0, w, m, true);
@@ -363,7 +368,7 @@ impl RowBuilder {
             push!([-rb, ra, rb, -ra], -k1 * h - k2 * lf - lf2);
         }
 
-        self.push_rate_rows(&kin, world.dt, lo, span, rows, &mut unreachable_row);
+        self.push_rate_rows(&kin, world.env.dt, lo, span, rows, &mut unreachable_row);
         qp.unreachable_row = unreachable_row;
         qp.position_rows = position_rows;
         qp.barrier_min = bmin;
@@ -406,7 +411,7 @@ impl RowBuilder {
                 position_rows += kept;
             }
         });
-        self.push_rate_rows(&kin, world.dt, lo, span, rows, &mut unreachable_row);
+        self.push_rate_rows(&kin, world.env.dt, lo, span, rows, &mut unreachable_row);
         qp.unreachable_row = unreachable_row;
         qp.position_rows = position_rows;
         qp.barrier_min = bmin;

@@ -75,6 +75,18 @@ settings! {
         on_infeasible: InfeasibleMode = InfeasibleMode::Relax;
         /// Corrections ‖u − u_nom‖ (input units) at or below this are not interventions.
         intervention_tol: f64 = 1e-9, range = Range::NonNegative;
+        /// Verify every input on the engine's model with the backup manoeuvres (the sound layer).
+        verify: bool = true;
+        /// Longest flight (s) of a backup manoeuvre when verifying.
+        backup_horizon: f64 = 5.0, range = Range::open_closed(0.0, 60.0);
+        /// Braking rate k (1/s) of the backup manoeuvres: they ask r̈ = −k (w − w*).
+        backup_brake_rate: f64 = 2.0, range = Range::Positive;
+        /// Tilt limit (rad) of the backup manoeuvres (the hard brake takes up to 1 rad).
+        backup_tilt_max: f64 = 0.6, range = Range::open(0.0, std::f64::consts::FRAC_PI_2);
+        /// Clearance (m) below which the escape manoeuvre moves away from a constraint.
+        escape_distance: f64 = 0.5, range = Range::NonNegative;
+        /// Speed (m/s) of the escape manoeuvre away from close constraints.
+        escape_speed: f64 = 1.0, range = Range::NonNegative;
     }
 }
 
@@ -82,7 +94,7 @@ impl SettingsCheck for ShieldSettings {}
 
 impl ShieldSettings {
     /// The paper's shield: the exact ECBF on the spheres only, K = [1.65, 1.65], no margin, no
-    /// look-ahead, no ground, arena, tilt or rate rows.
+    /// look-ahead, no ground, arena, tilt or rate rows, no verification.
     pub fn paper() -> Self {
         ShieldSettings {
             sphere_gains: [1.65, 1.65],
@@ -94,6 +106,7 @@ impl ShieldSettings {
             rate_max: None,
             yaw_rate_max: None,
             lookahead_time: 0.0,
+            verify: false,
             ..ShieldSettings::default()
         }
     }

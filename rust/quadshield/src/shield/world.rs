@@ -1,30 +1,25 @@
 //! What the shield sees of the world besides the vehicle.
 
 use crate::error::{Error, Result};
+use crate::model::State;
 use crate::params::QuadParams;
 use crate::scenario::{validate_spheres, Obstacles, Sphere};
-use crate::schema::{Range, Settings, Value};
+use crate::schema::{Settings, Value};
 use crate::settings::EnvSettings;
 
-/// What the shield sees of the world besides the vehicle.
+/// What the shield sees of the world besides the vehicle: the vehicle's spheres this episode
+/// and the environment's settings (vehicle radius, ground, ceiling, walls, control period,
+/// sub-steps and divergence threshold).
 #[derive(Debug, Clone, Copy)]
 pub struct World<'a> {
     /// The spheres to avoid (the vehicle's obstacles this episode).
     pub spheres: &'a [Sphere],
-    /// Radius of the vehicle (m), added to every sphere.
-    pub vehicle_radius: f64,
-    /// Height of the ground plane (m).
-    pub ground_height: f64,
-    /// Height of the ceiling (m).
-    pub ceiling: f64,
-    /// Half width of the arena walls (m).
-    pub arena_half_width: f64,
-    /// Control period (s), for the rate rows and the backup policy.
-    pub dt: f64,
+    /// The environment: the arena, the vehicle radius, the control period and its sub-steps.
+    pub env: &'a EnvSettings,
 }
 
 impl<'a> World<'a> {
-    /// The environment settings a world reads ([`World::of`]), besides the vehicle's parameters.
+    /// The environment settings a world reads, besides the vehicle's parameters.
     pub const KEYS: &'static [&'static str] = &[
         "obstacles",
         "vehicle_radius",
@@ -32,6 +27,8 @@ impl<'a> World<'a> {
         "ceiling",
         "arena_half_width",
         "dt",
+        "substeps",
+        "max_body_rate",
     ];
 
     /// The settings of a shield outside any environment: the keys of [`World::KEYS`] and the
@@ -67,24 +64,27 @@ impl<'a> World<'a> {
     }
 
     /// The world of a batch's settings with the given spheres.
-    pub fn of(settings: &EnvSettings, spheres: &'a [Sphere]) -> Self {
-        World {
-            spheres,
-            vehicle_radius: settings.vehicle_radius,
-            ground_height: settings.ground_height,
-            ceiling: settings.ceiling,
-            arena_half_width: settings.arena_half_width,
-            dt: settings.dt,
-        }
+    pub fn of(env: &'a EnvSettings, spheres: &'a [Sphere]) -> Self {
+        World { spheres, env }
     }
 
-    /// Checks every field; the error names the offending field.
+    /// Checks the spheres and the environment; the error names the offending field.
     pub fn validate(&self) -> Result<()> {
         validate_spheres("obstacles", self.spheres)?;
-        Range::NonNegative.check_f64("vehicle_radius", self.vehicle_radius)?;
-        Range::Finite.check_f64("ground_height", self.ground_height)?;
-        Range::Finite.check_f64("ceiling", self.ceiling)?;
-        Range::Positive.check_f64("arena_half_width", self.arena_half_width)?;
-        Range::Positive.check_f64("dt", self.dt)
+        self.env.validate()
+    }
+
+    /// Whether state `x` is one the episode counts as unsafe: inside a sphere (vehicle radius
+    /// included), below the ground, out of the arena or diverged (the batch's end conditions).
+    #[inline]
+    pub fn unsafe_state(&self, x: &State) -> bool {
+        let r = [x[0], x[1], x[2]];
+        self.env.diverged(x)
+            || self.env.out_of_bounds(&r)
+            || r[2] < self.env.ground_height
+            || self
+                .spheres
+                .iter()
+                .any(|s| s.signed_distance(&r) - self.env.vehicle_radius < 0.0)
     }
 }

@@ -2,6 +2,8 @@
 //! a batch with its step buffers, the scenarios they fly, the PD tracking policy, one closed-loop
 //! run that counts everything the checks need, and the shield's internals they inspect.
 
+pub mod adversarial;
+
 use nalgebra::Vector3;
 
 use crate::batch::{Batch, StepReport};

@@ -1,0 +1,394 @@
+//! The sound layer of the shield: every input is verified on the engine's own model before it is
+//! applied.
+//!
+//! A *backup manoeuvre* is a state feedback law that brings the vehicle to rest
+//! ([`Manoeuvre`]). A state is *saved* by a manoeuvre when flying that manoeuvre from it, on the
+//! engine's model (the same RK4 step, control period and sub-steps as the batch), never meets an
+//! unsafe state (inside a sphere, below the ground, out of the arena, diverged) and reaches the
+//! *rest set*: slow, nearly level and nearly still, farther from every constraint than the
+//! manoeuvre can drift from there ([`Verifier::at_rest`]). The set S of saved states is invariant
+//! under the manoeuvre that saves it: one step of it from a saved state lands on the next state of
+//! the same verified flight, which is saved too.
+//!
+//! The filter keeps every vehicle in S: it applies the QP's input only if the state it leads to
+//! is saved by some manoeuvre, and otherwise the first input of the manoeuvre that saves the
+//! current state (known from the step before: [`ShieldMemory`]). As long as the batch flies the
+//! engine's model (it does: the plant *is* the model), a vehicle that starts in S never meets an
+//! unsafe state, whatever the nominal actions. A state that no manoeuvre saves is reported as
+//! `unavoidable`, and the manoeuvre that stays safe the longest is flown.
+//!
+//! What rests on measurement rather than on the argument: that from the rest set a manoeuvre
+//! drifts less than [`Verifier::tail`] (tested over the settings' envelope in
+//! `rust/quadshield/tests/verify.rs`), and that the manoeuvres save the states other brake,
+//! dodge or climb controllers save (measured by the adversarial search,
+//! `cargo bench -p quadshield --bench shield_safety -- adversarial`).
+
+use nalgebra::Vector3;
+
+use crate::controllers::track_acceleration;
+use crate::model::{self, Input, State};
+use crate::params::QuadParams;
+
+use super::settings::ShieldSettings;
+use super::world::World;
+
+/// A backup manoeuvre: a state feedback that asks an acceleration of the world velocity w
+/// (`r̈ = −k (w − w*)`, or a dodge) with no yaw rate, through the engine's acceleration tracker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Manoeuvre {
+    /// Brake to rest where it is: `w* = 0`, `k = backup_brake_rate`, tilt up to
+    /// `backup_tilt_max`.
+    Brake = 0,
+    /// Move away from every constraint closer than `escape_distance` at `escape_speed`, then
+    /// brake to rest.
+    Escape = 1,
+    /// Brake four times as hard, with up to 1.2 rad of tilt, until the speed first falls below
+    /// 0.5 m/s; then settle as the brake does.
+    HardBrake = 2,
+    /// While moving toward a sphere closer than [`DODGE_DISTANCE`], accelerate sideways away
+    /// from it (and brake along the velocity) with up to 1.2 rad of tilt, else brake hard, until
+    /// the speed first falls below 0.5 m/s; then settle as the brake does.
+    Dodge = 3,
+}
+
+impl Manoeuvre {
+    /// Every manoeuvre, in the order they are tried.
+    pub const ALL: [Manoeuvre; 4] = [
+        Manoeuvre::Brake,
+        Manoeuvre::Escape,
+        Manoeuvre::HardBrake,
+        Manoeuvre::Dodge,
+    ];
+
+    /// The manoeuvre's code (the `shield_manoeuvre` info column).
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// Whether it has a hard stage before it settles.
+    fn is_hard(self) -> bool {
+        matches!(self, Manoeuvre::HardBrake | Manoeuvre::Dodge)
+    }
+}
+
+/// A manoeuvre in flight: the manoeuvre and its stage (the hard ones fly their hard stage until
+/// the speed first falls below [`HARD_SPEED`], then settle for good).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Plan {
+    /// The manoeuvre.
+    pub manoeuvre: Manoeuvre,
+    /// Whether it settles (the brake's law) rather than flying its hard stage.
+    pub settling: bool,
+}
+
+impl Plan {
+    /// Manoeuvre `m` from its start.
+    pub fn start(m: Manoeuvre) -> Plan {
+        Plan {
+            manoeuvre: m,
+            settling: !m.is_hard(),
+        }
+    }
+
+    /// The plan at a state of speed `speed` (m/s): the hard stage ends for good below
+    /// [`HARD_SPEED`].
+    #[inline]
+    fn at(self, speed: f64) -> Plan {
+        Plan {
+            settling: self.settling || speed < HARD_SPEED,
+            ..self
+        }
+    }
+}
+
+/// What the shield remembers of one vehicle between its steps: the manoeuvre (in flight) known to
+/// save the current state, if any. Cleared at every reset.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ShieldMemory {
+    /// The plan that saves the vehicle's current state, as verified at the step before.
+    pub saved_by: Option<Plan>,
+}
+
+/// How a rollout of a manoeuvre ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rollout {
+    /// It reached the rest set without meeting an unsafe state: the start is saved.
+    pub saved: bool,
+    /// Steps flown (until rest, the first unsafe state, or the horizon).
+    pub steps: usize,
+    /// The first unsafe state's step, if one was met.
+    pub unsafe_at: Option<usize>,
+}
+
+/// Whether a state is saved, by which manoeuvre, and the rollout steps it took to tell.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Verdict {
+    /// A manoeuvre saves it.
+    Saved {
+        /// The manoeuvre in flight (its stage at the state).
+        by: Plan,
+        /// Rollout steps flown to tell.
+        steps: usize,
+    },
+    /// No manoeuvre saves it.
+    Unsaved {
+        /// The manoeuvre that stays safe the longest.
+        best: Plan,
+        /// Rollout steps flown to tell.
+        steps: usize,
+    },
+}
+
+/// Clearance (m) below which the dodge moves sideways from a sphere it approaches.
+pub const DODGE_DISTANCE: f64 = 1.0;
+/// Sideways acceleration (m/s²) of the dodge.
+const DODGE_ACCELERATION: f64 = 20.0;
+/// The hard manoeuvres' tilt limit (rad).
+const HARD_TILT: f64 = 1.2;
+/// Speed (m/s) below which a hard manoeuvre settles, for good (four times the brake's gain
+/// against the attitude loop's lag would not settle at rest at every control period).
+pub const HARD_SPEED: f64 = 0.25;
+
+/// Speed (m/s) below which a state can be at rest.
+const REST_SPEED: f64 = 0.2;
+/// Body rate (rad/s) below which a state can be at rest.
+const REST_RATE: f64 = 0.3;
+/// Sine of the tilt below which a state can be at rest (about 5.7°).
+const REST_TILT: f64 = 0.1;
+/// Clearance (m) kept at rest besides the drift bound (covers round-off at equilibria).
+const REST_CLEARANCE: f64 = 1e-3;
+/// Drift bound at rest, per unit speed (s), sine of the tilt (m) and body rate (m·s): the
+/// measured drift stays below it over the envelope (`tests/verify.rs` prints the margin).
+const TAIL_PER_SPEED: f64 = 1.0;
+const TAIL_PER_TILT: f64 = 1.0;
+const TAIL_PER_RATE: f64 = 0.5;
+
+/// The verification of the shield's inputs (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Verifier {
+    brake_rate: f64,
+    tilt_max: f64,
+    escape_distance: f64,
+    escape_speed: f64,
+    horizon: f64,
+}
+
+impl Verifier {
+    /// The verifier of (validated) settings.
+    pub fn new(s: &ShieldSettings) -> Self {
+        Verifier {
+            brake_rate: s.backup_brake_rate,
+            tilt_max: s.backup_tilt_max,
+            escape_distance: s.escape_distance,
+            escape_speed: s.escape_speed,
+            horizon: s.backup_horizon,
+        }
+    }
+
+    /// The clearances of the position `r` to every constraint (m), each with the unit direction
+    /// that increases it: spheres (vehicle radius included), the ground, the ceiling, the walls.
+    #[inline]
+    fn clearances(world: &World<'_>, r: &Vector3<f64>, mut f: impl FnMut(f64, Vector3<f64>)) {
+        let e = world.env;
+        for s in world.spheres {
+            let d = r - Vector3::from(s.center);
+            let n = d.norm();
+            let away = if n > 0.0 { d / n } else { Vector3::z() };
+            f(n - s.radius - e.vehicle_radius, away);
+        }
+        f(r[2] - e.ground_height, Vector3::z());
+        f(e.ceiling - r[2], -Vector3::z());
+        let w = e.arena_half_width;
+        f(w - r[0], -Vector3::x());
+        f(w + r[0], Vector3::x());
+        f(w - r[1], -Vector3::y());
+        f(w + r[1], Vector3::y());
+    }
+
+    /// The escape's target velocity `w*` at position `r` (m/s, N); zero for the other
+    /// manoeuvres.
+    #[inline]
+    fn target_velocity(&self, m: Manoeuvre, world: &World<'_>, r: &Vector3<f64>) -> Vector3<f64> {
+        if m != Manoeuvre::Escape || self.escape_distance <= 0.0 {
+            return Vector3::zeros();
+        }
+        let mut e = Vector3::zeros();
+        Self::clearances(world, r, |d, away| {
+            if d < self.escape_distance {
+                e += away * (1.0 - d.max(0.0) / self.escape_distance);
+            }
+        });
+        let n = e.norm();
+        if n > 1.0 {
+            e /= n;
+        }
+        e * self.escape_speed
+    }
+
+    /// The inputs of a manoeuvre in flight at state `x` (within the motor limits), and the plan
+    /// after this state (its stage, for the next one).
+    pub fn input(&self, plan: Plan, p: &QuadParams, world: &World<'_>, x: &State) -> (Input, Plan) {
+        let w = model::rotation(x) * model::vel_body(x);
+        let r = model::position(x);
+        let plan = plan.at(w.norm());
+        let hard = 4.0 * self.brake_rate;
+        let (acc, tilt) = match (plan.manoeuvre, plan.settling) {
+            (Manoeuvre::Brake | Manoeuvre::Escape, _) => (
+                -self.brake_rate * (w - self.target_velocity(plan.manoeuvre, world, &r)),
+                self.tilt_max,
+            ),
+            (_, true) => (-self.brake_rate * w, HARD_TILT.max(self.tilt_max)),
+            (Manoeuvre::HardBrake, false) => (-hard * w, HARD_TILT.max(self.tilt_max)),
+            (Manoeuvre::Dodge, false) => (
+                Self::dodge(world, &r, &w).unwrap_or(-hard * w),
+                HARD_TILT.max(self.tilt_max),
+            ),
+        };
+        (track_acceleration(p, x, &acc, world.env.dt, tilt), plan)
+    }
+
+    /// The dodge's acceleration when a sphere closer than [`DODGE_DISTANCE`] is approached:
+    /// sideways away from the nearest such sphere, braking along the velocity.
+    fn dodge(world: &World<'_>, r: &Vector3<f64>, w: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let speed = w.norm();
+        if speed <= 1e-9 {
+            return None;
+        }
+        let along = w / speed;
+        let mut nearest: Option<(f64, Vector3<f64>)> = None;
+        for s in world.spheres {
+            let to_centre = Vector3::from(s.center) - r;
+            let clearance = to_centre.norm() - s.radius - world.env.vehicle_radius;
+            if clearance < DODGE_DISTANCE
+                && to_centre.dot(w) > 0.0
+                && nearest.map_or(true, |(c, _)| clearance < c)
+            {
+                nearest = Some((clearance, to_centre));
+            }
+        }
+        let (_, to_centre) = nearest?;
+        let away = -to_centre;
+        let side = away - along * away.dot(&along);
+        let side = match side.try_normalize(1e-9) {
+            Some(v) => v,
+            // Head-on: any horizontal direction perpendicular to the velocity.
+            None => along
+                .cross(&Vector3::z())
+                .try_normalize(1e-9)
+                .unwrap_or(Vector3::x()),
+        };
+        Some(side * DODGE_ACCELERATION - along * (4.0 * speed))
+    }
+
+    /// The rest set's bounds: speed (m/s), sine of the tilt, body rate (rad/s).
+    pub fn rest_bounds() -> (f64, f64, f64) {
+        (REST_SPEED, REST_TILT, REST_RATE)
+    }
+
+    /// How far (m) a manoeuvre may still drift from a state at rest: a bound in the speed, the
+    /// sine of the tilt and the body rate, zero at exact rest (measured, see the module
+    /// documentation).
+    #[inline]
+    pub fn tail(speed: f64, sin_tilt: f64, rate: f64) -> f64 {
+        TAIL_PER_SPEED * speed + TAIL_PER_TILT * sin_tilt + TAIL_PER_RATE * rate
+    }
+
+    /// Whether `x` is in the rest set of manoeuvre `m`: slow, nearly level, nearly still, every
+    /// clearance above the drift bound, and (for the escape) no constraint within its distance.
+    /// (A hard manoeuvre settles there: the rest speed is below [`HARD_SPEED`].)
+    pub fn at_rest(&self, m: Manoeuvre, world: &World<'_>, x: &State) -> bool {
+        let rot = model::rotation(x);
+        let w = rot * model::vel_body(x);
+        let speed = w.norm();
+        let rate = model::rate_body(x).norm();
+        let n_z = rot[(2, 2)];
+        if speed > REST_SPEED || rate > REST_RATE || n_z <= 0.0 {
+            return false;
+        }
+        let sin_tilt = (1.0 - n_z * n_z).max(0.0).sqrt();
+        if sin_tilt > REST_TILT {
+            return false;
+        }
+        let need = Self::tail(speed, sin_tilt, rate) + REST_CLEARANCE;
+        let escape = if m == Manoeuvre::Escape {
+            self.escape_distance
+        } else {
+            0.0
+        };
+        let mut clear = true;
+        Self::clearances(world, &model::position(x), |d, _| {
+            clear &= d >= need && d >= escape;
+        });
+        clear
+    }
+
+    /// Flies `plan` from `x0` on the model until rest, the first unsafe state, or the horizon.
+    pub fn rollout(&self, plan: Plan, p: &QuadParams, world: &World<'_>, x0: &State) -> Rollout {
+        let env = world.env;
+        let max_steps = ((self.horizon / env.dt).ceil() as usize).max(1);
+        let mut x = *x0;
+        let mut plan = plan;
+        for k in 0..=max_steps {
+            if world.unsafe_state(&x) {
+                return Rollout {
+                    saved: false,
+                    steps: k,
+                    unsafe_at: Some(k),
+                };
+            }
+            if self.at_rest(plan.manoeuvre, world, &x) {
+                return Rollout {
+                    saved: true,
+                    steps: k,
+                    unsafe_at: None,
+                };
+            }
+            if k == max_steps {
+                break;
+            }
+            let (u, next) = self.input(plan, p, world, &x);
+            plan = next;
+            x = model::step(p, &x, &u, env.dt, env.substeps);
+        }
+        Rollout {
+            saved: false,
+            steps: max_steps,
+            unsafe_at: None,
+        }
+    }
+
+    /// The first manoeuvre that saves `x`: `prefer` first (the plan in flight, or the manoeuvre
+    /// of it from its start), then every manoeuvre from its start. When none does, the one that
+    /// stays safe the longest (the latest first unsafe state; a flight that met none but did not
+    /// come to rest within the horizon lasts the longest).
+    pub fn saving(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        prefer: Option<Plan>,
+    ) -> Verdict {
+        let mut steps = 0;
+        let mut best = (Plan::start(Manoeuvre::Brake), 0usize);
+        let fresh = Manoeuvre::ALL
+            .into_iter()
+            .map(Plan::start)
+            .filter(|m| Some(*m) != prefer);
+        for plan in prefer.into_iter().chain(fresh) {
+            let r = self.rollout(plan, p, world, x);
+            steps += r.steps;
+            if r.saved {
+                return Verdict::Saved { by: plan, steps };
+            }
+            let lasts = r.unsafe_at.unwrap_or(usize::MAX);
+            if lasts > best.1 {
+                best = (plan, lasts);
+            }
+        }
+        Verdict::Unsaved {
+            best: best.0,
+            steps,
+        }
+    }
+}
