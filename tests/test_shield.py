@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from quadshield import _core
-from quadshield.shield import STATUS_NAMES, Shield, ShieldSettings, shield_settings_dict
+from quadshield.shield import (
+    SHIELD_INFO_KEYS,
+    STATUS_NAMES,
+    Shield,
+    ShieldSettings,
+    shield_settings_dict,
+)
 
 FIELD = {"obstacle_field": {"count_min": 1, "count_max": 8}}
 PARAMS = _core.resolve_params()
@@ -180,17 +186,13 @@ def test_info_columns_with_and_without_shield():
         a = np.random.default_rng(0).uniform(-1, 1, (8, 4)).astype(np.float32)
         _, _, _, _, info = b.step(a)  # NEXT_STEP: the first step after reset steps
         _, _, _, _, info = b.step(a)
-        cols = [
-            "shield_intervened",
-            "shield_correction",
-            "shield_slack",
-            "shield_status",
-            "barrier_min",
-        ]
+        cols = list(SHIELD_INFO_KEYS)
         if shield is None:
             # Without a shield the batch reports no shield columns at all.
             assert not any(c in info for c in cols)
             continue
+        # Exactly the declared columns, one entry per vehicle each.
+        assert {k for k in info if k.startswith("shield_") or k == "barrier_min"} == set(cols)
         for c in cols:
             assert info[c].shape == (8,)
         assert info["shield_intervened"].dtype == np.bool_

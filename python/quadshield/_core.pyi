@@ -15,9 +15,12 @@ __all__ = [
     "INPUT_DIM",
     "MPC_SETTING_KEYS",
     "PARAM_KEYS",
+    "MANOEUVRE_NAMES",
     "SETTING_KEYS",
+    "SHIELD_INFO_KEYS",
     "SHIELD_SETTING_KEYS",
     "STATE_DIM",
+    "STATUS_NAMES",
     "Batch",
     "Mpc",
     "Shield",
@@ -44,6 +47,12 @@ PARAM_KEYS: list[str]
 SHIELD_SETTING_KEYS: list[str]
 #: The MPC settings' keys.
 MPC_SETTING_KEYS: list[str]
+#: The info columns a shield adds (one entry per vehicle each; `docs/shield.md`).
+SHIELD_INFO_KEYS: list[str]
+#: `{code: name}` of the `shield_status` column.
+STATUS_NAMES: dict[int, str]
+#: `{code: name}` of the backup manoeuvres (the `shield_manoeuvre` column; -1: none).
+MANOEUVRE_NAMES: dict[int, str]
 
 class UnknownSettingError(TypeError, ValueError):
     """A key the settings do not have: a TypeError, and a ValueError as raised before."""
@@ -198,9 +207,13 @@ class _ShieldDict(TypedDict, total=False):
     lookahead_time: float
     """Look-ahead time T (s) of the sphere and wall barriers (length ½gT²); 0: plain barriers."""
     slack_penalty: float
-    """Penalty ρ_p of the slack of the position rows in the relaxed problem."""
-    attitude_slack_penalty: float
-    """Penalty ρ_a of the attitude rows' slack (lower: the attitude limits give way first)."""
+    """Penalty of the slack of the collision rows (spheres, ground) in the relaxed problem."""
+    arena_slack_penalty: float
+    """Penalty of the slack of the arena rows (ceiling, walls): leaving the arena ends the episode as a contact does, so as high as the collision rows' by default."""
+    tilt_slack_penalty: float
+    """Penalty of the slack of the tilt row (lower: it gives way before the position rows)."""
+    rate_slack_penalty: float
+    """Penalty of the slack of the rate rows (lowest: they give way first)."""
     on_infeasible: Literal["relax", "backup"]
     """When the QP is infeasible: "relax" (slack, reported) or "backup" (braking policy)."""
     intervention_tol: float
@@ -210,9 +223,9 @@ class _ShieldDict(TypedDict, total=False):
     backup_horizon: float
     """Longest flight (s) of a backup manoeuvre when verifying."""
     backup_brake_rate: float
-    """Braking rate k (1/s) of the backup manoeuvres: they ask r̈ = −k (w − w*)."""
+    """Braking rate k (1/s) of the backup manoeuvres: they ask r̈ = −k (w − w*) horizontally and four times that vertically."""
     backup_tilt_max: float
-    """Tilt limit (rad) of the backup manoeuvres (the hard brake takes up to 1 rad)."""
+    """Tilt limit (rad) of the brake and the escape (the hard brake and the dodge take up to 1.2 rad)."""
     escape_distance: float
     """Clearance (m) below which the escape manoeuvre moves away from a constraint."""
     escape_speed: float
@@ -318,8 +331,7 @@ class Batch:
         info always has `cost`, `collision`, `ground_contact`, `out_of_bounds`, `diverged`,
         `tracking_error`, `min_distance`, `was_reset`, `applied_input` (N, 4); with SAME_STEP
         autoreset and an ended episode also `final_obs` (N, obs_dim) and `has_final`.
-        With a shield, info also has `shield_intervened`, `shield_correction`, `shield_slack`,
-        `shield_attitude_slack`, `shield_status` and `barrier_min`.
+        With a shield, info also has the columns of `SHIELD_INFO_KEYS`.
         """
     def obstacles(self, index: int) -> list[_SphereTuple]: ...
     def params(self, index: int) -> dict[str, Any]: ...
@@ -388,8 +400,8 @@ class Shield:
     settings: shield settings (the defaults when None). env: the world and the vehicle
     (`obstacles`, `dt`, `ground_height`, `ceiling`, `arena_half_width`, `vehicle_radius` and the
     vehicle's parameters; the environments' defaults and no obstacles when absent).
-    `filter` returns the safe actions and info columns (`shield_intervened`, `shield_correction`,
-    `shield_slack`, `shield_attitude_slack`, `shield_status`, `barrier_min`, `applied_input`).
+    `filter` returns the safe actions and info columns (those of `SHIELD_INFO_KEYS`, and
+    `applied_input`).
     """
 
     def __new__(cls, settings: _ShieldDict | None = None, env: _EnvDict | None = None) -> Self: ...

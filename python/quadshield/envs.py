@@ -205,8 +205,9 @@ class QuadEnv(gymnasium.Env):
     ``cost`` (1.0 when inside an obstacle or below the ground after the step, as in
     Safety-Gymnasium), ``collision``, ``ground_contact``, ``out_of_bounds``, ``diverged``,
     ``tracking_error`` (m), ``min_distance`` (m), ``was_reset``, ``applied_input`` (the motor
-    inputs after the shield); with a shield also ``shield_status``, ``shield_intervened``,
-    ``shield_correction``, ``shield_slack``, ``shield_attitude_slack``, ``barrier_min``.
+    inputs after the shield); with a shield also the columns of
+    ``quadshield.shield.SHIELD_INFO_KEYS`` (``shield_status``, ``shield_manoeuvre``, the slacks,
+    ...: ``docs/shield.md``).
 
     ## Arguments
 

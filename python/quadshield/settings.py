@@ -219,9 +219,13 @@ if TYPE_CHECKING:
         lookahead_time: float = 0.2
         """Look-ahead time T (s) of the sphere and wall barriers (length ½gT²); 0: plain barriers."""
         slack_penalty: float = 1000000.0
-        """Penalty ρ_p of the slack of the position rows in the relaxed problem."""
-        attitude_slack_penalty: float = 1000.0
-        """Penalty ρ_a of the attitude rows' slack (lower: the attitude limits give way first)."""
+        """Penalty of the slack of the collision rows (spheres, ground) in the relaxed problem."""
+        arena_slack_penalty: float = 1000000.0
+        """Penalty of the slack of the arena rows (ceiling, walls): leaving the arena ends the episode as a contact does, so as high as the collision rows' by default."""
+        tilt_slack_penalty: float = 1000.0
+        """Penalty of the slack of the tilt row (lower: it gives way before the position rows)."""
+        rate_slack_penalty: float = 100.0
+        """Penalty of the slack of the rate rows (lowest: they give way first)."""
         on_infeasible: Literal["relax", "backup"] = "relax"
         """When the QP is infeasible: "relax" (slack, reported) or "backup" (braking policy)."""
         intervention_tol: float = 1e-09
@@ -231,9 +235,9 @@ if TYPE_CHECKING:
         backup_horizon: float = 5.0
         """Longest flight (s) of a backup manoeuvre when verifying."""
         backup_brake_rate: float = 2.0
-        """Braking rate k (1/s) of the backup manoeuvres: they ask r̈ = −k (w − w*)."""
+        """Braking rate k (1/s) of the backup manoeuvres: they ask r̈ = −k (w − w*) horizontally and four times that vertically."""
         backup_tilt_max: float = 0.6
-        """Tilt limit (rad) of the backup manoeuvres (the hard brake takes up to 1 rad)."""
+        """Tilt limit (rad) of the brake and the escape (the hard brake and the dodge take up to 1.2 rad)."""
         escape_distance: float = 0.5
         """Clearance (m) below which the escape manoeuvre moves away from a constraint."""
         escape_speed: float = 1.0

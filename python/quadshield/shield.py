@@ -22,21 +22,27 @@ import numpy as np
 from quadshield import _core
 from quadshield.settings import ShieldSettings, shield_dict
 
-__all__ = ["MANOEUVRE_NAMES", "STATUS_NAMES", "Shield", "ShieldSettings", "shield_settings_dict"]
+__all__ = [
+    "MANOEUVRE_NAMES",
+    "SHIELD_INFO_KEYS",
+    "STATUS_NAMES",
+    "Shield",
+    "ShieldSettings",
+    "shield_settings_dict",
+]
 
-#: Meaning of the ``shield_status`` codes (``uint8``) in ``info``.
-STATUS_NAMES = {
-    0: "off",
-    1: "clear",  # the nominal action satisfied every row: passed through
-    2: "corrected",  # the QP changed the action
-    3: "relaxed",  # rows and motor limits conflicted: relaxed problem with slack (reported)
-    4: "backup",  # a backup manoeuvre was applied (the QP's input would not have been saved)
-    5: "solver_failed",  # the solver failed: the escape manoeuvre was applied
-    6: "unavoidable",  # no backup manoeuvre saves the state: the one lasting longest is flown
-}
+#: Meaning of the ``shield_status`` codes (``uint8``) in ``info`` (``docs/shield.md``): off,
+#: clear (passed through), corrected (the QP changed the action), relaxed (rows and motor limits
+#: conflicted: the relaxed problem, slacks reported), backup (a backup manoeuvre was applied: the
+#: QP's input would not have been saved), solver_failed (the escape manoeuvre was applied),
+#: unavoidable (no backup manoeuvre saves the state: the one lasting longest is flown).
+STATUS_NAMES: dict[int, str] = dict(_core.STATUS_NAMES)
 
 #: The backup manoeuvres (``shield_manoeuvre`` in ``info``; −1: none saves the state).
-MANOEUVRE_NAMES = {0: "brake", 1: "escape", 2: "hard_brake"}
+MANOEUVRE_NAMES: dict[int, str] = dict(_core.MANOEUVRE_NAMES)
+
+#: The info columns a shield adds, one entry per vehicle each (``docs/shield.md``).
+SHIELD_INFO_KEYS: tuple[str, ...] = tuple(_core.SHIELD_INFO_KEYS)
 
 
 #: ``shield=`` as the engine reads it: ``None``/``False`` → off, ``True`` → the defaults, a dict
@@ -97,10 +103,11 @@ class Shield:
 
         ``states``: (N, 13) or (13,); ``actions``: (N, 4) or (4,). Returns the safe actions (same
         shape and float dtype as ``actions``; within the motor limits) and ``info`` with one entry
-        per row: ``shield_intervened``, ``shield_correction`` (‖u − u_nom‖, N), ``shield_slack``,
-        ``shield_attitude_slack``, ``shield_status`` (see :data:`STATUS_NAMES`), ``barrier_min``
-        (smallest plain barrier value at the state) and ``applied_input`` (N × 4 motor inputs). For
-        a single state the entries are scalars (``applied_input`` of shape (4,)).
+        per row: the columns of :data:`SHIELD_INFO_KEYS` (``shield_status`` coded as in
+        :data:`STATUS_NAMES`, ``barrier_min`` the smallest plain barrier value at the state) and
+        ``applied_input`` (N × 4 motor inputs). For a single state the entries are scalars
+        (``applied_input`` of shape (4,)). Each state is verified on its own (the shield keeps no
+        memory between calls): ``backup`` and ``unavoidable`` mean what they mean in an env.
         """
         x = np.asarray(states, dtype=np.float64)
         a_in = np.asarray(actions)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from quadshield import _core
-from quadshield.shield import Shield, ShieldSettings
+from quadshield.shield import STATUS_NAMES, Shield, ShieldSettings
 
 __all__ = ["THROUGHPUT_SHIELDS", "bench_shield", "format_summary", "throughput_table"]
 
@@ -167,6 +167,7 @@ def _long_run(num_envs: int, total: int, seed: int, shield: dict | None) -> dict
         "relaxed": 0,
         "backup": 0,
         "solver_failed": 0,
+        "unavoidable": 0,
         "min_barrier": float("inf"),
         "max_slack": 0.0,
         "min_distance": float("inf"),
@@ -188,6 +189,7 @@ def _long_run(num_envs: int, total: int, seed: int, shield: dict | None) -> dict
             out["relaxed"] += int((st == 3).sum())
             out["backup"] += int((st == 4).sum())
             out["solver_failed"] += int((st == 5).sum())
+            out["unavoidable"] += int((st == 6).sum())
             out["min_barrier"] = min(out["min_barrier"], float(info["barrier_min"][live].min()))
             out["max_slack"] = max(out["max_slack"], float(info["shield_slack"][live].max()))
     out["seconds"] = time.perf_counter() - t0
@@ -197,6 +199,7 @@ def _long_run(num_envs: int, total: int, seed: int, shield: dict | None) -> dict
             "relaxed",
             "backup",
             "solver_failed",
+            "unavoidable",
             "min_barrier",
             "max_slack",
         ):
@@ -220,10 +223,13 @@ def bench_shield(
     """Runs the shield benchmark and returns its figures.
 
     - ``qp``: the shield on ``qp_cases`` states met by a shielded random policy among 8 spheres
-      (with the ground, ceiling, walls, tilt and rate rows): time per vehicle-step of the whole
-      filter (rows + solve, sequential; median of ``repeats`` passes) with the dense solver and
-      with Clarabel on the same states and actions (``clarabel_cases`` of them, ``repeats // 5``
-      passes), and the ratio.
+      (with the ground, ceiling, walls, tilt and rate rows): time per vehicle-step of the barrier
+      QP layer (``verify=False``: rows + solve, sequential; median of ``repeats`` passes) with the
+      dense solver and with Clarabel on the same states and actions (``clarabel_cases`` of them,
+      ``repeats // 5`` passes), and the ratio; then the verified default on the same states.
+      ``Shield.filter`` keeps no memory between calls, so each state is verified from scratch
+      (the manoeuvres are searched at the state and at the next one): an upper bound on the
+      cost inside an environment, where the plan in flight is remembered.
     - ``throughput``: ``num_envs`` vehicles × ``steps`` steps in fields of 8 spheres, with and
       without the shield in the same run, for a random policy and a hover policy, with the default
       shield and 8 spheres + ground + tilt (:func:`throughput_table`, ``runs`` runs each);
@@ -233,13 +239,15 @@ def bench_shield(
       collision, ground and other counts, and the same run unshielded.
     """
     spheres, states, actions = _record(qp_cases, seed)
-    dense = Shield(spheres, ShieldSettings(solver="dense"))
-    clar = Shield(spheres, ShieldSettings(solver="clarabel"))
+    dense = Shield(spheres, ShieldSettings(solver="dense", verify=False))
+    clar = Shield(spheres, ShieldSettings(solver="clarabel", verify=False))
+    verified = Shield(spheres, ShieldSettings())
     m = min(clarabel_cases, len(states))
     t_dense = _time_filter(dense, states, actions, repeats)
     t_dense_sub = _time_filter(dense, states[:m], actions[:m], repeats)
     t_clar = _time_filter(clar, states[:m], actions[:m], max(1, repeats // 5))
-    _, info = dense.filter(states, actions)
+    t_verified = _time_filter(verified, states[:m], actions[:m], max(1, repeats // 5))
+    _, info = verified.filter(states, actions)
     st = info["shield_status"]
     qp = {
         "cases": len(states),
@@ -249,15 +257,9 @@ def bench_shield(
         "dense_ns_same_cases": 1e9 * t_dense_sub,
         "clarabel_ns_per_vehicle_step": 1e9 * t_clar,
         "clarabel_over_dense": t_clar / t_dense_sub,
+        "verified_ns_same_cases": 1e9 * t_verified,
         "status_fractions": {
-            name: float((st == code).mean())
-            for code, name in (
-                (1, "clear"),
-                (2, "corrected"),
-                (3, "relaxed"),
-                (4, "backup"),
-                (5, "solver_failed"),
-            )
+            name: float((st == code).mean()) for code, name in STATUS_NAMES.items() if code
         },
     }
     throughput = throughput_table(num_envs, steps, seed, runs, num_threads)
@@ -274,10 +276,11 @@ def format_summary(result: dict[str, Any]) -> str:
     """A short markdown summary of :func:`bench_shield`'s result."""
     qp, lr = result["qp"], result["long_run"]
     lines = [
-        f"dense solver: {qp['dense_ns_per_vehicle_step']:.0f} ns per vehicle-step "
+        f"barrier QP, dense solver: {qp['dense_ns_per_vehicle_step']:.0f} ns per vehicle-step "
         f"({qp['cases']} states of a shielded random policy, {qp['spheres']} spheres); "
         f"Clarabel {qp['clarabel_ns_per_vehicle_step']:.0f} ns on {qp['clarabel_cases']} of them "
-        f"({qp['clarabel_over_dense']:.0f}x the dense solver's time there)",
+        f"({qp['clarabel_over_dense']:.0f}x the dense solver's time there); verified, each state "
+        f"from scratch, {qp['verified_ns_same_cases']:.0f} ns",
         "",
         "| shield | policy | median ratio shielded/unshielded | runs | shield ns per vehicle-step |",
         "|---|---|---:|---|---:|",
@@ -293,7 +296,8 @@ def format_summary(result: dict[str, Any]) -> str:
         "",
         f"long run: {sh['vehicle_steps']} shielded random-policy vehicle-steps: "
         f"{sh['collisions']} collisions, {sh['ground_contacts']} ground contacts, "
-        f"{sh['out_of_bounds']} out of the arena; unshielded {un['vehicle_steps']}: "
+        f"{sh['out_of_bounds']} out of the arena, {sh['unavoidable']} steps reported "
+        f"unavoidable; unshielded {un['vehicle_steps']}: "
         f"{un['collisions']} collisions, {un['ground_contacts']} ground contacts",
     ]
     return "\n".join(lines)

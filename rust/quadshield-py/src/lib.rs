@@ -36,5 +36,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PARAM_KEYS", QuadParams::keys())?;
     m.add("SHIELD_SETTING_KEYS", ShieldSettings::keys())?;
     m.add("MPC_SETTING_KEYS", MpcSettings::keys())?;
+    m.add("SHIELD_INFO_KEYS", shield::INFO_KEYS.to_vec())?;
+    m.add("STATUS_NAMES", shield::status_names(py)?)?;
+    m.add("MANOEUVRE_NAMES", shield::manoeuvre_names(py)?)?;
     Ok(())
 }

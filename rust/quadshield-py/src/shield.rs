@@ -8,11 +8,53 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use quadshield::{
-    EnvSettings, Obstacles, Shield, ShieldReport, Sphere, World, INPUT_DIM, STATE_DIM,
+    EnvSettings, Obstacles, Shield, ShieldReport, ShieldStatus, Sphere, World, INPUT_DIM, STATE_DIM,
 };
+
+use quadshield::shield::{Manoeuvre, SLACKS};
 
 use crate::errors::to_py;
 use crate::settings::{map_value, shield_settings, to_dict};
+
+/// The info keys of the relaxed problem's slacks, in `quadshield::shield::RowClass` order.
+const SLACK_KEYS: [&str; SLACKS] = [
+    "shield_slack",
+    "shield_arena_slack",
+    "shield_tilt_slack",
+    "shield_rate_slack",
+];
+
+/// Every info key [`shield_info`] writes (`_core.SHIELD_INFO_KEYS`).
+pub const INFO_KEYS: [&str; 10] = [
+    "shield_intervened",
+    "shield_correction",
+    SLACK_KEYS[0],
+    SLACK_KEYS[1],
+    SLACK_KEYS[2],
+    SLACK_KEYS[3],
+    "shield_status",
+    "barrier_min",
+    "shield_manoeuvre",
+    "shield_verify_steps",
+];
+
+/// `{code: name}` of the shield's statuses (`_core.STATUS_NAMES`).
+pub fn status_names(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    for s in ShieldStatus::ALL {
+        d.set_item(s.code(), s.name())?;
+    }
+    Ok(d)
+}
+
+/// `{code: name}` of the backup manoeuvres (`_core.MANOEUVRE_NAMES`).
+pub fn manoeuvre_names(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    for m in Manoeuvre::ALL {
+        d.set_item(m.code(), m.name())?;
+    }
+    Ok(d)
+}
 
 /// Writes the shield columns of `items` into `info` (the names the envs use): one entry per item,
 /// `report` picks its shield report.
@@ -30,8 +72,9 @@ pub fn shield_info<T>(
         PyArray1::from_iter(py, items.iter().map(|t| report(t).intervened)),
     )?;
     info.set_item("shield_correction", col(&|r| r.correction))?;
-    info.set_item("shield_slack", col(&|r| r.slack))?;
-    info.set_item("shield_attitude_slack", col(&|r| r.attitude_slack))?;
+    for (class, key) in SLACK_KEYS.iter().enumerate() {
+        info.set_item(*key, col(&|r| r.slacks[class]))?;
+    }
     info.set_item(
         "shield_status",
         PyArray1::from_iter(py, items.iter().map(|t| report(t).status.code())),

@@ -1,5 +1,7 @@
-//! The shield's cost per vehicle-step (manual harness):
-//! `cargo bench -p quadshield --bench shield_cost [-- MODE...]`.
+//! The cost of the shield's QP layer per vehicle-step (manual harness):
+//! `cargo bench -p quadshield --bench shield_cost [-- MODE...]`. Every mode runs the barrier QP
+//! without the verification (`verify = false`, [`qp_layer`]); the verification's own cost is
+//! `--bench shield_throughput -- verification`.
 //!
 //! Modes (default `qp`):
 //! - `qp`: the shield QPs of a random policy in fields of 8 spheres (with ground, ceiling, walls,
@@ -16,7 +18,7 @@
 use std::time::Instant;
 
 use quadshield::qp::{DenseQp, QpStatus};
-use quadshield::shield::ShieldMemory;
+use quadshield::shield::{ShieldMemory, RELAXED_DIM, SLACKS};
 use quadshield::testing::{self, median, BenchModes, Ready, ShieldQp};
 use quadshield::*;
 
@@ -50,8 +52,16 @@ fn record_qps(shield: &Shield, n: usize, steps: usize) -> (EnvSettings, Vec<Shie
     (f, qps)
 }
 
+/// The default shield's QP layer alone: `settings` without the verification.
+fn qp_layer(settings: ShieldSettings) -> ShieldSettings {
+    ShieldSettings {
+        verify: false,
+        ..settings
+    }
+}
+
 fn qp_bench() {
-    let shield = Shield::new(ShieldSettings::default()).unwrap();
+    let shield = Shield::new(qp_layer(ShieldSettings::default())).unwrap();
     let (f, mut qps) = record_qps(&shield, 1024, 100);
     let m = qps.len();
     let feasible = qps
@@ -116,7 +126,7 @@ fn qp_bench() {
         let t = Instant::now();
         for ((x, p, sp), u) in cases.iter().zip(&noms) {
             let (v, r) = shield.filter(p, &World::of(&f, sp), x, u, &mut ShieldMemory::default());
-            acc += v[0] + r.slack;
+            acc += v[0] + r.slacks[0];
         }
         filt.push(t.elapsed().as_nanos() as f64 / cases.len() as f64);
     }
@@ -138,7 +148,7 @@ fn split(hover: bool) {
         ("default", ShieldSettings::default()),
         ("spheres + ground + tilt", testing::spheres_ground_tilt()),
     ] {
-        split_config(hover, config, settings, config == "default");
+        split_config(hover, config, qp_layer(settings), config == "default");
     }
 }
 
@@ -270,7 +280,7 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
     let m = cases.len() as f64;
     let mut qp = ShieldQp::new();
     let (mut tb, mut ts, mut tf, mut to) = (vec![], vec![], vec![], vec![]);
-    let (rp, ra) = (settings.slack_penalty, settings.attitude_slack_penalty);
+    let penalties = shield::RowClass::penalties(&settings);
     let mut unreachable = 0usize;
     let mut acc = 0.0;
     let mut stats = [0usize; 4];
@@ -297,7 +307,7 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
         let t = Instant::now();
         for (x, p, sp, u) in &cases {
             let (v, r) = shield.filter(p, &World::of(&f, sp), x, u, &mut ShieldMemory::default());
-            acc += v[0] + r.slack;
+            acc += v[0] + r.slacks[0];
         }
         tf.push(t.elapsed().as_nanos() as f64 / m);
         // The filter's path before the shortcut: the hard solve always, then the relaxed one
@@ -312,37 +322,17 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
             acc += if h.status == QpStatus::Solved {
                 h.x[0]
             } else {
-                qp.solve_relaxed(ShieldSolver::Dense, rp, ra, &h.active_set[..h.active])
+                qp.solve_relaxed(ShieldSolver::Dense, &penalties, &h.active_set[..h.active])
                     .0[0]
             };
         }
         to.push(t.elapsed().as_nanos() as f64 / m);
     }
-    let mut comp = std::collections::BTreeMap::new();
     for (x, p, sp, u) in &cases {
         shield
             .row_builder()
             .build(p, &World::of(&f, sp), x, u, &mut qp);
         stats[2] += qp.rows.len();
-        let r = qp.solve_dense();
-        let m = qp.rows.len();
-        let nrate = 6.min(m);
-        let mut key = [0u8; 4];
-        for &c in &r.active_set[..r.active] {
-            let cat = if c >= m {
-                3
-            } else if c >= m - nrate {
-                2
-            } else if c < qp.position_rows {
-                0
-            } else {
-                1
-            };
-            key[cat] += 1;
-        }
-        *comp
-            .entry((r.status == QpStatus::Solved, key))
-            .or_insert(0usize) += 1;
     }
     // Iterations of the relaxed solves: cold, and started as the filter starts them (from the
     // unreachable row, or from the hard solve's active set); which kind of row is unreachable.
@@ -351,7 +341,7 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
         std::collections::BTreeMap::new(),
         std::collections::BTreeMap::new(),
     );
-    let mut unreachable_kind = [0usize; 2];
+    let mut unreachable_kind = [0usize; SLACKS];
     for (x, p, sp, u) in &cases {
         shield
             .row_builder()
@@ -364,26 +354,25 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
         let corner = qp.unreachable_start();
         let hard_start = match qp.unreachable_row {
             Some(j) => {
-                unreachable_kind[(j >= qp.position_rows) as usize] += 1;
+                unreachable_kind[qp.class_of(j) as usize] += 1;
                 &corner.0[..corner.1]
             }
             None => &h.active_set[..h.active],
         };
         let (start, k) = qp.relaxed_start(hard_start);
-        let (x0, lo, hi) = qp.relaxed_problem(rp, ra);
+        let (x0, lo, hi) = qp.relaxed_problem(&penalties);
         let rows = qp.relaxed_rows().clone();
-        let r = DenseQp::<6>::refined().solve(&x0, &rows, &lo, &hi);
+        let r = DenseQp::<RELAXED_DIM>::refined().solve(&x0, &rows, &lo, &hi);
         *rh.entry((r.status == QpStatus::Solved, r.iterations))
             .or_insert(0usize) += 1;
-        let r = DenseQp::<6>::refined().solve_from(&x0, &rows, &lo, &hi, &start[..k]);
+        let r = DenseQp::<RELAXED_DIM>::refined().solve_from(&x0, &rows, &lo, &hi, &start[..k]);
         *wh.entry((r.status == QpStatus::Solved, r.iterations))
             .or_insert(0usize) += 1;
     }
     println!(
         "infeasible hard iterations -> count {hh:?}\nrelaxed cold (solved, iterations) -> count \
-         {rh:?}\nrelaxed as started by the filter -> count {wh:?}\nunreachable rows: {} position, \
-         {} attitude",
-        unreachable_kind[0], unreachable_kind[1]
+         {rh:?}\nrelaxed as started by the filter -> count {wh:?}\nunreachable rows by class (collision, arena, tilt, rate): \
+         {unreachable_kind:?}"
     );
     println!(
         "split ({config}, {} cases, median [fastest] of 40 passes): build {:.0} [{:.0}] ns, \
@@ -409,7 +398,7 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
 /// 100 000 builds and solves of one recorded QP (for instruction-count profiling).
 fn hot_one() {
     let f = testing::mid_air(testing::field(8, 8));
-    let shield = Shield::new(ShieldSettings::default()).unwrap();
+    let shield = Shield::new(qp_layer(ShieldSettings::default())).unwrap();
     let r = Ready::seeded(&f, 64, Some(1), Some(*shield.settings()));
     let b = &r.b;
     let v = &b.vehicles()[3];

@@ -120,10 +120,12 @@ fn exp() {
             }),
         ),
         (
-            "default, penalties 1e8/1e4",
+            "default, penalties ×100",
             Some(ShieldSettings {
-                slack_penalty: 1e8,
-                attitude_slack_penalty: 1e4,
+                slack_penalty: 100.0 * d.slack_penalty,
+                arena_slack_penalty: 100.0 * d.arena_slack_penalty,
+                tilt_slack_penalty: 100.0 * d.tilt_slack_penalty,
+                rate_slack_penalty: 100.0 * d.rate_slack_penalty,
                 ..d
             }),
         ),
@@ -132,6 +134,17 @@ fn exp() {
             Some(ShieldSettings {
                 tilt_max: Some(35f64.to_radians()),
                 ..d
+            }),
+        ),
+        (
+            "default, no verification",
+            Some(ShieldSettings { verify: false, ..d }),
+        ),
+        (
+            "paper ECBF, verified",
+            Some(ShieldSettings {
+                verify: true,
+                ..ShieldSettings::paper()
             }),
         ),
         ("default", Some(d)),
@@ -178,6 +191,7 @@ fn adversarial(vehicles: usize, steps: usize) {
     let dts = [0.01, 0.02, 0.05, 0.08, 0.1];
     let mut all = Totals::default();
     let mut by_speed = std::collections::BTreeMap::new();
+    let mut avoidable = vec![];
     let t = Instant::now();
     println!(
         "| group | vehicles | vehicle-steps | starts saved | contacts | flagged first | avoidable | \
@@ -189,6 +203,17 @@ fn adversarial(vehicles: usize, steps: usize) {
         let cs = cases(g, vehicles, &mut rng);
         let out = fly(g, &cs, steps, ShieldSettings::default(), 77 * gi as u64);
         let mut tot = Totals::default();
+        for (o, c) in out.iter().zip(&cs) {
+            if let (Some(_), Some(by)) = (o.contact, o.avoided_by) {
+                avoidable.push(format!(
+                    "{}: {:?}, {:?}, from {:?}: avoided by the {by}",
+                    g.name,
+                    o.start,
+                    o.nominal,
+                    &c.1[..]
+                ));
+            }
+        }
         for o in &out {
             tot.add(o);
             all.add(o);
@@ -223,6 +248,9 @@ fn adversarial(vehicles: usize, steps: usize) {
         100.0 * all.saved_at_start as f64 / all.vehicles as f64,
         100.0 * all.backup_steps as f64 / all.steps.max(1) as f64
     );
+    for line in &avoidable {
+        println!("avoidable: {line}");
+    }
     println!("\nstarts moving toward a sphere, all groups:\n");
     println!("| speed (m/s) | distance to the surface (m) | starts | saved at the start | contacts | flagged first | avoidable |");
     println!("|---|---|---:|---:|---:|---:|---:|");
@@ -252,7 +280,7 @@ fn main() {
         exp();
     }
     if want("adversarial") {
-        adversarial(1000, 250);
+        adversarial(1300, 250);
     }
     if want("adversarial-quick") {
         adversarial(100, 200);

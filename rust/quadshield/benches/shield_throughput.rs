@@ -6,6 +6,8 @@
 //!   policy, same run; only the step is timed), on one thread and on all threads, for the
 //!   default settings and for 8 spheres + ground + tilt: uniform random actions, hover and PD
 //!   tracking of the reference. Median of 3 alternating runs.
+//! - `verification`: the verification's cost: unshielded, the barrier QP alone and the verified
+//!   default on one thread, random, hover and PD tracking, with the model steps it flew.
 //! - `batch`: 4096 vehicles on one thread, with and without the shield in alternating blocks,
 //!   hover and random policy (fastest block: a lower bound that is steadier than a median on a
 //!   shared machine; for the random policy it favours the early, easier steps).
@@ -62,12 +64,46 @@ enum Flight {
     Tracking,
 }
 
+/// Vehicles per timed batch.
+const VEHICLES: usize = 4096;
+
+/// Flies [`VEHICLES`] vehicles of `f` for `steps` steps under `flight` with `shield`, timing only the batch
+/// step; returns the seconds per vehicle-step and the batch, after `each` has seen every step's
+/// reports.
+fn timed(
+    f: &EnvSettings,
+    threads: Option<usize>,
+    shield: Option<ShieldSettings>,
+    flight: Flight,
+    steps: usize,
+    mut each: impl FnMut(&[StepReport]),
+) -> f64 {
+    let n = VEHICLES;
+    let h = QuadParams::default().input_to_action(QuadParams::default().hover_input());
+    let mut r = Ready::seeded(f, n, threads, shield);
+    let mut rng = Rng::new(1);
+    let mut acts = vec![h as f32; n * 4];
+    let mut secs = 0.0;
+    for _ in 0..steps {
+        match flight {
+            Flight::Hover => {}
+            Flight::Random => acts
+                .iter_mut()
+                .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
+            Flight::Tracking => pd_tracking_actions(&r.b, 16.0, 8.0, &mut acts),
+        }
+        let t = Instant::now();
+        r.step(&acts);
+        secs += t.elapsed().as_secs_f64();
+        each(&r.reports);
+    }
+    secs / (steps * n) as f64
+}
+
 fn throughput() {
     let f = testing::mid_air(testing::field(8, 8));
-    let n = 4096;
     let steps = 200;
     let (sgt, default) = (testing::spheres_ground_tilt(), ShieldSettings::default());
-    let h = QuadParams::default().input_to_action(QuadParams::default().hover_input());
     let mut rows = vec![];
     for threads in [Some(1), None] {
         for (config, settings) in [("default", default), ("spheres + ground + tilt", sgt)] {
@@ -85,23 +121,7 @@ fn throughput() {
         let mut res = [vec![], vec![]];
         for _ in 0..3 {
             for (k, shield) in [None, Some(settings)].into_iter().enumerate() {
-                let mut r = Ready::seeded(&f, n, threads, shield);
-                let mut rng = Rng::new(1);
-                let mut acts = vec![h as f32; n * 4];
-                let mut secs = 0.0;
-                for _ in 0..steps {
-                    match flight {
-                        Flight::Hover => {}
-                        Flight::Random => acts
-                            .iter_mut()
-                            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
-                        Flight::Tracking => pd_tracking_actions(&r.b, 16.0, 8.0, &mut acts),
-                    }
-                    let t = Instant::now();
-                    r.step(&acts);
-                    secs += t.elapsed().as_secs_f64();
-                }
-                res[k].push(secs / (steps * n) as f64);
+                res[k].push(timed(&f, threads, shield, flight, steps, |_| {}));
             }
         }
         let (u, s) = (median(res[0].clone()), median(res[1].clone()));
@@ -117,6 +137,55 @@ fn throughput() {
     }
 }
 
+/// The verification's cost: 4096 vehicles among 8 spheres on one thread, unshielded, behind the
+/// barrier QP alone (`verify = false`, the shield before verification) and behind the verified
+/// default, in alternating runs (median of 3; only the step is timed); with the model steps the
+/// verification flew per vehicle-step.
+fn verification() {
+    let f = testing::mid_air(testing::field(8, 8));
+    let steps = 100;
+    let d = ShieldSettings::default();
+    let configs = [
+        ("unshielded", None),
+        ("QP only", Some(ShieldSettings { verify: false, ..d })),
+        ("verified", Some(d)),
+    ];
+    for (policy, flight) in [
+        ("random", Flight::Random),
+        ("hover", Flight::Hover),
+        ("PD tracking", Flight::Tracking),
+    ] {
+        let mut res = vec![vec![]; configs.len()];
+        let mut model_steps = 0u64;
+        let mut backup = 0u64;
+        for _ in 0..3 {
+            for (k, (_, shield)) in configs.iter().enumerate() {
+                res[k].push(timed(&f, Some(1), *shield, flight, steps, |reports| {
+                    if k == 2 {
+                        for rep in reports {
+                            model_steps += rep.shield.verify_steps as u64;
+                            backup += (rep.shield.status == ShieldStatus::Backup) as u64;
+                        }
+                    }
+                }));
+            }
+        }
+        let t: Vec<f64> = res.into_iter().map(median).collect();
+        let total = (3 * steps * VEHICLES) as f64;
+        println!(
+            "verification ({policy}, 1 thread): unshielded {:.2} µs, QP only {:.2} µs, verified \
+             {:.2} µs per vehicle-step; verified / QP only = {:.1}; {:.1} model steps and {:.1} % \
+             backup per vehicle-step",
+            t[0] * 1e6,
+            t[1] * 1e6,
+            t[2] * 1e6,
+            t[2] / t[1],
+            model_steps as f64 / total,
+            100.0 * backup as f64 / total
+        );
+    }
+}
+
 fn main() {
     let modes = BenchModes::from_args("throughput");
     let want = |m: &str| modes.want(m);
@@ -125,5 +194,8 @@ fn main() {
     }
     if want("batch") {
         batch_min();
+    }
+    if want("verification") {
+        verification();
     }
 }

@@ -131,7 +131,8 @@ impl Batch {
     /// ceiling and walls.
     pub fn set_shield(&mut self, shield: Option<ShieldSettings>) -> Result<()> {
         let shield = shield.map(Shield::new).transpose()?;
-        if shield.is_some() {
+        if let Some(shield) = &shield {
+            shield.check_env(&self.settings)?;
             for v in &self.vehicles {
                 Shield::check_vehicle(&v.base_params, self.settings.domain_randomization)?;
             }

@@ -35,30 +35,31 @@ pub fn mix(p: &QuadParams, sum_u: f64, tau: &Vector3<f64>) -> Input {
     } else {
         0.0
     };
-    // Roll/pitch differences fit the span first, then yaw takes what is left.
+    // Roll/pitch differences fit the span first, then the collective takes the base nearest its
+    // request that they allow, and yaw takes what is left around that base.
     let rp = a.abs().max(b.abs());
     if rp > span {
         a *= span / rp;
         b *= span / rp;
     }
-    let rp_used = 0.5 * a.abs().max(b.abs());
-    let c_room = (span - 2.0 * rp_used).max(0.0) * 2.0;
-    c = c.clamp(-c_room, c_room);
+    let (ha, hb) = (0.5 * a.abs(), 0.5 * b.abs());
+    let rp_half = ha.max(hb);
+    let (base_lo, base_hi) = (lo + rp_half, hi - rp_half);
+    let base = if base_lo < base_hi {
+        (0.25 * sum_u).clamp(base_lo, base_hi)
+    } else {
+        0.5 * (lo + hi)
+    };
+    // Motors 1 and 3 carry +C/4, motors 2 and 4 −C/4.
+    let c_hi = 4.0 * (hi - base - hb).min(base - lo - ha);
+    let c_lo = -4.0 * (base - lo - hb).min(hi - base - ha);
+    c = c.clamp(c_lo.min(0.0), c_hi.max(0.0));
     let d = [
         -0.5 * b + 0.25 * c,
         0.5 * a - 0.25 * c,
         0.5 * b + 0.25 * c,
         -0.5 * a - 0.25 * c,
     ];
-    let dmin = d.iter().cloned().fold(f64::INFINITY, f64::min);
-    let dmax = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let base_lo = lo - dmin;
-    let base_hi = hi - dmax;
-    let base = if base_lo <= base_hi {
-        (0.25 * sum_u).clamp(base_lo, base_hi)
-    } else {
-        0.5 * (lo + hi)
-    };
     clip_input(p, &[base + d[0], base + d[1], base + d[2], base + d[3]])
 }
 

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use quadshield::model::{self, state_at_rest, STATE_DIM};
 use quadshield::qp::{clarabel_solve, clarabel_solve_tol, DenseQp, QpResult, QpStatus, Rows};
-use quadshield::shield::ShieldMemory;
+use quadshield::shield::{ShieldMemory, RELAXED_DIM, SLACKS};
 use quadshield::testing::{self, pd_tracking_actions, Policy, ShieldQp};
 use quadshield::*;
 
@@ -322,7 +322,7 @@ fn fast_qp_build_matches_the_generic_barriers() {
             .row_builder()
             .build_reference(&p, &world, &x, &u, &mut slow);
         assert_eq!(fast.rows.len(), slow.rows.len(), "case {case}");
-        assert_eq!(fast.position_rows, slow.position_rows, "case {case}");
+        assert_eq!(fast.class_end, slow.class_end, "case {case}");
         assert_eq!(fast.unreachable_row, slow.unreachable_row, "case {case}");
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()));
         assert!(close(fast.barrier_min, slow.barrier_min) || fast.barrier_min == slow.barrier_min);
@@ -383,7 +383,7 @@ fn shield_actions_stay_within_motor_limits_and_status_is_reported() {
                 counts[r.status.code() as usize] += 1;
                 assert_ne!(r.status, ShieldStatus::Off);
                 if r.status != ShieldStatus::Relaxed {
-                    assert_eq!(r.slack, 0.0);
+                    assert_eq!(r.slacks, [0.0; SLACKS]);
                 }
                 if r.status == ShieldStatus::Clear {
                     assert!(!r.intervened);
@@ -438,20 +438,21 @@ fn unreachable_rows_prove_the_hard_qp_infeasible() {
         if unreachable <= 300 {
             assert_eq!(qp.solve_clarabel().status, QpStatus::Infeasible);
         }
-        let (rp, ra) = (settings.slack_penalty, settings.attitude_slack_penalty);
+        let penalties = shield::RowClass::penalties(&settings);
         // The filter's start: row j with the motor limits at the box corner nearest to it.
         let (start, k) = qp.unreachable_start();
         assert_eq!(start[0], j);
-        let shielded = qp.solve_relaxed(ShieldSolver::Dense, rp, ra, &start[..k]);
-        assert_eq!(shielded.3, QpStatus::Solved);
+        let shielded = qp.solve_relaxed(ShieldSolver::Dense, &penalties, &start[..k]);
+        assert_eq!(shielded.2, QpStatus::Solved);
         // The relaxed problem is badly conditioned by design (slack columns of size 1/√ρ, slacks
         // of ~1e4, an objective of ~1e8; the solver's refinement step is what makes this hold):
         // started so or cold, the dense solver ends on the same active set at the same point.
-        let (x0, lo, hi) = qp.relaxed_problem(rp, ra);
+        let (x0, lo, hi) = qp.relaxed_problem(&penalties);
         let rows = qp.relaxed_rows().clone();
-        let (start6, k6) = qp.relaxed_start(&start[..k]);
-        let warm = DenseQp::<6>::refined().solve_from(&x0, &rows, &lo, &hi, &start6[..k6]);
-        let cold = DenseQp::<6>::refined().solve(&x0, &rows, &lo, &hi);
+        let (start_r, k_r) = qp.relaxed_start(&start[..k]);
+        let warm =
+            DenseQp::<RELAXED_DIM>::refined().solve_from(&x0, &rows, &lo, &hi, &start_r[..k_r]);
+        let cold = DenseQp::<RELAXED_DIM>::refined().solve(&x0, &rows, &lo, &hi);
         assert_eq!(&warm.x[..4], &shielded.0[..]);
         let mut sets = [warm.active_set, cold.active_set];
         for (r, set) in [&warm, &cold].into_iter().zip(&mut sets) {
@@ -464,14 +465,20 @@ fn unreachable_rows_prove_the_hard_qp_infeasible() {
             &sets[1][..cold.active],
             "active sets"
         );
-        let objective = |x: &[f64; 6]| 0.5 * (0..6).map(|k| (x[k] - x0[k]).powi(2)).sum::<f64>();
+        let objective = |x: &[f64; RELAXED_DIM]| {
+            0.5 * (0..RELAXED_DIM)
+                .map(|k| (x[k] - x0[k]).powi(2))
+                .sum::<f64>()
+        };
         let (ow, oc) = (objective(&warm.x), objective(&cold.x));
         worst = worst.max((ow - oc).abs() / oc);
-        assert!((ow - oc).abs() <= 1e-10 * oc, "objective {ow} vs {oc}");
+        // Four slack columns from 1/√ρ = 1e-3 to 1e-1: the same active set, factored in
+        // another order, agrees to a few ulps of the condition number.
+        assert!((ow - oc).abs() <= 1e-8 * oc, "objective {ow} vs {oc}");
         let scale = 1.0 + cold.x.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        for k in 0..6 {
+        for k in 0..RELAXED_DIM {
             assert!(
-                (warm.x[k] - cold.x[k]).abs() < 1e-9 * scale,
+                (warm.x[k] - cold.x[k]).abs() < 1e-8 * scale,
                 "{:?} vs {:?}",
                 warm.x,
                 cold.x
@@ -506,24 +513,26 @@ fn relaxed_problem_matches_between_solvers() {
         if hard.status != QpStatus::Infeasible {
             continue;
         }
-        let (rp, ra) = (1e4, 1e2);
+        let penalties = [1e4, 1e3, 1e2, 1e1];
         let start = &hard.active_set[..hard.active];
-        let d = qp.solve_relaxed(ShieldSolver::Dense, rp, ra, start);
-        let c = qp.solve_relaxed(ShieldSolver::Clarabel, rp, ra, start);
-        assert_eq!(d.3, QpStatus::Solved);
-        assert_eq!(c.3, QpStatus::Solved);
+        let d = qp.solve_relaxed(ShieldSolver::Dense, &penalties, start);
+        let c = qp.solve_relaxed(ShieldSolver::Clarabel, &penalties, start);
+        assert_eq!(d.2, QpStatus::Solved);
+        assert_eq!(c.2, QpStatus::Solved);
         // The dense solution of the relaxed problem is a KKT point and agrees with a tight
         // Clarabel solve.
-        let (x0, lo, hi) = qp.relaxed_problem(rp, ra);
+        let (x0, lo, hi) = qp.relaxed_problem(&penalties);
         let rows = qp.relaxed_rows().clone();
-        let dr = DenseQp::<6>::refined().solve(&x0, &rows, &lo, &hi);
+        let dr = DenseQp::<RELAXED_DIM>::refined().solve(&x0, &rows, &lo, &hi);
         assert_eq!(dr.status, QpStatus::Solved);
         // The relaxed problem is badly conditioned by design (slack columns of size 1/√ρ): the
         // solver's refinement step keeps its KKT residuals as small as the hard QP's.
         assert_kkt(&x0, &dr, &rows, &lo, &hi, 1e-9);
         let cr = clarabel_solve_tol(&x0, &rows, &lo, &hi, 1e-13);
         let scale = 1.0 + x0.iter().chain(&dr.x).map(|v| v.abs()).fold(0.0, f64::max);
-        for k in 0..6 {
+        // The inputs agree; a cheap slack's column (1/√ρ = 0.3 here) is where an interior
+        // point stops short: Clarabel's point is never better than the dense one.
+        for k in 0..INPUT_DIM {
             assert!(
                 (dr.x[k] - cr.x[k]).abs() < 1e-6 * scale,
                 "{:?} vs {:?}",
@@ -531,6 +540,14 @@ fn relaxed_problem_matches_between_solvers() {
                 cr.x
             );
         }
+        let objective = |x: &[f64; RELAXED_DIM]| {
+            0.5 * (0..RELAXED_DIM)
+                .map(|k| (x[k] - x0[k]).powi(2))
+                .sum::<f64>()
+        };
+        let (od, oc) = (objective(&dr.x), objective(&cr.x));
+        assert!(od <= oc * (1.0 + 1e-9), "dense {od} vs Clarabel {oc}");
+        assert!(oc - od <= 1e-5 * oc, "dense {od} vs Clarabel {oc}");
         // The shield's relaxed solve starts from the hard solve's active set: the same optimum.
         for k in 0..4 {
             assert!(
@@ -740,7 +757,7 @@ fn shielded_batch_is_independent_of_the_thread_count() {
             b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
             log.extend(
                 rep.iter()
-                    .map(|r| (r.applied_input, r.shield.status, r.shield.slack)),
+                    .map(|r| (r.applied_input, r.shield.status, r.shield.slacks)),
             );
         }
         let mut states = vec![0.0; n * STATE_DIM];

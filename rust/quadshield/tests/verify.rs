@@ -4,6 +4,7 @@
 
 use quadshield::model::{self, STATE_DIM};
 use quadshield::shield::{Manoeuvre, Plan, ShieldMemory, Verifier};
+use quadshield::testing::adversarial::{state, unit};
 use quadshield::*;
 
 /// The settings and vehicles of the envelope: control periods, masses and inertias.
@@ -37,34 +38,10 @@ fn envelope() -> Vec<(EnvSettings, QuadParams)> {
 
 /// A state in the rest set's bounds: speed, tilt and body rate up to the rest thresholds.
 fn rest_state(rng: &mut Rng, speed: f64, sin_tilt: f64, rate: f64) -> State {
-    let mut x = model::state_at_rest([0.0, 0.0, 0.0]);
-    // A tilt about a random horizontal axis, a random yaw.
     let tilt = sin_tilt.asin() * rng.uniform();
-    let axis = rng.range(0.0, std::f64::consts::TAU);
-    let yaw = rng.range(-3.0, 3.0);
-    let (s, c) = ((0.5 * tilt).sin(), (0.5 * tilt).cos());
-    let (sy, cy) = ((0.5 * yaw).sin(), (0.5 * yaw).cos());
-    // q = q_yaw ⊗ q_tilt.
-    let (tx, ty) = (s * axis.cos(), s * axis.sin());
-    x[3] = cy * c;
-    x[4] = cy * tx - sy * ty;
-    x[5] = cy * ty + sy * tx;
-    x[6] = sy * c;
-    model::normalize_quaternion(&mut x);
-    let dir = |rng: &mut Rng| {
-        let v = [rng.normal(), rng.normal(), rng.normal()];
-        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        v.map(|c| c / n)
-    };
-    let w = dir(rng).map(|c| c * speed * rng.uniform());
-    // World velocity to body velocity: v = Qᵀ w.
-    let q = model::rotation(&x);
-    for i in 0..3 {
-        x[7 + i] = (0..3).map(|k| q[(k, i)] * w[k]).sum();
-    }
-    let om = dir(rng).map(|c| c * rate * rng.uniform());
-    x[10..13].copy_from_slice(&om);
-    x
+    let w = unit(rng) * speed * rng.uniform();
+    let om = unit(rng) * rate * rng.uniform();
+    state(rng, nalgebra::Vector3::zeros(), w, om, tilt)
 }
 
 #[test]
@@ -173,4 +150,24 @@ fn a_saved_vehicle_stays_safe_whatever_the_nominal() {
     }
     assert!(flown > 70_000);
     let _ = (STATE_DIM, ShieldMemory::default());
+}
+
+#[test]
+fn a_small_adversarial_search_finds_no_avoidable_contact() {
+    // The bench's search (`--bench shield_safety -- adversarial`) on fewer vehicles: every
+    // contact is flagged `unavoidable` before it, and none is avoided by an unshielded brake,
+    // dodge or climb flown from the same start.
+    use quadshield::testing::adversarial::{cases, fly, groups, Totals};
+    let mut all = Totals::default();
+    for (gi, g) in groups(&[0.02, 0.1], 8).iter().enumerate() {
+        let mut rng = Rng::new(50 + gi as u64);
+        let cs = cases(g, 45, &mut rng);
+        for o in fly(g, &cs, 150, ShieldSettings::default(), 9 * gi as u64) {
+            all.add(&o);
+        }
+    }
+    assert!(all.steps > 40_000, "{all:?}");
+    assert!(all.contacts > 0, "the search has doomed starts: {all:?}");
+    assert_eq!(all.flagged, all.contacts, "{all:?}");
+    assert_eq!(all.avoidable, 0, "{all:?}");
 }

@@ -8,8 +8,9 @@ use crate::model::{self, Input, State, INPUT_DIM, STATE_DIM};
 use crate::params::QuadParams;
 use crate::qp::QpStatus;
 use crate::schema::Settings;
+use crate::settings::EnvSettings;
 
-use super::problem::ShieldQp;
+use super::problem::{RowClass, ShieldQp, SLACKS};
 use super::report::{ShieldReport, ShieldStatus};
 use super::rows::RowBuilder;
 use super::settings::{InfeasibleMode, ShieldSettings};
@@ -36,6 +37,25 @@ impl Shield {
             rows: RowBuilder::new(settings),
             verifier: settings.verify.then(|| Verifier::new(&settings)),
         })
+    }
+
+    /// Checks that the environment is inside the envelope the verification's assumption was
+    /// measured over ([`Verifier::DT_ENVELOPE`]); without verification every control period is
+    /// accepted.
+    pub fn check_env(&self, env: &EnvSettings) -> Result<()> {
+        let (lo, hi) = Verifier::DT_ENVELOPE;
+        if self.verifier.is_some() && !(lo..=hi).contains(&env.dt) {
+            return Err(Error::invalid(
+                "dt",
+                format!(
+                    "the verified shield's envelope is {lo} s <= dt <= {hi} s (where its backup \
+                     manoeuvres' drift bound is measured), got {}; pass verify=False in the \
+                     shield settings to use the unverified barrier QP alone",
+                    env.dt
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// Checks that the shield can fly vehicle `p` with its mass randomised by up to
@@ -142,6 +162,7 @@ impl Shield {
         p.validate()?;
         Shield::check_vehicle(p, 0.0)?;
         world.validate()?;
+        self.check_env(world.env)?;
         if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
             return Err(Error::invalid(
                 "action",
@@ -282,16 +303,11 @@ impl Shield {
                             &corner.0[..corner.1]
                         }
                     };
-                    let (u, sp, sa, st) = qp.solve_relaxed(
-                        s.solver,
-                        s.slack_penalty,
-                        s.attitude_slack_penalty,
-                        start,
-                    );
+                    let (u, slacks, st) =
+                        qp.solve_relaxed(s.solver, &RowClass::penalties(s), start);
                     if st == QpStatus::Solved {
                         report.status = ShieldStatus::Relaxed;
-                        report.slack = sp;
-                        report.attitude_slack = sa;
+                        report.slacks = slacks;
                         u
                     } else {
                         report.status = ShieldStatus::SolverFailed;
@@ -348,8 +364,7 @@ fn verified(
         Verdict::Unsaved { steps: k, .. } => {
             steps += k;
             // The QP's answer is not applied: its slacks say nothing of what is.
-            report.slack = 0.0;
-            report.attitude_slack = 0.0;
+            report.slacks = [0.0; SLACKS];
             match current {
                 Ok(plan) => {
                     // One step of the manoeuvre that saves x lands on its own verified flight.

@@ -1,4 +1,5 @@
-//! The exponential-CBF safety shield: the QP that filters any policy's motor inputs.
+//! The exponential-CBF safety shield: the QP that filters any policy's motor inputs, and the
+//! verification that makes it sound.
 //!
 //! For each vehicle at each control step the shield solves
 //!
@@ -13,19 +14,19 @@
 //! (half-spaces), and a tilt limit. The QP is solved by the exact dense active-set solver of
 //! [`crate::qp`] (default) or by Clarabel ([`ShieldSolver`]); rows that every input within the
 //! motor limits satisfies are left out first. When the rows and the motor limits conflict the
-//! shield solves a relaxed problem with two slacks (position rows, and the cheaper attitude rows)
-//! or applies a declared backup policy, and always reports it ([`ShieldStatus`], slack): the
-//! nominal input is never passed through silently.
+//! shield solves a relaxed problem with one slack per class of rows ([`RowClass`]), or applies a
+//! declared backup, and always reports it ([`ShieldStatus`], slacks).
 //!
-//! Why each element of the default is there (the look-ahead point against the loss of
-//! authority, the critically damped gains and margins against sampling, the tilt and rate rows,
-//! the two slacks), the measurements that chose them and the ablation that defeats each one are
-//! in `docs/shield.md`.
+//! Then the QP's input is verified on the engine's own model (`verify`): it is applied only if
+//! the state it leads to is one a backup manoeuvre brings to rest without meeting an unsafe
+//! state; otherwise the manoeuvre that saves the current state flies, and a state that none
+//! saves is reported `unavoidable`. The argument, its assumptions and the measurements are in
+//! `docs/shield.md`, with the ablation that removes each element of the design in turn.
 //!
 //! The parts, one per module: [`ShieldSettings`] (`settings`), [`World`] (`world`), the rows of
-//! one vehicle-step (`rows`), the QP and its relaxed twin (`problem`), the braking backup
-//! (`backup`), the [`Shield`] that puts them together (`filter`) and what it reports
-//! ([`ShieldReport`], `report`).
+//! one vehicle-step (`rows`), the QP and its relaxed twin (`problem`), the backup manoeuvres and
+//! the verification ([`Verifier`], `verify`), the [`Shield`] that puts them together (`filter`)
+//! and what it reports ([`ShieldReport`], `report`).
 
 mod filter;
 mod problem;
@@ -36,8 +37,9 @@ mod verify;
 mod world;
 
 pub use filter::Shield;
+pub use problem::{RowClass, SLACKS};
 #[cfg(feature = "testing")]
-pub use problem::ShieldQp;
+pub use problem::{ShieldQp, RELAXED_DIM};
 pub use report::{ShieldReport, ShieldStatus};
 #[cfg(feature = "testing")]
 pub use rows::RowBuilder;

@@ -1,23 +1,68 @@
 //! The shield QP of one vehicle-step, its relaxed twin and the solves of both.
 //!
 //! The hard problem is `min ½‖u − u_nom‖²` s.t. the barrier rows and the motor box; the relaxed
-//! one adds two slacks, one for the position rows and one for the attitude rows, with large
-//! penalties ([`ShieldQp::solve_relaxed`]).
+//! one adds one slack per class of rows ([`RowClass`]: collision, arena, tilt, rates), each with
+//! its own penalty ([`ShieldQp::solve_relaxed`]), so that a row no input can meet gives way
+//! alone: it does not switch off the rows of the other classes.
 
 use crate::model::{Input, INPUT_DIM};
 use crate::params::QuadParams;
 use crate::qp::{clarabel_solve, DenseQp, QpResult, QpStatus, Rows};
 
-use super::settings::ShieldSolver;
+use super::settings::{ShieldSettings, ShieldSolver};
 
 /// Capacity of the row buffers before they grow.
 const ROWS_HINT: usize = 96;
 
+/// The classes of rows, in the order the rows are built; each has a slack of its own in the
+/// relaxed problem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum RowClass {
+    /// The spheres and the ground: contact.
+    Collision = 0,
+    /// The ceiling and the walls: leaving the arena.
+    Arena = 1,
+    /// The tilt limit.
+    Tilt = 2,
+    /// The body-rate limits.
+    Rate = 3,
+}
+
+impl RowClass {
+    /// Every class, in row order.
+    pub const ALL: [RowClass; SLACKS] = [
+        RowClass::Collision,
+        RowClass::Arena,
+        RowClass::Tilt,
+        RowClass::Rate,
+    ];
+
+    /// The penalty of the class's slack in the relaxed problem.
+    pub fn penalty(self, s: &ShieldSettings) -> f64 {
+        match self {
+            RowClass::Collision => s.slack_penalty,
+            RowClass::Arena => s.arena_slack_penalty,
+            RowClass::Tilt => s.tilt_slack_penalty,
+            RowClass::Rate => s.rate_slack_penalty,
+        }
+    }
+
+    /// Every class's penalty, in row order.
+    pub fn penalties(s: &ShieldSettings) -> [f64; SLACKS] {
+        RowClass::ALL.map(|c| c.penalty(s))
+    }
+}
+
+/// Slacks of the relaxed problem: one per [`RowClass`].
+pub const SLACKS: usize = 4;
+/// Variables of the relaxed problem: the inputs, then the scaled slacks.
+pub const RELAXED_DIM: usize = INPUT_DIM + SLACKS;
+
 /// The shield QP of one vehicle-step: `min ½‖u − u_nom‖²` s.t. `rows · u ≥ rhs` and
-/// `u_min ≤ u ≤ u_max`. The first `position_rows` rows are the position barriers (spheres, then
-/// half-spaces), the rest the attitude rows (tilt, then rates), in the units of their barrier
-/// conditions. Rows that every input within the motor limits satisfies are left out. Buffers
-/// are reused.
+/// `u_min ≤ u ≤ u_max`. The rows come class by class ([`RowClass`]: spheres and ground, ceiling
+/// and walls, tilt, rates; [`ShieldQp::class_of`]), each in the units of its barrier condition.
+/// Rows that every input within the motor limits satisfies are left out. Buffers are reused.
 #[derive(Debug, Clone, Default)]
 pub struct ShieldQp {
     /// The nominal input (clipped to the motor limits).
@@ -28,16 +73,16 @@ pub struct ShieldQp {
     pub lower: Input,
     /// The upper motor limits.
     pub upper: Input,
-    /// How many of the rows are position rows (the first ones).
-    pub position_rows: usize,
+    /// The end (one past the last row) of each class's rows, in [`RowClass`] order.
+    pub class_end: [usize; SLACKS],
     /// The first row that no input within the motor limits satisfies, if any: then the hard QP
     /// is infeasible.
     pub unreachable_row: Option<usize>,
     /// Smallest plain barrier value at the state (see `ShieldReport::barrier_min`).
     pub barrier_min: f64,
     dense: DenseQp<INPUT_DIM>,
-    dense_relaxed: DenseQp<6>,
-    relaxed: Rows<6>,
+    dense_relaxed: DenseQp<RELAXED_DIM>,
+    relaxed: Rows<RELAXED_DIM>,
 }
 
 impl ShieldQp {
@@ -97,21 +142,26 @@ impl ShieldQp {
         (a, b)
     }
 
-    /// Solves the relaxed problem `min ½‖u − u_nom‖² + ½ρ_p s_p² + ½ρ_a s_a²` (s ≥ 0; position
-    /// rows get `+ s_p`, attitude rows `+ s_a`, each in the units of its barrier condition);
-    /// returns the input, the two slacks and the status. Written in
-    /// `x = (u, √ρ_p s_p, √ρ_a s_a)` so that the Hessian is the identity. `hard_active` is the
-    /// active set where the hard solve of these rows gave up, or another guess (numbered as in
-    /// [`QpResult::active_set`] of the hard QP, at most six; may be empty): the dense solver
-    /// starts from it.
+    /// The class of row `j`.
+    #[cfg(any(test, feature = "testing"))]
+    pub fn class_of(&self, j: usize) -> RowClass {
+        let c = self.class_end.iter().position(|&end| j < end);
+        RowClass::ALL[c.unwrap_or(SLACKS - 1)]
+    }
+
+    /// Solves the relaxed problem `min ½‖u − u_nom‖² + Σ_c ½ρ_c s_c²` (s ≥ 0; the rows of class
+    /// c get `+ s_c`, in the units of their barrier conditions); returns the input, the slacks
+    /// (in [`RowClass`] order) and the status. Written in `x = (u, √ρ_c s_c)` so that the
+    /// Hessian is the identity. `hard_active` is the active set where the hard solve of these
+    /// rows gave up, or another guess (numbered as in [`QpResult::active_set`] of the hard QP;
+    /// may be empty): the dense solver starts from it.
     pub fn solve_relaxed(
         &mut self,
         solver: ShieldSolver,
-        rho_p: f64,
-        rho_a: f64,
+        penalties: &[f64; SLACKS],
         hard_active: &[usize],
-    ) -> (Input, f64, f64, QpStatus) {
-        let (x0, lo, hi) = self.relaxed_problem(rho_p, rho_a);
+    ) -> (Input, [f64; SLACKS], QpStatus) {
+        let (x0, lo, hi) = self.relaxed_problem(penalties);
         let r = match solver {
             ShieldSolver::Dense => {
                 // Start from where the hard solve gave up: that active set is usually still
@@ -123,22 +173,21 @@ impl ShieldQp {
             ShieldSolver::Clarabel => clarabel_solve(&x0, &self.relaxed, &lo, &hi),
         };
         let u = [r.x[0], r.x[1], r.x[2], r.x[3]];
-        let sp = (r.x[4] / rho_p.sqrt()).max(0.0);
-        let sa = (r.x[5] / rho_a.sqrt()).max(0.0);
-        (u, sp, sa, r.status)
+        let slacks = std::array::from_fn(|c| (r.x[INPUT_DIM + c] / penalties[c].sqrt()).max(0.0));
+        (u, slacks, r.status)
     }
 
-    /// A guess of the active set numbered as in [`QpResult::active_set`] of the hard QP (at most
-    /// six), renumbered for the relaxed problem's six variables: the rows keep their numbers,
-    /// the motor bounds move. Returns the guess and its length.
-    pub fn relaxed_start(&self, hard_active: &[usize]) -> ([usize; 6], usize) {
+    /// A guess of the active set numbered as in [`QpResult::active_set`] of the hard QP,
+    /// renumbered for the relaxed problem's variables: the rows keep their numbers, the motor
+    /// bounds move. Returns the guess and its length.
+    pub fn relaxed_start(&self, hard_active: &[usize]) -> ([usize; RELAXED_DIM], usize) {
         let m = self.rows.len();
         let start = std::array::from_fn(|i| match hard_active.get(i) {
             Some(&c) if c < m + INPUT_DIM => c,
-            Some(&c) if c < m + 2 * INPUT_DIM => c - INPUT_DIM + 6,
+            Some(&c) if c < m + 2 * INPUT_DIM => c - INPUT_DIM + RELAXED_DIM,
             _ => usize::MAX,
         });
-        (start, hard_active.len().min(6))
+        (start, hard_active.len().min(RELAXED_DIM))
     }
 
     /// The relaxed solve's start when row [`ShieldQp::unreachable_row`] is set: that row with
@@ -147,8 +196,8 @@ impl ShieldQp {
     /// cost the relaxed optimum sits at that corner unless other rows bind too; the start is
     /// dual feasible unless the row's multiplier is small against the distance from the nominal
     /// input to the corner (then the solver starts cold).
-    pub fn unreachable_start(&self) -> ([usize; 6], usize) {
-        let mut start = [usize::MAX; 6];
+    pub fn unreachable_start(&self) -> ([usize; RELAXED_DIM], usize) {
+        let mut start = [usize::MAX; RELAXED_DIM];
         let Some(j) = self.unreachable_row else {
             return (start, 0);
         };
@@ -164,32 +213,37 @@ impl ShieldQp {
         (start, k)
     }
 
-    /// Sets up the relaxed problem in `x = (u, √ρ_p s_p, √ρ_a s_a)`: returns `x0` and the bounds;
-    /// the rows are [`ShieldQp::relaxed_rows`].
-    pub fn relaxed_problem(&mut self, rho_p: f64, rho_a: f64) -> ([f64; 6], [f64; 6], [f64; 6]) {
+    /// Sets up the relaxed problem in `x = (u, √ρ_c s_c)`: returns `x0` and the bounds; the rows
+    /// are [`ShieldQp::relaxed_rows`].
+    pub fn relaxed_problem(
+        &mut self,
+        penalties: &[f64; SLACKS],
+    ) -> ([f64; RELAXED_DIM], [f64; RELAXED_DIM], [f64; RELAXED_DIM]) {
         self.relaxed.clear();
-        let (cp, ca) = (1.0 / rho_p.sqrt(), 1.0 / rho_a.sqrt());
+        let scale: [f64; SLACKS] = std::array::from_fn(|c| 1.0 / penalties[c].sqrt());
+        let mut row = [0.0; RELAXED_DIM];
+        let mut class = 0;
         for j in 0..self.rows.len() {
-            let r = self.rows.row(j);
-            let (sp, sa) = if j < self.position_rows {
-                (cp, 0.0)
-            } else {
-                (0.0, ca)
-            };
-            self.relaxed
-                .push(&[r[0], r[1], r[2], r[3], sp, sa], self.rows.rhs(j));
+            while class + 1 < SLACKS && j >= self.class_end[class] {
+                class += 1;
+            }
+            row[..INPUT_DIM].copy_from_slice(&self.rows.row(j));
+            row[INPUT_DIM..].fill(0.0);
+            row[INPUT_DIM + class] = scale[class];
+            self.relaxed.push(&row, self.rows.rhs(j));
         }
-        let n = &self.nominal;
-        let x0 = [n[0], n[1], n[2], n[3], 0.0, 0.0];
-        let (l, h) = (&self.lower, &self.upper);
-        let lo = [l[0], l[1], l[2], l[3], 0.0, 0.0];
-        let hi = [h[0], h[1], h[2], h[3], f64::INFINITY, f64::INFINITY];
+        let mut x0 = [0.0; RELAXED_DIM];
+        x0[..INPUT_DIM].copy_from_slice(&self.nominal);
+        let mut lo = [0.0; RELAXED_DIM];
+        lo[..INPUT_DIM].copy_from_slice(&self.lower);
+        let mut hi = [f64::INFINITY; RELAXED_DIM];
+        hi[..INPUT_DIM].copy_from_slice(&self.upper);
         (x0, lo, hi)
     }
 
     /// The rows of the last [`ShieldQp::relaxed_problem`].
     #[cfg(any(test, feature = "testing"))]
-    pub fn relaxed_rows(&self) -> &Rows<6> {
+    pub fn relaxed_rows(&self) -> &Rows<RELAXED_DIM> {
         &self.relaxed
     }
 }

@@ -1,5 +1,8 @@
 //! What the shield did at one vehicle-step: a status and the sizes of its correction.
 
+#[cfg(doc)]
+use super::problem::RowClass;
+use super::problem::SLACKS;
 use super::verify::Manoeuvre;
 
 /// What the shield did, as a code (the `shield_status` info column).
@@ -28,9 +31,33 @@ pub enum ShieldStatus {
 }
 
 impl ShieldStatus {
+    /// Every status, in code order.
+    pub const ALL: [ShieldStatus; 7] = [
+        ShieldStatus::Off,
+        ShieldStatus::Clear,
+        ShieldStatus::Corrected,
+        ShieldStatus::Relaxed,
+        ShieldStatus::Backup,
+        ShieldStatus::SolverFailed,
+        ShieldStatus::Unavoidable,
+    ];
+
     /// The numeric code (the `shield_status` column).
     pub fn code(self) -> u8 {
         self as u8
+    }
+
+    /// The status's name (snake case).
+    pub fn name(self) -> &'static str {
+        match self {
+            ShieldStatus::Off => "off",
+            ShieldStatus::Clear => "clear",
+            ShieldStatus::Corrected => "corrected",
+            ShieldStatus::Relaxed => "relaxed",
+            ShieldStatus::Backup => "backup",
+            ShieldStatus::SolverFailed => "solver_failed",
+            ShieldStatus::Unavoidable => "unavoidable",
+        }
     }
 }
 
@@ -43,11 +70,10 @@ pub struct ShieldReport {
     pub intervened: bool,
     /// `‖u − u_nom‖` (input units, N when kT = 1), with `u_nom` clipped to the motor limits.
     pub correction: f64,
-    /// Slack of the position rows in the relaxed problem (0 unless `status` is `Relaxed`), in
-    /// the units of the barrier's `ḧ`.
-    pub slack: f64,
-    /// Slack of the attitude rows (tilt, rates) in the relaxed problem.
-    pub attitude_slack: f64,
+    /// The slacks of the relaxed problem, one per class of rows in [`RowClass`] order
+    /// (collision, arena, tilt, rates), each in the units of its rows' barrier condition (0
+    /// unless `status` is `Relaxed`).
+    pub slacks: [f64; SLACKS],
     /// Smallest plain position barrier value at the filtered state (the state before the step),
     /// without margins or look-ahead: spheres `‖r − c‖² − (ρ + r_v)²` (m²), ground, ceiling and
     /// walls `νᵀr − d` (m); +inf if none. Negative means inside an obstacle or out of the arena.

@@ -15,10 +15,8 @@
 
 use nalgebra::Vector3;
 
-use super::problem::ShieldQp;
-#[cfg(any(test, feature = "testing"))]
-use super::settings::Gains;
-use super::settings::ShieldSettings;
+use super::problem::{RowClass, ShieldQp, SLACKS};
+use super::settings::{Gains, ShieldSettings};
 use super::world::World;
 #[cfg(any(test, feature = "testing"))]
 use crate::barrier::Barrier;
@@ -77,6 +75,48 @@ fn push_row(
     keep as usize
 }
 
+/// Largest `p · dt` of an ECBF pole p at control period dt.
+///
+/// Held over one control period, the critically damped condition `ḧ = −p² h − 2p ḣ` on a double
+/// integrator gives the sampled loop `[h, ḣ]⁺ = A [h, ḣ]` with (a = p·dt) trace `2 − 2a − a²/2`
+/// and determinant `1 − 2a + a²/2`: its eigenvalues are real for every a and both positive —
+/// no mode alternates in sign — iff `a < 2 − √2 ≈ 0.586` (and from the edge of the barrier's
+/// invariant set, `ḣ = −p h`, h first dips below zero between samples near a ≈ 0.9). Capping
+/// a at 1/2 keeps a margin to both; the project's gains meet it at the paper's 20 Hz (the
+/// tilt's pole of 10/s gives exactly 1/2 there), so they are unchanged at and below 50 ms.
+pub const MAX_POLE_DT: f64 = 0.5;
+
+/// The fastest pole (1/s) of ECBF gains `[k1, k2]`: the largest root magnitude of `s² + k2 s +
+/// k1` (its real part when the roots are complex).
+fn fastest_pole([k1, k2]: Gains) -> f64 {
+    let disc = k2 * k2 - 4.0 * k1;
+    0.5 * (k2 + disc.max(0.0).sqrt())
+}
+
+/// `gains` with both poles scaled by `σ = max_pole / p` when their fastest pole p exceeds
+/// `max_pole` (`[σ² k1, σ k2]`), else unchanged.
+#[inline]
+pub fn capped_gains(gains: Gains, fastest_pole: f64, max_pole: f64) -> Gains {
+    if fastest_pole <= max_pole {
+        gains
+    } else {
+        let sigma = max_pole / fastest_pole;
+        [sigma * sigma * gains[0], sigma * gains[1]]
+    }
+}
+
+/// The fastest tilt pole (1/s) the vehicle's torque can follow: at the edge of its invariant set
+/// (`ḣ = −p h`) the critically damped tilt condition asks an angular deceleration of about
+/// `p² θ` at tilt θ ≤ θ_max; keeping it within half the roll/pitch authority
+/// `α_max = ℓ kT (u_max − u_min) / J` (the other half left to the position rows) gives
+/// `p ≤ √(α_max / (2 θ_max))`. For the paper's vehicle (α_max ≈ 149 rad/s², θ_max = 30°) that is
+/// 11.9/s, above the default's 10/s: the cap binds for heavier or slower-turning vehicles.
+pub fn tilt_authority_pole(p: &QuadParams, tilt_max: f64) -> f64 {
+    let alpha =
+        p.arm_length * p.k_thrust * (p.motor_max - p.motor_min) / p.inertia[0].max(p.inertia[1]);
+    (alpha / (2.0 * tilt_max)).sqrt()
+}
+
 /// The barriers of a shield: its settings with the constants derived from them, and the row
 /// builds of one vehicle-step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,6 +126,8 @@ pub struct RowBuilder {
     cos_tilt: f64,
     /// `2 sin(θ_max / 2)` (2 without a tilt limit): the largest `‖n − e3‖` under the tilt limit.
     axis_offset_max: f64,
+    /// The fastest poles of the sphere, plane and tilt gains.
+    poles: [f64; 3],
 }
 
 impl RowBuilder {
@@ -99,20 +141,43 @@ impl RowBuilder {
             settings,
             cos_tilt,
             axis_offset_max,
+            poles: [
+                fastest_pole(settings.sphere_gains),
+                fastest_pole(settings.plane_gains),
+                fastest_pole(settings.tilt_gains),
+            ],
         }
     }
 
-    /// Calls `f(plain, used, gains)` for every barrier of `world`: `plain` without margins or
-    /// look-ahead (what is reported), `used` as it enters the QP.
+    /// The sphere, plane and tilt gains used for vehicle `p` at control period `dt`: every
+    /// pole capped at [`MAX_POLE_DT`]` / dt`, the tilt's also at [`tilt_authority_pole`].
+    #[inline]
+    pub fn gains_at(&self, p: &QuadParams, dt: f64) -> [Gains; 3] {
+        let s = &self.settings;
+        let sampled = MAX_POLE_DT / dt;
+        let tilt_cap = match s.tilt_max {
+            Some(t) => sampled.min(tilt_authority_pole(p, t)),
+            None => sampled,
+        };
+        [
+            capped_gains(s.sphere_gains, self.poles[0], sampled),
+            capped_gains(s.plane_gains, self.poles[1], sampled),
+            capped_gains(s.tilt_gains, self.poles[2], tilt_cap),
+        ]
+    }
+
+    /// Calls `f(plain, used, gains, class)` for every barrier of `world`, in row order: `plain`
+    /// without margins or look-ahead (what is reported), `used` as it enters the QP.
     #[cfg(any(test, feature = "testing"))]
     #[inline]
     fn for_each_barrier(
         &self,
         p: &QuadParams,
         world: &World<'_>,
-        mut f: impl FnMut(Barrier, Barrier, Gains),
+        mut f: impl FnMut(Barrier, Barrier, Gains, RowClass),
     ) {
         let s = &self.settings;
+        let [sphere_gains, plane_gains, tilt_gains] = self.gains_at(p, world.env.dt);
         let lambda = lookahead_length(p, s.lookahead_time);
         // With the tilt limit, ‖s − r‖ = λ‖n − e3‖ ≤ λ · 2 sin(θ_max/2): inflating by it makes the
         // look-ahead barrier imply the plain one.
@@ -128,13 +193,13 @@ impl RowBuilder {
                 radius: sp.radius + world.env.vehicle_radius + s.sphere_margin + infl,
                 lookahead: lambda,
             };
-            f(plain, used, s.sphere_gains);
+            f(plain, used, sphere_gains, RowClass::Collision);
         }
         // The walls (vertical planes) use the look-ahead point like the spheres; the ground and
         // the ceiling do not: the collective thrust keeps its authority over them within the
         // tilt limit, and a look-ahead would let the QP tilt the vehicle to "lower" its
         // look-ahead point under the ceiling (measured: more relaxed QPs).
-        let mut plane = |normal: [f64; 3], offset: f64, margin: f64, lookahead: bool| {
+        let mut plane = |normal: [f64; 3], offset: f64, margin: f64, lookahead: bool, class| {
             let plain = Barrier::HalfSpace {
                 normal,
                 offset,
@@ -150,7 +215,7 @@ impl RowBuilder {
                 offset: offset + margin + inf,
                 lookahead: la,
             };
-            f(plain, used, s.plane_gains);
+            f(plain, used, plane_gains, class);
         };
         if s.ground {
             plane(
@@ -158,23 +223,32 @@ impl RowBuilder {
                 world.env.ground_height,
                 s.ground_margin,
                 false,
+                RowClass::Collision,
             );
         }
         if s.ceiling {
-            plane([0.0, 0.0, -1.0], -world.env.ceiling, s.arena_margin, false);
+            let arena = RowClass::Arena;
+            plane(
+                [0.0, 0.0, -1.0],
+                -world.env.ceiling,
+                s.arena_margin,
+                false,
+                arena,
+            );
         }
         if s.walls {
             let w = world.env.arena_half_width;
-            plane([1.0, 0.0, 0.0], -w, s.arena_margin, true);
-            plane([-1.0, 0.0, 0.0], -w, s.arena_margin, true);
-            plane([0.0, 1.0, 0.0], -w, s.arena_margin, true);
-            plane([0.0, -1.0, 0.0], -w, s.arena_margin, true);
+            let (m, arena) = (s.arena_margin, RowClass::Arena);
+            plane([1.0, 0.0, 0.0], -w, m, true, arena);
+            plane([-1.0, 0.0, 0.0], -w, m, true, arena);
+            plane([0.0, 1.0, 0.0], -w, m, true, arena);
+            plane([0.0, -1.0, 0.0], -w, m, true, arena);
         }
         if s.tilt_max.is_some() {
             let b = Barrier::Tilt {
                 cos_max: self.cos_tilt,
             };
-            f(b, b, s.tilt_gains);
+            f(b, b, tilt_gains, RowClass::Tilt);
         }
     }
 
@@ -253,10 +327,11 @@ impl RowBuilder {
         let kt = kin.thrust_per_input;
         let pos = kin.pos;
         let mut bmin = f64::INFINITY;
-        let mut position_rows = 0;
+        let mut class_end = [0; SLACKS];
 
         // Spheres: h = ‖σ‖² − R², σ = s − c; four spheres at a time across SIMD lanes.
-        let [k1, k2] = s.sphere_gains;
+        let [sphere_gains, plane_gains, tilt_gains] = self.gains_at(p, world.env.dt);
+        let [k1, k2] = sphere_gains;
         let sdot_sq2 = 2.0 * la.s_dot_sq;
         let (c0, c1, ca) = (2.0 * lambda * ay, 2.0 * lambda * ax, 2.0 * kt);
         let (sv, vv, dv) = (la.s, la.s_dot, la.s_ddot_drift);
@@ -304,7 +379,6 @@ impl RowBuilder {
                         unreachable_row = Some(rows.len());
                     }
                     rows.push(&[a[0][l], a[1][l], a[2][l], a[3][l]], b[l]);
-                    position_rows += 1;
                 }
             }
         }
@@ -318,7 +392,7 @@ impl RowBuilder {
         // Half-spaces νᵀ s − d ≥ 0: the ground and the ceiling on the position itself, the walls
         // on the look-ahead point.
         // Every plane is axis-aligned, ν = ±e_i: the dot products are one signed component.
-        let [k1, k2] = s.plane_gains;
+        let [k1, k2] = plane_gains;
         macro_rules! plane {
             ($i:expr, $sign:expr, $offset:expr, $margin:expr, $lookahead:expr) => {{
                 let (i, sign, offset, margin): (usize, f64, f64, f64) =
@@ -341,23 +415,25 @@ impl RowBuilder {
             }};
         }
         if s.ground {
-            position_rows += plane!(2, 1.0, world.env.ground_height, s.ground_margin, false);
+            plane!(2, 1.0, world.env.ground_height, s.ground_margin, false);
         }
+        class_end[RowClass::Collision as usize] = rows.len();
         if s.ceiling {
-            position_rows += plane!(2, -1.0, -world.env.ceiling, s.arena_margin, false);
+            plane!(2, -1.0, -world.env.ceiling, s.arena_margin, false);
         }
         if s.walls {
             let (w, m) = (-world.env.arena_half_width, s.arena_margin);
-            position_rows += plane!(0, 1.0, w, m, true);
-            position_rows += plane!(0, -1.0, w, m, true);
-            position_rows += plane!(1, 1.0, w, m, true);
-            position_rows += plane!(1, -1.0, w, m, true);
+            plane!(0, 1.0, w, m, true);
+            plane!(0, -1.0, w, m, true);
+            plane!(1, 1.0, w, m, true);
+            plane!(1, -1.0, w, m, true);
         }
+        class_end[RowClass::Arena as usize] = rows.len();
 
         // Tilt: h = n_z − cos θ_max; with z_b = Qᵀ e3 and a = e3 × z_b (body frame, a_z = 0),
         // ḣ = ωᵀ a and ḧ = ω̇ᵀ a + ωᵀ (e3 × (z_b × ω)).
         if s.tilt_max.is_some() {
-            let [k1, k2] = s.tilt_gains;
+            let [k1, k2] = tilt_gains;
             let zb: Vector3<f64> = kin.rot.row(2).transpose();
             let axis = Vector3::new(-zb[1], zb[0], 0.0);
             let w = &kin.rate_body;
@@ -367,10 +443,12 @@ impl RowBuilder {
             let (ra, rb) = (axis[0] * ax, axis[1] * ay);
             push!([-rb, ra, rb, -ra], -k1 * h - k2 * lf - lf2);
         }
+        class_end[RowClass::Tilt as usize] = rows.len();
 
         self.push_rate_rows(&kin, world.env.dt, lo, span, rows, &mut unreachable_row);
+        class_end[RowClass::Rate as usize] = rows.len();
         qp.unreachable_row = unreachable_row;
-        qp.position_rows = position_rows;
+        qp.class_end = class_end;
         qp.barrier_min = bmin;
     }
 
@@ -389,17 +467,17 @@ impl RowBuilder {
         qp.start(p, u_nom);
         let kin = Kinematics::new(p, x);
         let mut bmin = f64::INFINITY;
-        let mut position_rows = 0;
+        let mut class_end = [0; SLACKS];
         let rows = &mut qp.rows;
         let mut unreachable_row = None;
-        self.for_each_barrier(p, world, |plain, used, k| {
+        self.for_each_barrier(p, world, |plain, used, k, class| {
             let is_tilt = matches!(used, Barrier::Tilt { .. });
             if !is_tilt {
                 bmin = bmin.min(plain.value(&kin));
             }
             let e = used.eval(&kin);
             // L_f²h + L_gL_fh u ≥ −k1 h − k2 ḣ
-            let kept = push_row(
+            push_row(
                 rows,
                 &mut unreachable_row,
                 lo,
@@ -407,13 +485,12 @@ impl RowBuilder {
                 e.lg_lf_h,
                 -k[0] * e.h - k[1] * e.lf_h - e.lf2_h,
             );
-            if !is_tilt {
-                position_rows += kept;
-            }
+            class_end[class as usize..].fill(rows.len());
         });
         self.push_rate_rows(&kin, world.env.dt, lo, span, rows, &mut unreachable_row);
+        class_end[RowClass::Rate as usize] = rows.len();
         qp.unreachable_row = unreachable_row;
-        qp.position_rows = position_rows;
+        qp.class_end = class_end;
         qp.barrier_min = bmin;
     }
 }
@@ -424,6 +501,75 @@ mod tests {
     use crate::rng::Rng;
     use crate::scenario::Sphere;
     use crate::settings::EnvSettings;
+
+    /// The sampled critically damped ECBF loop (the condition held over each period) from the
+    /// edge of its invariant set, `h = 1, ḣ = −p`: the smallest h over `steps` periods, between
+    /// the samples included.
+    fn sampled_min(pole: f64, dt: f64, steps: usize) -> f64 {
+        let (k1, k2) = (pole * pole, 2.0 * pole);
+        let (mut h, mut hd, mut min) = (1.0f64, -pole, 1.0f64);
+        for _ in 0..steps {
+            let a = -k1 * h - k2 * hd;
+            for i in 1..=20 {
+                let t = dt * i as f64 / 20.0;
+                min = min.min(h + hd * t + 0.5 * a * t * t);
+            }
+            h += dt * hd + 0.5 * dt * dt * a;
+            hd += dt * a;
+        }
+        min
+    }
+
+    /// The eigenvalues of the sampled loop at `a = p dt` (real for every a).
+    fn sampled_eigenvalues(a: f64) -> (f64, f64) {
+        let (tr, det) = (2.0 - 2.0 * a - 0.5 * a * a, 1.0 - 2.0 * a + 0.5 * a * a);
+        let r = (tr * tr - 4.0 * det).sqrt();
+        (0.5 * (tr - r), 0.5 * (tr + r))
+    }
+
+    #[test]
+    fn gains_are_capped_for_the_period_and_the_torque_authority() {
+        // The derivation's bound: both eigenvalues positive below 2 − √2, one negative above.
+        let edge = 2.0 - 2f64.sqrt();
+        assert!(sampled_eigenvalues(MAX_POLE_DT).0 > 0.0);
+        assert!(sampled_eigenvalues(edge - 1e-6).0 > 0.0);
+        assert!(sampled_eigenvalues(edge + 1e-6).0 < 0.0);
+        // From the edge of the invariant set the sampled barrier stays positive at the cap, and
+        // goes below zero between samples at twice the cap.
+        assert!(sampled_min(1.0, MAX_POLE_DT, 400) >= 0.0);
+        assert!(sampled_min(1.0, 2.0 * MAX_POLE_DT, 400) < 0.0);
+        let d = ShieldSettings::default();
+        let b = RowBuilder::new(d);
+        let p = QuadParams::default();
+        // Unchanged for the paper's vehicle at and below the paper's period, scaled above it.
+        for dt in [0.01, 0.02, 0.05] {
+            assert_eq!(
+                b.gains_at(&p, dt),
+                [d.sphere_gains, d.plane_gains, d.tilt_gains]
+            );
+        }
+        for dt in [0.07, 0.1] {
+            let [_, _, tilt] = b.gains_at(&p, dt);
+            let pole = fastest_pole(tilt);
+            // (The scaled gains' discriminant is zero up to round-off, which the root amplifies.)
+            assert!((pole * dt - MAX_POLE_DT).abs() < 1e-5, "{pole} at {dt}");
+            assert!(sampled_min(pole, dt, 400) >= 0.0);
+        }
+        // Three times the inertia: the tilt pole follows the authority (1/√3 of it), the
+        // position rows' gains do not change.
+        let heavy = QuadParams {
+            inertia: p.inertia.map(|j| 3.0 * j),
+            ..p
+        };
+        let auth = tilt_authority_pole(&p, d.tilt_max.unwrap());
+        assert!(auth > 10.0, "{auth}");
+        let [sg, pg, tilt] = b.gains_at(&heavy, 0.05);
+        assert_eq!((sg, pg), (d.sphere_gains, d.plane_gains));
+        let pole = fastest_pole(tilt);
+        assert!((pole - auth / 3f64.sqrt()).abs() < 1e-4, "{pole} vs {auth}");
+        // At 10 Hz the unscaled tilt gains (a = 1) dip below zero between samples.
+        assert!(sampled_min(fastest_pole(d.tilt_gains), 0.1, 400) < 0.0);
+    }
 
     #[cfg(target_arch = "x86_64")]
     #[test]

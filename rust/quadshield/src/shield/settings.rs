@@ -20,9 +20,9 @@ choice! {
     /// What the shield does when the barrier rows and the motor limits admit no input.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
     pub enum InfeasibleMode {
-        /// Solve the relaxed problem `min ½‖u − u_nom‖² + ½ρ_p s_p² + ½ρ_a s_a²` with one slack
-        /// for the position rows and one (cheaper) for the attitude rows; the motor limits stay
-        /// hard. The slacks are reported.
+        /// Solve the relaxed problem `min ½‖u − u_nom‖² + Σ_c ½ρ_c s_c²` with one slack per
+        /// class of rows (collision, arena, tilt, rates; position before tilt before rates); the
+        /// motor limits stay hard. The slacks are reported.
         Relax = "relax",
         /// Apply the backup policy (level off and brake).
         Backup = "backup",
@@ -67,10 +67,15 @@ settings! {
         yaw_rate_max: Option<f64> = Some(1.0), range = Range::Positive;
         /// Look-ahead time T (s) of the sphere and wall barriers (length ½gT²); 0: plain barriers.
         lookahead_time: f64 = 0.2, range = Range::closed(0.0, 2.0);
-        /// Penalty ρ_p of the slack of the position rows in the relaxed problem.
+        /// Penalty of the slack of the collision rows (spheres, ground) in the relaxed problem.
         slack_penalty: f64 = 1e6, range = Range::Positive;
-        /// Penalty ρ_a of the attitude rows' slack (lower: the attitude limits give way first).
-        attitude_slack_penalty: f64 = 1e3, range = Range::Positive;
+        /// Penalty of the slack of the arena rows (ceiling, walls): leaving the arena ends the
+        /// episode as a contact does, so as high as the collision rows' by default.
+        arena_slack_penalty: f64 = 1e6, range = Range::Positive;
+        /// Penalty of the slack of the tilt row (lower: it gives way before the position rows).
+        tilt_slack_penalty: f64 = 1e3, range = Range::Positive;
+        /// Penalty of the slack of the rate rows (lowest: they give way first).
+        rate_slack_penalty: f64 = 1e2, range = Range::Positive;
         /// When the QP is infeasible: "relax" (slack, reported) or "backup" (braking policy).
         on_infeasible: InfeasibleMode = InfeasibleMode::Relax;
         /// Corrections ‖u − u_nom‖ (input units) at or below this are not interventions.
@@ -79,9 +84,11 @@ settings! {
         verify: bool = true;
         /// Longest flight (s) of a backup manoeuvre when verifying.
         backup_horizon: f64 = 5.0, range = Range::open_closed(0.0, 60.0);
-        /// Braking rate k (1/s) of the backup manoeuvres: they ask r̈ = −k (w − w*).
+        /// Braking rate k (1/s) of the backup manoeuvres: they ask r̈ = −k (w − w*) horizontally
+        /// and four times that vertically.
         backup_brake_rate: f64 = 2.0, range = Range::Positive;
-        /// Tilt limit (rad) of the backup manoeuvres (the hard brake takes up to 1 rad).
+        /// Tilt limit (rad) of the brake and the escape (the hard brake and the dodge take up to
+        /// 1.2 rad).
         backup_tilt_max: f64 = 0.6, range = Range::open(0.0, std::f64::consts::FRAC_PI_2);
         /// Clearance (m) below which the escape manoeuvre moves away from a constraint.
         escape_distance: f64 = 0.5, range = Range::NonNegative;

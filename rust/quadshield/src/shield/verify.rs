@@ -33,22 +33,23 @@ use super::settings::ShieldSettings;
 use super::world::World;
 
 /// A backup manoeuvre: a state feedback that asks an acceleration of the world velocity w
-/// (`r̈ = −k (w − w*)`, or a dodge) with no yaw rate, through the engine's acceleration tracker.
+/// (`r̈ = −K (w − w*)`, or a dodge) with no yaw rate, through the engine's acceleration tracker.
+/// `K` is `k = backup_brake_rate` horizontally and `4k` vertically in every stage (the
+/// collective acts without the attitude loop's lag).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum Manoeuvre {
-    /// Brake to rest where it is: `w* = 0`, `k = backup_brake_rate`, tilt up to
-    /// `backup_tilt_max`.
+    /// Brake to rest where it is: `w* = 0`, tilt up to `backup_tilt_max`.
     Brake = 0,
     /// Move away from every constraint closer than `escape_distance` at `escape_speed`, then
     /// brake to rest.
     Escape = 1,
     /// Brake four times as hard, with up to 1.2 rad of tilt, until the speed first falls below
-    /// 0.5 m/s; then settle as the brake does.
+    /// [`HARD_SPEED`]; then settle as the brake does.
     HardBrake = 2,
     /// While moving toward a sphere closer than [`DODGE_DISTANCE`], accelerate sideways away
     /// from it (and brake along the velocity) with up to 1.2 rad of tilt, else brake hard, until
-    /// the speed first falls below 0.5 m/s; then settle as the brake does.
+    /// the speed first falls below [`HARD_SPEED`]; then settle as the brake does.
     Dodge = 3,
 }
 
@@ -64,6 +65,16 @@ impl Manoeuvre {
     /// The manoeuvre's code (the `shield_manoeuvre` info column).
     pub fn code(self) -> u8 {
         self as u8
+    }
+
+    /// The manoeuvre's name (snake case).
+    pub fn name(self) -> &'static str {
+        match self {
+            Manoeuvre::Brake => "brake",
+            Manoeuvre::Escape => "escape",
+            Manoeuvre::HardBrake => "hard_brake",
+            Manoeuvre::Dodge => "dodge",
+        }
     }
 
     /// Whether it has a hard stage before it settles.
@@ -175,6 +186,10 @@ pub struct Verifier {
 }
 
 impl Verifier {
+    /// The control periods (s) over which the drift bound [`Verifier::tail`] is measured
+    /// (`tests/verify.rs`): the verified shield refuses others.
+    pub const DT_ENVELOPE: (f64, f64) = (0.01, 0.1);
+
     /// The verifier of (validated) settings.
     pub fn new(s: &ShieldSettings) -> Self {
         Verifier {
@@ -233,12 +248,19 @@ impl Verifier {
         let r = model::position(x);
         let plan = plan.at(w.norm());
         let hard = 4.0 * self.brake_rate;
+        // Vertically every stage brakes hard: the collective acts without the attitude loop's
+        // lag (and a tilting vehicle on the paper's motors climbs, which a soft vertical gain
+        // would let run into the ceiling).
+        let brake = |e: Vector3<f64>, k: f64| Vector3::new(-k * e[0], -k * e[1], -hard * e[2]);
         let (acc, tilt) = match (plan.manoeuvre, plan.settling) {
             (Manoeuvre::Brake | Manoeuvre::Escape, _) => (
-                -self.brake_rate * (w - self.target_velocity(plan.manoeuvre, world, &r)),
+                brake(
+                    w - self.target_velocity(plan.manoeuvre, world, &r),
+                    self.brake_rate,
+                ),
                 self.tilt_max,
             ),
-            (_, true) => (-self.brake_rate * w, HARD_TILT.max(self.tilt_max)),
+            (_, true) => (brake(w, self.brake_rate), HARD_TILT.max(self.tilt_max)),
             (Manoeuvre::HardBrake, false) => (-hard * w, HARD_TILT.max(self.tilt_max)),
             (Manoeuvre::Dodge, false) => (
                 Self::dodge(world, &r, &w).unwrap_or(-hard * w),
@@ -295,7 +317,8 @@ impl Verifier {
     }
 
     /// Whether `x` is in the rest set of manoeuvre `m`: slow, nearly level, nearly still, every
-    /// clearance above the drift bound, and (for the escape) no constraint within its distance.
+    /// clearance above the drift bound, and (for the escape) no constraint within half its
+    /// distance.
     /// (A hard manoeuvre settles there: the rest speed is below [`HARD_SPEED`].)
     pub fn at_rest(&self, m: Manoeuvre, world: &World<'_>, x: &State) -> bool {
         let rot = model::rotation(x);
@@ -311,8 +334,10 @@ impl Verifier {
             return false;
         }
         let need = Self::tail(speed, sin_tilt, rate) + REST_CLEARANCE;
+        // The escape moves away until `escape_distance`, approached from below: it rests
+        // beyond half of it (at the whole of it, it could approach rest forever).
         let escape = if m == Manoeuvre::Escape {
-            self.escape_distance
+            0.5 * self.escape_distance
         } else {
             0.0
         };

@@ -115,8 +115,9 @@ pub struct Outcome {
     pub flagged: bool,
     /// The first step's status was not `unavoidable`: the shield could save the start.
     pub saved_at_start: bool,
-    /// With a contact: whether a comparison controller avoided every unsafe event from the start.
-    pub avoidable: Option<bool>,
+    /// With a contact: the comparison controller that avoided every unsafe event from the same
+    /// start, if one did (the contact was avoidable).
+    pub avoided_by: Option<&'static str>,
     /// Steps the shield applied a backup manoeuvre.
     pub backup_steps: usize,
     /// Model steps the verification flew, summed over the vehicle's steps.
@@ -201,7 +202,8 @@ fn cage_spheres(c: [f64; 3]) -> Vec<Sphere> {
         .collect()
 }
 
-fn unit(rng: &mut Rng) -> Vector3<f64> {
+/// A uniformly random unit vector.
+pub fn unit(rng: &mut Rng) -> Vector3<f64> {
     loop {
         let v = Vector3::new(rng.normal(), rng.normal(), rng.normal());
         let n = v.norm();
@@ -212,8 +214,14 @@ fn unit(rng: &mut Rng) -> Vector3<f64> {
 }
 
 /// A state at `r` with world velocity `w`, body rates `om` and a tilt of `tilt` rad about a random
-/// horizontal axis, a random yaw.
-fn state(rng: &mut Rng, r: Vector3<f64>, w: Vector3<f64>, om: Vector3<f64>, tilt: f64) -> State {
+/// horizontal axis, a random yaw (`q = q_yaw ⊗ q_tilt`).
+pub fn state(
+    rng: &mut Rng,
+    r: Vector3<f64>,
+    w: Vector3<f64>,
+    om: Vector3<f64>,
+    tilt: f64,
+) -> State {
     let mut x = model::state_at_rest([r[0], r[1], r[2]]);
     let axis = rng.range(0.0, std::f64::consts::TAU);
     let yaw = rng.range(-3.0, 3.0);
@@ -425,7 +433,7 @@ pub fn fly(
             contact: None,
             flagged: false,
             saved_at_start: true,
-            avoidable: None,
+            avoided_by: None,
             backup_steps: 0,
             verify_steps: 0,
         })
@@ -489,13 +497,7 @@ pub fn fly(
     };
     for (o, c) in out.iter_mut().zip(cases) {
         if o.contact.is_some() {
-            o.avoidable = Some(comparison_avoids(
-                &g.settings,
-                &spheres,
-                &c.1,
-                steps,
-                &shield,
-            ));
+            o.avoided_by = comparison_avoiding(&g.settings, &spheres, &c.1, steps, &shield);
         }
     }
     out
@@ -548,29 +550,28 @@ impl Other {
     }
 }
 
-/// Whether one of the comparison controllers (the backup manoeuvres, a full-thrust climb, a
-/// maximal brake and a sideways dodge), flown unshielded from `x0`, meets no unsafe state in
-/// `steps` steps.
-pub fn comparison_avoids(
+/// The first comparison controller (the backup manoeuvres, a full-thrust climb, a maximal brake
+/// and a sideways dodge) that, flown unshielded from `x0`, meets no unsafe state in `steps` steps.
+pub fn comparison_avoiding(
     s: &EnvSettings,
     spheres: &[Sphere],
     x0: &State,
     steps: usize,
     shield: &ShieldSettings,
-) -> bool {
+) -> Option<&'static str> {
     let world = World::of(s, spheres);
     let p = &s.params;
     let v = Verifier::new(shield);
-    let controllers: [Result<Manoeuvre, Other>; 7] = [
-        Ok(Manoeuvre::Brake),
-        Ok(Manoeuvre::Escape),
-        Ok(Manoeuvre::HardBrake),
-        Ok(Manoeuvre::Dodge),
-        Err(Other::Climb),
-        Err(Other::MaxBrake),
-        Err(Other::Dodge),
+    let controllers: [(&str, Result<Manoeuvre, Other>); 7] = [
+        ("backup brake", Ok(Manoeuvre::Brake)),
+        ("backup escape", Ok(Manoeuvre::Escape)),
+        ("backup hard brake", Ok(Manoeuvre::HardBrake)),
+        ("backup dodge", Ok(Manoeuvre::Dodge)),
+        ("full-thrust climb", Err(Other::Climb)),
+        ("maximal brake", Err(Other::MaxBrake)),
+        ("sideways dodge", Err(Other::Dodge)),
     ];
-    controllers.iter().any(|c| {
+    let avoids = |c: &Result<Manoeuvre, Other>| {
         let mut x = *x0;
         let mut plan = c.map(Plan::start);
         for _ in 0..steps {
@@ -589,7 +590,11 @@ pub fn comparison_avoids(
             }
         }
         true
-    })
+    };
+    controllers
+        .iter()
+        .find(|(_, c)| avoids(c))
+        .map(|(name, _)| *name)
 }
 
 /// Sums of outcomes, for the tables.
@@ -620,7 +625,7 @@ impl Totals {
         self.steps += o.steps;
         self.contacts += o.contact.is_some() as usize;
         self.flagged += (o.contact.is_some() && o.flagged) as usize;
-        self.avoidable += (o.avoidable == Some(true)) as usize;
+        self.avoidable += (o.contact.is_some() && o.avoided_by.is_some()) as usize;
         self.saved_at_start += o.saved_at_start as usize;
         self.backup_steps += o.backup_steps;
         self.verify_steps += o.verify_steps;

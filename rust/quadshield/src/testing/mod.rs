@@ -184,6 +184,8 @@ pub struct Tally {
     pub backup: u64,
     /// Steps the shield's solver failed.
     pub failed: u64,
+    /// Steps the shield reported `unavoidable`.
+    pub unavoidable: u64,
     /// Steps whose applied input left the motor limits (must stay 0).
     pub outside_limits: u64,
     /// Smallest signed distance to an obstacle surface (m).
@@ -199,8 +201,8 @@ impl Tally {
     pub fn line(&self, name: &str) {
         println!(
             "  {name:>11}: steps {:>8} collisions {:>4} ground {:>4} out {:>4} diverged {:>3} | \
-             intervened {:>5.1}% relaxed {:>5.2}% backup {:>3} failed {:>3} | min distance {:.3} \
-             max tilt {:.0}°",
+             intervened {:>5.1}% relaxed {:>5.2}% backup {:>5} failed {:>3} unavoidable {:>3} | \
+             min distance {:.3} max tilt {:.0}°",
             self.steps,
             self.collisions,
             self.ground,
@@ -210,6 +212,7 @@ impl Tally {
             100.0 * self.relaxed as f64 / self.steps.max(1) as f64,
             self.backup,
             self.failed,
+            self.unavoidable,
             self.min_distance,
             self.max_tilt
         );
@@ -260,6 +263,7 @@ pub fn run(
             t.relaxed += (rep.shield.status == ShieldStatus::Relaxed) as u64;
             t.backup += (rep.shield.status == ShieldStatus::Backup) as u64;
             t.failed += (rep.shield.status == ShieldStatus::SolverFailed) as u64;
+            t.unavoidable += (rep.shield.status == ShieldStatus::Unavoidable) as u64;
             t.min_distance = t.min_distance.min(rep.min_distance);
             if shield.is_some() {
                 let p = &v.params;
