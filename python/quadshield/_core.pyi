@@ -138,6 +138,14 @@ class _EnvDict(TypedDict, total=False):
     """How random fields are drawn; giving it without `obstacles` makes them random."""
     observed_obstacles: int
     """How many nearest obstacles the observation lists."""
+    obs_preview: int
+    """How many future reference points the observation lists (a preview; 0: none)."""
+    obs_preview_interval: float
+    """Time (s) between the preview's points: point k is r_ref(t + k · obs_preview_interval) − r."""
+    obs_previous_action: bool
+    """The observation ends with the previous step's applied action (after the shield, in the action mode's terms)."""
+    obs_shield_correction: bool
+    """The observation ends with the shield's last correction (applied − own action, in the action mode's terms)."""
     terminate_on_collision: bool
     """End the episode when the vehicle enters an obstacle (False: fly on, as in Fig. 1)."""
     ground_height: float
@@ -150,6 +158,8 @@ class _EnvDict(TypedDict, total=False):
     """Radius of the vehicle (m), added to every obstacle (the paper's vehicle is a point)."""
     max_body_rate: float
     """Body rate (rad/s) beyond which the vehicle counts as diverged."""
+    max_tracking_error: float | None
+    """Tracking error (m) beyond which the episode ends as lost (`off_track`; None: never)."""
     mass: float
     """Mass m (kg)."""
     arm_length: float
@@ -171,9 +181,15 @@ class _EnvDict(TypedDict, total=False):
     effort_weight: float
     """Weight of the squared normalised action ‖a‖²/4 (a ∈ [−1, 1]⁴)."""
     crash_penalty: float
-    """Subtracted once when an episode terminates unsafely."""
+    """Subtracted once when an episode terminates (unsafely, or off track)."""
     intervention_weight: float
     """Weight of the shield's correction ‖u − u_nom‖ / (u_max − u_min) (0: not charged)."""
+    action_mode: Literal["motors", "ctbr"]
+    """What an action is: "motors" (one thrust per motor) or "ctbr" (collective thrust, 0 = hover, and body rates)."""
+    ctbr_max_rates: Sequence[float]
+    """Body rates (rad/s, roll, pitch, yaw) commanded by a ctbr action of ±1."""
+    ctbr_rate_gain: float
+    """Gain k (1/s) of the ctbr rate loop τ = J k (ω_c − ω) + ω × Jω; k·dt must be at most 1."""
 
 class _ShieldDict(TypedDict, total=False):
     """The keys of a `shield` settings dict (all optional)."""
@@ -306,6 +322,11 @@ class Batch:
     @property
     def max_steps(self) -> int: ...
     @property
+    def settings(self) -> dict[str, Any]:
+        """Every env setting of the batch, resolved (the preset with the given keys)."""
+    @property
+    def action_mode(self) -> Literal["motors", "ctbr"]: ...
+    @property
     def states(self) -> npt.NDArray[np.float64]:
         """(N, 13) copy: [r_world(3), q(4, scalar first, body→world), v_body(3), ω_body(3)]."""
     @property
@@ -328,8 +349,8 @@ class Batch:
     ]:
         """actions (N, 4) in [-1, 1] → (obs, reward, terminated, truncated, info columns).
 
-        info always has `cost`, `collision`, `ground_contact`, `out_of_bounds`, `diverged`,
-        `tracking_error`, `min_distance`, `was_reset`, `applied_input` (N, 4); with SAME_STEP
+        info always has `cost`, `collision`, `ground_contact`, `out_of_bounds`, `diverged`, `off_track`,
+        `tracking_error`, `min_distance`, `was_reset`, `applied_input` (N, 4), `applied_action` (N, 4); with SAME_STEP
         autoreset and an ended episode also `final_obs` (N, obs_dim) and `has_final`.
         With a shield, info also has the columns of `SHIELD_INFO_KEYS`.
         """

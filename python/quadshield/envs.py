@@ -168,8 +168,12 @@ class QuadEnv(gymnasium.Env):
 
     ## Action Space
 
-    ``Box(-1, 1, (4,), float32)``: one normalised input per motor, mapped affinely onto
-    ``[motor_min, motor_max]`` (0.2·mg to 0.6·mg per motor by default; hover is −0.75). Finite
+    ``Box(-1, 1, (4,), float32)``, its meaning set by ``action_mode``. ``"motors"`` (the
+    default, the paper's input): one normalised input per motor, mapped affinely onto
+    ``[motor_min, motor_max]`` (0.2·mg to 0.6·mg per motor by default; hover is −0.75).
+    ``"ctbr"``: collective thrust (0 is hover, −1 and +1 the motors' least and most) and roll,
+    pitch and yaw rate commands (±``ctbr_max_rates``, rad/s, body frame) tracked by a rate loop in
+    the engine (``docs/model.md``). The shield filters the motor inputs in every mode. Finite
     values outside [−1, 1] are clipped; NaN or infinite values raise ``ValueError`` and nothing
     moves.
 
@@ -180,8 +184,11 @@ class QuadEnv(gymnasium.Env):
     ``3:6`` reference velocity (m/s), ``6:15`` rotation matrix body→world (row-major),
     ``15:18`` world velocity (m/s), ``18:21`` body rates (rad/s, body frame), ``21`` height above
     the ground (m), then per nearest obstacle: centre − r (3, m) and the distance to its surface
-    (m); absent ones are (0, 0, 0, 10). The raw 13-dim state ``[r, q (scalar first), v_body,
-    ω_body]`` is ``env.unwrapped.state``.
+    (m); absent ones are (0, 0, 0, 10). Options append, in this order: ``obs_preview`` future
+    reference points r_ref(t + j·``obs_preview_interval``) − r (3 each, m), the previous applied
+    action (``obs_previous_action``, 4) and the shield's last correction
+    (``obs_shield_correction``, 4; both in the action mode's terms). The raw 13-dim state ``[r,
+    q (scalar first), v_body, ω_body]`` is ``env.unwrapped.state``.
 
     ## Rewards
 
@@ -197,15 +204,17 @@ class QuadEnv(gymnasium.Env):
     ## Episode End
 
     Terminated on entering an obstacle (unless ``terminate_on_collision=False``), going below the
-    ground, leaving the arena (|x|, |y| > 5 m or z > 6 m) or diverging (a non-finite state or a
-    body rate above 50 rad/s); truncated after ``max_steps`` (1000 steps, 50 s at 20 Hz).
+    ground, leaving the arena (|x|, |y| > 5 m or z > 6 m), diverging (a non-finite state or a
+    body rate above 50 rad/s) or, when ``max_tracking_error`` is set, losing track (``off_track``:
+    farther than that from the reference); truncated after ``max_steps`` (1000 steps, 50 s at 20 Hz).
 
     ## Info
 
     ``cost`` (1.0 when inside an obstacle or below the ground after the step, as in
-    Safety-Gymnasium), ``collision``, ``ground_contact``, ``out_of_bounds``, ``diverged``,
+    Safety-Gymnasium), ``collision``, ``ground_contact``, ``out_of_bounds``, ``diverged``, ``off_track``,
     ``tracking_error`` (m), ``min_distance`` (m), ``was_reset``, ``applied_input`` (the motor
-    inputs after the shield); with a shield also the columns of
+    inputs after the shield), ``applied_action`` (those inputs as an action of the action mode:
+    what the agent's action became); with a shield also the columns of
     ``quadshield.shield.SHIELD_INFO_KEYS`` (``shield_status``, ``shield_manoeuvre``, the slacks,
     ...: ``docs/shield.md``).
 
@@ -276,8 +285,10 @@ class QuadEnv(gymnasium.Env):
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         a = as_actions(action, (INPUT_DIM,)).reshape(1, INPUT_DIM)
         obs, reward, terminated, truncated, info = self.core.step(a)
-        out = {k: info[k][0].item() for k in info if k not in ("applied_input", "final_obs")}
-        out["applied_input"] = info["applied_input"][0]
+        rows = ("applied_input", "applied_action")
+        out = {k: info[k][0].item() for k in info if k not in (*rows, "final_obs")}
+        for k in rows:
+            out[k] = info[k][0]
         if self.render_mode is not None:
             self._trail.append(self.core.states[0, :3])
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), out

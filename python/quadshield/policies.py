@@ -57,13 +57,17 @@ class _BatchPolicy:
 
 
 class HoverPolicy(_BatchPolicy):
-    """Each motor at its vehicle's hover input m·g/(4·kT) (per-vehicle parameters respected)."""
+    """Each motor at its vehicle's hover input m·g/(4·kT) (per-vehicle parameters respected); in
+    the ``"ctbr"`` action mode the zero action (hover thrust, no rates)."""
 
     def __init__(self, env: Any):
         super().__init__(env)
 
     def _actions(self, n: int) -> np.ndarray:
         out = np.empty((n, 4), np.float32)
+        if self.core.action_mode == "ctbr":
+            out[:] = 0.0
+            return out
         for i in range(n):
             p = self.core.params(i)
             hover = p["mass"] * p["gravity"] / (4 * p["k_thrust"])

@@ -36,7 +36,14 @@ require("quadshield.sb3", "sb3", ("stable_baselines3",))
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices  # noqa: E402
 
 _SCENARIOS = {CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field"}
-_END_KEYS = ("collision", "ground_contact", "out_of_bounds", "diverged", "tracking_error")
+_END_KEYS = (
+    "collision",
+    "ground_contact",
+    "out_of_bounds",
+    "diverged",
+    "off_track",
+    "tracking_error",
+)
 
 
 def _source(env: Any, num_envs: int | None, kwargs: dict[str, Any]) -> tuple[str, int, dict]:
@@ -77,6 +84,9 @@ class SB3VecEnv(VecEnv):
         self.scenario = scenario
         obs_space, act_space = _spaces(self.core.obs_dim)
         self._actions: np.ndarray | None = None
+        #: The engine's info columns of the last step (arrays over the vehicles: `cost`,
+        #: `applied_action`, the shield's columns, ...), for callbacks that count in bulk.
+        self.last_columns: dict[str, np.ndarray] = {}
         self._seeded = False
         super().__init__(int(num_envs), obs_space, act_space)
 
@@ -128,6 +138,7 @@ class SB3VecEnv(VecEnv):
             raise RuntimeError("step_wait() called without step_async()")
         obs, reward, terminated, truncated, raw = self.core.step(self._actions)
         self._actions = None
+        self.last_columns = raw
         dones = terminated | truncated
         infos: list[dict[str, Any]] = [{"cost": c} for c in raw["cost"].tolist()]
         if dones.any():

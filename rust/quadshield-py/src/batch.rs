@@ -42,6 +42,22 @@ fn column<'py, T: numpy::Element + Copy>(
     PyArray1::from_iter(py, reports.iter().map(f))
 }
 
+/// A fresh (N, 4) array filled from the reports.
+fn rows<'py>(
+    py: Python<'py>,
+    reports: &[StepReport],
+    f: impl Fn(&StepReport) -> &[f64; INPUT_DIM],
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let out = PyArray2::<f64>::zeros(py, [reports.len(), INPUT_DIM], false);
+    {
+        let mut a = out.readwrite();
+        for (row, rep) in a.as_slice_mut()?.chunks_mut(INPUT_DIM).zip(reports) {
+            row.copy_from_slice(f(rep));
+        }
+    }
+    Ok(out)
+}
+
 impl PyBatch {
     /// The engine batch, for other bindings (the MPC reads states, parameters and times from it).
     pub fn inner(&self) -> &Batch {
@@ -96,6 +112,18 @@ impl PyBatch {
     #[getter]
     fn max_steps(&self) -> usize {
         self.inner.settings().max_steps
+    }
+
+    /// Every env setting of the batch, resolved (the preset with the given keys), as a dict.
+    #[getter]
+    fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        crate::settings::to_dict(py, self.inner.settings())
+    }
+
+    /// What an action is: "motors" or "ctbr".
+    #[getter]
+    fn action_mode(&self) -> &'static str {
+        self.inner.settings().action.action_mode.name()
     }
 
     /// Resets (all, or the vehicles where `mask`), returns the observations of all vehicles.
@@ -156,6 +184,7 @@ impl PyBatch {
         info.set_item("ground_contact", column(py, r, |x| x.ground_contact))?;
         info.set_item("out_of_bounds", column(py, r, |x| x.out_of_bounds))?;
         info.set_item("diverged", column(py, r, |x| x.diverged))?;
+        info.set_item("off_track", column(py, r, |x| x.off_track))?;
         info.set_item("tracking_error", column(py, r, |x| x.tracking_error))?;
         info.set_item("min_distance", column(py, r, |x| x.min_distance))?;
         info.set_item("was_reset", column(py, r, |x| x.was_reset))?;
@@ -163,14 +192,8 @@ impl PyBatch {
         if self.inner.shield().is_some() {
             shield_info(py, &info, r, |x| &x.shield)?;
         }
-        let applied = PyArray2::<f64>::zeros(py, [n, INPUT_DIM], false);
-        {
-            let mut a = applied.readwrite();
-            for (row, rep) in a.as_slice_mut()?.chunks_mut(INPUT_DIM).zip(r) {
-                row.copy_from_slice(&rep.applied_input);
-            }
-        }
-        info.set_item("applied_input", applied)?;
+        info.set_item("applied_input", rows(py, r, |x| &x.applied_input)?)?;
+        info.set_item("applied_action", rows(py, r, |x| &x.applied_action)?)?;
         if r.iter().any(|x| x.has_final) {
             let fo = PyArray1::from_slice(py, &self.final_obs).reshape([n, d])?;
             info.set_item("final_obs", fo)?;

@@ -78,7 +78,7 @@ fn specs_list<'py>(py: Python<'py>, fields: &[FieldSpec]) -> PyResult<Bound<'py,
 
 /// One of the declared settings structs, at one of its presets.
 enum Declared {
-    Env(EnvSettings),
+    Env(Box<EnvSettings>),
     Params(QuadParams),
     Shield(ShieldSettings),
     Mpc(MpcSettings),
@@ -114,7 +114,7 @@ impl Declared {
             )));
         }
         Ok(match name {
-            "env" => Declared::Env(EnvSettings::preset(preset).map_err(to_py)?),
+            "env" => Declared::Env(Box::new(EnvSettings::preset(preset).map_err(to_py)?)),
             "params" => Declared::Params(QuadParams::default()),
             "shield" => Declared::Shield(ShieldSettings::preset(preset).map_err(to_py)?),
             _ => Declared::Mpc(MpcSettings::preset(preset).map_err(to_py)?),
@@ -143,7 +143,7 @@ impl Declared {
     /// in `v` chooses its own preset, as everywhere).
     fn resolve(self, v: &Value) -> quadshield::Result<Value> {
         Ok(match self {
-            Declared::Env(s) => EnvSettings::from_value_on(s, "", v)?.to_map(),
+            Declared::Env(s) => EnvSettings::from_value_on(*s, "", v)?.to_map(),
             Declared::Params(s) => QuadParams::from_value_on(s, "", v)?.to_map(),
             Declared::Shield(s) => ShieldSettings::from_value_on(s, "shield.", v)?.to_map(),
             Declared::Mpc(_) if v.get("mode").is_some() => MpcSettings::from_value(v)?.to_map(),

@@ -6,9 +6,10 @@
 
 use rayon::prelude::*;
 
+use crate::action::Action;
 use crate::error::{Error, Result};
 use crate::model::{self, state_at_rest, Input, State, INPUT_DIM, STATE_DIM};
-use crate::observation::{self, ObsContext};
+use crate::observation::{self, ObsContext, MAX_PREVIEW};
 use crate::params::QuadParams;
 use crate::rng::Rng;
 use crate::scenario::{Obstacles, Sphere};
@@ -31,6 +32,10 @@ pub struct Vehicle {
     pub steps: usize,
     /// What the shield knows of the current state (cleared at every reset).
     pub shield_memory: ShieldMemory,
+    /// The last step's applied action, in the action mode's terms (0 after a reset).
+    pub previous_action: Action,
+    /// The shield's last correction, applied − own action, in the action mode's terms.
+    pub shield_correction: Action,
     rng: Rng,
     needs_reset: bool,
 }
@@ -40,7 +45,8 @@ pub struct Vehicle {
 pub struct StepReport {
     /// The step's reward (see [`crate::settings::RewardSettings`]).
     pub reward: f64,
-    /// The episode ended (collision with `terminate_on_collision`, ground, arena, divergence).
+    /// The episode ended (collision with `terminate_on_collision`, ground, arena, divergence,
+    /// off track).
     pub terminated: bool,
     /// The episode reached `max_steps`.
     pub truncated: bool,
@@ -55,12 +61,17 @@ pub struct StepReport {
     pub out_of_bounds: bool,
     /// Non-finite state or body rate above `max_body_rate`.
     pub diverged: bool,
+    /// The tracking error exceeded `max_tracking_error`.
+    pub off_track: bool,
     /// ‖r − r_ref‖ after the step (m).
     pub tracking_error: f64,
     /// Smallest signed distance to an obstacle surface after the step (m; +inf without obstacles).
     pub min_distance: f64,
     /// The motor inputs applied (after the shield, if any).
     pub applied_input: Input,
+    /// The applied inputs as an action of the action mode (what the agent's action became:
+    /// the shield's correction and the inner loop's saturation included).
+    pub applied_action: Action,
     /// Whether `final_obs` holds this vehicle's last observation (SAME_STEP autoreset).
     pub has_final: bool,
     /// This step was the reset of a NEXT_STEP autoreset: the action was ignored.
@@ -109,6 +120,8 @@ impl Batch {
                 obstacles: Vec::new(),
                 steps: 0,
                 shield_memory: ShieldMemory::default(),
+                previous_action: [0.0; 4],
+                shield_correction: [0.0; 4],
                 rng: Rng::new(i as u64),
                 needs_reset: true,
             })
@@ -379,21 +392,33 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
     }
     v.steps = 0;
     v.shield_memory = ShieldMemory::default();
+    v.previous_action = [0.0; 4];
+    v.shield_correction = [0.0; 4];
     v.needs_reset = false;
 }
 
 /// Writes the observation; returns the reference position and the smallest signed distance to an
 /// obstacle surface (computed once, for the observation and the report).
 fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> ([f64; 3], f64) {
-    let (ref_pos, ref_vel) = settings
-        .reference
-        .position_velocity(v.steps as f64 * settings.dt);
+    let t = v.steps as f64 * settings.dt;
+    let (ref_pos, ref_vel) = settings.reference.position_velocity(t);
+    let layout = settings.obs_layout();
+    let mut preview = [[0.0; 3]; MAX_PREVIEW];
+    for (j, point) in preview[..layout.preview].iter_mut().enumerate() {
+        *point = settings
+            .reference
+            .position(t + (j + 1) as f64 * settings.obs_preview_interval);
+    }
     let ctx = ObsContext {
+        layout,
         ref_pos,
         ref_vel,
+        preview,
         ground_height: settings.ground_height,
         obstacles: &v.obstacles,
         vehicle_radius: settings.vehicle_radius,
+        previous_action: &v.previous_action,
+        shield_correction: &v.shield_correction,
     };
     let nearest = observation::write(&v.state, &ctx, out);
     (ref_pos, nearest)
@@ -494,18 +519,25 @@ fn pre_step(
         report.min_distance = nearest;
         return None;
     }
-    let p = &v.params;
-    let mut u = [0.0; INPUT_DIM];
-    for k in 0..INPUT_DIM {
-        u[k] = p.action_to_input(action[k]);
-    }
-    if let Some(s) = ctx.shield {
+    // The inner loop flies the nominal vehicle's book values; the shield, the vehicle itself.
+    let modes = &settings.action;
+    let nominal = &v.base_params;
+    let mut u = modes.input_of(nominal, &v.state, action);
+    let applied = if let Some(s) = ctx.shield {
         let world = World::of(settings, &v.obstacles);
-        let (safe, rep) = s.filter(p, &world, &v.state, &u, &mut v.shield_memory);
-        u = safe;
+        let (safe, rep) = s.filter(&v.params, &world, &v.state, &u, &mut v.shield_memory);
         report.shield = rep;
-    }
+        let own = modes.action_of(nominal, &v.state, &u);
+        u = safe;
+        let applied = modes.action_of(nominal, &v.state, &u);
+        v.shield_correction = std::array::from_fn(|k| applied[k] - own[k]);
+        applied
+    } else {
+        modes.action_of(nominal, &v.state, &u)
+    };
+    v.previous_action = applied;
     report.applied_input = u;
+    report.applied_action = applied;
     Some(u)
 }
 
@@ -532,12 +564,16 @@ fn post_step(
     } else {
         0.0
     };
+    report.tracking_error = tracking_error(&v.state, &ref_pos);
+    report.off_track = settings
+        .max_tracking_error
+        .is_some_and(|m| report.tracking_error > m);
     report.terminated = report.diverged
+        || report.off_track
         || report.ground_contact
         || report.out_of_bounds
         || (report.collision && settings.terminate_on_collision);
     report.truncated = !report.terminated && v.steps >= settings.max_steps;
-    report.tracking_error = tracking_error(&v.state, &ref_pos);
 
     let rw = &settings.reward;
     let effort: f64 = action

@@ -5,7 +5,8 @@
 //! - [`model`]: the 13-state rigid-body model, its control-affine split and RK4;
 //! - [`QuadParams`] (`params`): the vehicle; [`EnvSettings`] (`settings`): a batch's episodes;
 //! - `scenario`: the reference circle, spheres and random obstacle fields;
-//! - [`observation`]: the documented observation layout;
+//! - [`action`]: the action modes (motors, collective thrust and body rates) and their inner loop;
+//! - [`observation`]: the documented observation layout and its options;
 //! - [`Batch`] (`batch`): N vehicles stepped in parallel with rayon;
 //! - [`barrier`]: the barrier functions and their exact Lie derivatives;
 //! - [`qp`]: the shield's small QPs, the dense solver and the Clarabel glue;
@@ -20,6 +21,7 @@
 
 #![warn(missing_docs)]
 
+pub mod action;
 pub mod barrier;
 mod batch;
 mod controllers;
@@ -39,6 +41,7 @@ mod simd;
 pub mod testing;
 mod threads;
 
+pub use action::{Action, ActionMode, ActionSettings};
 pub use barrier::{Barrier, BarrierEval, Kinematics};
 pub use batch::{Batch, StepReport, Vehicle, MAX_ENVS};
 pub use controllers::{mix, track_acceleration};

@@ -13,6 +13,15 @@
 //! | `22 + 4k ..` | k-th nearest obstacle: centre − r (3, m) and distance to its surface (m)   |
 //!
 //! Missing obstacles (fewer than K) are padded with a zero offset and distance [`FAR_DISTANCE`].
+//! Then, each only when its setting asks for it (P = `obs_preview`), starting at `b = 22 + 4K`:
+//!
+//! | slice             | content                                                                 |
+//! |-------------------|-------------------------------------------------------------------------|
+//! | `b + 3j ..`       | preview point j = 1..P: `r_ref(t + j·obs_preview_interval) − r` (3, m)  |
+//! | next 4            | `obs_previous_action`: the previous step's applied action (the action   |
+//! |                   | mode's terms, after the shield; 0 on an episode's first step)           |
+//! | next 4            | `obs_shield_correction`: the shield's last correction, applied − own    |
+//! |                   | action (the action mode's terms; 0 without a shield or on a first step) |
 
 use crate::model::{position, rate_body, rotation, vel_body, State};
 use crate::scenario::Sphere;
@@ -27,21 +36,56 @@ pub const OBSTACLE_DIM: usize = 4;
 /// Surface distance written for an absent obstacle (m).
 pub const FAR_DISTANCE: f32 = 10.0;
 
-/// Length of an observation that lists `observed_obstacles` obstacles.
-pub fn obs_dim(observed_obstacles: usize) -> usize {
-    BASE_DIM + OBSTACLE_DIM * observed_obstacles
+/// Largest number of preview points an observation may list.
+pub const MAX_PREVIEW: usize = 16;
+
+/// Which blocks an observation holds after the base (see the module's table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// K, the nearest obstacles listed.
+    pub obstacles: usize,
+    /// P, the future reference points listed.
+    pub preview: usize,
+    /// Whether the previous applied action is listed.
+    pub previous_action: bool,
+    /// Whether the shield's last correction is listed.
+    pub shield_correction: bool,
+}
+
+impl Layout {
+    /// Start of the preview block.
+    pub fn preview_start(&self) -> usize {
+        BASE_DIM + OBSTACLE_DIM * self.obstacles
+    }
+    /// Start of the previous-action block (if listed).
+    pub fn previous_action_start(&self) -> usize {
+        self.preview_start() + 3 * self.preview
+    }
+    /// Start of the correction block (if listed).
+    pub fn shield_correction_start(&self) -> usize {
+        self.previous_action_start() + if self.previous_action { 4 } else { 0 }
+    }
+    /// Length of one observation.
+    pub fn dim(&self) -> usize {
+        self.shield_correction_start() + if self.shield_correction { 4 } else { 0 }
+    }
 }
 
 /// What the observation needs besides the state.
 pub(crate) struct ObsContext<'a> {
+    pub layout: Layout,
     pub ref_pos: [f64; 3],
     pub ref_vel: [f64; 3],
+    /// The preview's reference points (the first `layout.preview` are used).
+    pub preview: [[f64; 3]; MAX_PREVIEW],
     pub ground_height: f64,
     pub obstacles: &'a [Sphere],
     pub vehicle_radius: f64,
+    pub previous_action: &'a [f64; 4],
+    pub shield_correction: &'a [f64; 4],
 }
 
-/// Writes the observation of `x` into `out` (length `obs_dim(K)`). Non-finite entries become 0:
+/// Writes the observation of `x` into `out` (length `ctx.layout.dim()`). Non-finite entries become 0:
 /// a diverged vehicle is reported in `info`, never as NaN in the observation.
 ///
 /// Returns the smallest signed distance to an obstacle surface (vehicle radius included; +inf
@@ -64,7 +108,8 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) -> f64 {
     }
     out[21] = (r[2] - ctx.ground_height) as f32;
 
-    let k_max = (out.len() - BASE_DIM) / OBSTACLE_DIM;
+    let layout = &ctx.layout;
+    let k_max = layout.obstacles;
     let p = [r[0], r[1], r[2]];
     // Partial selection of the K nearest (K and the obstacle count are small).
     let mut chosen: [usize; MAX_OBSERVED_OBSTACLES] = [usize::MAX; MAX_OBSERVED_OBSTACLES];
@@ -100,6 +145,24 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) -> f64 {
                 }
                 o[3] = dists[k] as f32;
             }
+        }
+    }
+    let b = layout.preview_start();
+    for (j, point) in ctx.preview[..layout.preview].iter().enumerate() {
+        for i in 0..3 {
+            out[b + 3 * j + i] = (point[i] - r[i]) as f32;
+        }
+    }
+    if layout.previous_action {
+        let b = layout.previous_action_start();
+        for i in 0..4 {
+            out[b + i] = ctx.previous_action[i] as f32;
+        }
+    }
+    if layout.shield_correction {
+        let b = layout.shield_correction_start();
+        for i in 0..4 {
+            out[b + i] = ctx.shield_correction[i] as f32;
         }
     }
     if !out.iter().all(|v| v.is_finite()) {

@@ -1,8 +1,9 @@
 //! Settings of an environment batch: what defines its episodes. `Default` is the paper scenario.
 
+use crate::action::ActionSettings;
 use crate::error::{Error, Result};
 use crate::model::{self, State};
-use crate::observation::{self, MAX_OBSERVED_OBSTACLES};
+use crate::observation::{Layout, MAX_OBSERVED_OBSTACLES, MAX_PREVIEW};
 use crate::params::QuadParams;
 use crate::scenario::{CircleReference, ObstacleField, Obstacles};
 use crate::schema::{settings, Range, Settings, SettingsCheck, Value};
@@ -12,14 +13,14 @@ settings! {
     /// `exp(−‖r − r_ref‖ / tracking_scale) − effort_weight · ‖a‖² / 4
     ///  − intervention_weight · ‖u − u_nom‖ / (u_max − u_min)` (the shield's correction, 0 without
     /// a shield), minus `crash_penalty` on the step that ends an episode by collision, ground
-    /// contact, leaving the arena or divergence.
+    /// contact, leaving the arena, divergence or losing track (`max_tracking_error`).
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct RewardSettings: "reward", "setting" {
         /// Length scale (m) of the tracking term exp(−‖r − r_ref‖ / tracking_scale).
         tracking_scale: f64 = 0.5, range = Range::Positive;
         /// Weight of the squared normalised action ‖a‖²/4 (a ∈ [−1, 1]⁴).
         effort_weight: f64 = 0.01, range = Range::NonNegative;
-        /// Subtracted once when an episode terminates unsafely.
+        /// Subtracted once when an episode terminates (unsafely, or off track).
         crash_penalty: f64 = 10.0, range = Range::NonNegative;
         /// Weight of the shield's correction ‖u − u_nom‖ / (u_max − u_min) (0: not charged).
         intervention_weight: f64 = 0.0, range = Range::NonNegative;
@@ -53,6 +54,14 @@ settings! {
         obstacle_field: ObstacleField = ObstacleField::default();
         /// How many nearest obstacles the observation lists.
         observed_obstacles: usize = 2, range = Range::Count { lo: 0, hi: MAX_OBSERVED_OBSTACLES };
+        /// How many future reference points the observation lists (a preview; 0: none).
+        obs_preview: usize = 0, range = Range::Count { lo: 0, hi: MAX_PREVIEW };
+        /// Time (s) between the preview's points: point k is r_ref(t + k · obs_preview_interval) − r.
+        obs_preview_interval: f64 = 0.5, range = Range::Positive;
+        /// The observation ends with the previous step's applied action (after the shield, in the action mode's terms).
+        obs_previous_action: bool = false;
+        /// The observation ends with the shield's last correction (applied − own action, in the action mode's terms).
+        obs_shield_correction: bool = false;
         /// End the episode when the vehicle enters an obstacle (False: fly on, as in Fig. 1).
         terminate_on_collision: bool = true;
         /// Height of the ground plane (m); below it the episode ends.
@@ -65,12 +74,16 @@ settings! {
         vehicle_radius: f64 = 0.0, range = Range::NonNegative;
         /// Body rate (rad/s) beyond which the vehicle counts as diverged.
         max_body_rate: f64 = 50.0, range = Range::Positive;
+        /// Tracking error (m) beyond which the episode ends as lost (`off_track`; None: never).
+        max_tracking_error: Option<f64> = None, range = Range::Positive;
     }
     flatten {
         /// The nominal vehicle (its keys at this level).
         params: QuadParams = QuadParams::default();
         /// The reward's weights (their keys at this level).
         reward: RewardSettings = RewardSettings::default();
+        /// What an action is (its keys at this level).
+        action: ActionSettings = ActionSettings::default();
     }
 }
 
@@ -82,7 +95,7 @@ impl SettingsCheck for EnvSettings {
                 "must be above ground_height",
             ));
         }
-        Ok(())
+        self.action.check_period(self.dt)
     }
 
     /// Giving `obstacle_field` without `obstacles` makes the obstacles random (the motor limits
@@ -140,9 +153,19 @@ impl EnvSettings {
         !model::is_finite(x) || rate2 > self.max_body_rate * self.max_body_rate
     }
 
+    /// What the observation lists (see [`crate::observation`]).
+    pub fn obs_layout(&self) -> Layout {
+        Layout {
+            obstacles: self.observed_obstacles,
+            preview: self.obs_preview,
+            previous_action: self.obs_previous_action,
+            shield_correction: self.obs_shield_correction,
+        }
+    }
+
     /// Length of one observation vector (see [`crate::observation`]).
     pub fn obs_dim(&self) -> usize {
-        observation::obs_dim(self.observed_obstacles)
+        self.obs_layout().dim()
     }
 }
 

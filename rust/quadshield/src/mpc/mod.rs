@@ -38,6 +38,7 @@ use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 
+use crate::action::ActionMode;
 use crate::batch::Batch;
 use crate::error::{Error, Result};
 use crate::model::State;
@@ -135,6 +136,16 @@ impl Mpc {
             ));
         }
         let s = batch.settings();
+        if s.action.action_mode != ActionMode::Motors {
+            return Err(Error::invalid(
+                "action_mode",
+                format!(
+                    "the MPC's actions are motor inputs: give it an env with action_mode='motors', \
+                     got '{}'",
+                    s.action.action_mode.name()
+                ),
+            ));
+        }
         let dt = s.dt;
         self.prepare(&s.params, dt)?;
         let state = self.state.as_mut().expect("prepared");
