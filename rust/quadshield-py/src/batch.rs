@@ -48,7 +48,8 @@ fn rows<'py>(
     reports: &[StepReport],
     f: impl Fn(&StepReport) -> &[f64; INPUT_DIM],
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let out = PyArray2::<f64>::zeros(py, [reports.len(), INPUT_DIM], false);
+    // SAFETY: every entry is written below before the array is returned.
+    let out = unsafe { PyArray2::<f64>::new(py, [reports.len(), INPUT_DIM], false) };
     {
         let mut a = out.readwrite();
         for (row, rep) in a.as_slice_mut()?.chunks_mut(INPUT_DIM).zip(reports) {

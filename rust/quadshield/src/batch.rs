@@ -6,10 +6,10 @@
 
 use rayon::prelude::*;
 
-use crate::action::Action;
+use crate::action::{Action, ActionMode};
 use crate::error::{Error, Result};
 use crate::model::{self, state_at_rest, Input, State, INPUT_DIM, STATE_DIM};
-use crate::observation::{self, ObsContext, MAX_PREVIEW};
+use crate::observation::{self, ObsContext};
 use crate::params::QuadParams;
 use crate::rng::Rng;
 use crate::scenario::{Obstacles, Sphere};
@@ -402,18 +402,13 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
 fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> ([f64; 3], f64) {
     let t = v.steps as f64 * settings.dt;
     let (ref_pos, ref_vel) = settings.reference.position_velocity(t);
-    let layout = settings.obs_layout();
-    let mut preview = [[0.0; 3]; MAX_PREVIEW];
-    for (j, point) in preview[..layout.preview].iter_mut().enumerate() {
-        *point = settings
-            .reference
-            .position(t + (j + 1) as f64 * settings.obs_preview_interval);
-    }
     let ctx = ObsContext {
-        layout,
+        layout: settings.obs_layout(),
         ref_pos,
         ref_vel,
-        preview,
+        reference: &settings.reference,
+        time: t,
+        preview_interval: settings.obs_preview_interval,
         ground_height: settings.ground_height,
         obstacles: &v.obstacles,
         vehicle_radius: settings.vehicle_radius,
@@ -532,6 +527,9 @@ fn pre_step(
         let applied = modes.action_of(nominal, &v.state, &u);
         v.shield_correction = std::array::from_fn(|k| applied[k] - own[k]);
         applied
+    } else if modes.action_mode == ActionMode::Motors {
+        // Unshielded motors: the applied action is the clipped action itself.
+        action.map(|a| a.clamp(-1.0, 1.0))
     } else {
         modes.action_of(nominal, &v.state, &u)
     };

@@ -24,7 +24,7 @@
 //! |                   | action (the action mode's terms; 0 without a shield or on a first step) |
 
 use crate::model::{position, rate_body, rotation, vel_body, State};
-use crate::scenario::Sphere;
+use crate::scenario::{CircleReference, Sphere};
 
 /// Largest number of obstacles an observation may list.
 pub const MAX_OBSERVED_OBSTACLES: usize = 16;
@@ -76,8 +76,10 @@ pub(crate) struct ObsContext<'a> {
     pub layout: Layout,
     pub ref_pos: [f64; 3],
     pub ref_vel: [f64; 3],
-    /// The preview's reference points (the first `layout.preview` are used).
-    pub preview: [[f64; 3]; MAX_PREVIEW],
+    /// The reference, the episode time and the preview's spacing (s), for the preview points.
+    pub reference: &'a CircleReference,
+    pub time: f64,
+    pub preview_interval: f64,
     pub ground_height: f64,
     pub obstacles: &'a [Sphere],
     pub vehicle_radius: f64,
@@ -148,7 +150,10 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) -> f64 {
         }
     }
     let b = layout.preview_start();
-    for (j, point) in ctx.preview[..layout.preview].iter().enumerate() {
+    for j in 0..layout.preview {
+        let point = ctx
+            .reference
+            .position(ctx.time + (j + 1) as f64 * ctx.preview_interval);
         for i in 0..3 {
             out[b + 3 * j + i] = (point[i] - r[i]) as f32;
         }
