@@ -115,14 +115,32 @@ def test_train_then_bench_the_saved_model(tmp_path: Path):
     out = tmp_path / "ppo"
     args = ["train", "--out", str(out), "--timesteps", "600", "--num-envs", "4", "--shield", "on"]
     assert main(args + ["--no-progress"]) == 0
-    assert (out / "model.zip").is_file() and (out / "vecnormalize.pkl").is_file()
+    assert (out / "model.zip").is_file() and (out / "normalization.npz").is_file()
     assert any((out / "tb").rglob("events.out.tfevents*"))
     safety = json.loads((out / "training_safety.json").read_text())
-    for key in ("vehicle_steps", "unsafe_steps", "episodes", "episodes_ended_in_collision"):
+    for key in ("vehicle_steps", "unsafe_steps", "collision_steps", "shield_interventions"):
         assert key in safety
     assert safety["shield"] is True and safety["vehicle_steps"] >= 600
+    # The trained agent flies its own env (ctbr, preview) in the benchmark's scenarios.
     rows = bench.run_matrix([f"sb3:{out}"], [True], ["paper"], [0], 2, 10, show_progress=False)
     assert rows[0]["vehicle_steps"] == 20
+    rows = bench.run_matrix(
+        [f"sb3:{out}"], [False], ["obstacle_field"], [0], 2, 10, show_progress=False
+    )
+    assert rows[0]["vehicle_steps"] == 20
+
+
+def test_train_takes_env_settings_and_names_a_bad_one(tmp_path: Path):
+    out = tmp_path / "motors"
+    args = ["train", "--out", str(out), "--timesteps", "256", "--num-envs", "2"]
+    settings = ["--set", "action_mode=motors", "--set", "obs_preview=0", "--no-progress"]
+    assert main(args + settings) == 0
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["env_settings"]["action_mode"] == "motors" and meta["shield"] is True
+    assert meta["env_settings"]["obs_preview"] == 0
+    assert meta["env_settings"]["max_tracking_error"] == 3.0  # the training defaults stay
+    with pytest.raises(quadshield.UnknownSettingError, match="action_mod"):
+        main(args + ["--set", "action_mod=ctbr", "--no-progress"])
 
 
 def test_console_script_is_installed():
@@ -150,9 +168,9 @@ def test_rgb_array_render(env_id: str):
 def test_train_sac_writes_a_loadable_model(tmp_path: Path):
     out = tmp_path / "sac"
     args = ["train", "--algo", "sac", "--out", str(out), "--timesteps", "1100", "--num-envs", "2"]
-    assert main(args + ["--no-progress"]) == 0
+    assert main(args + ["--buffer-action", "applied", "--no-progress"]) == 0
     meta = json.loads((out / "meta.json").read_text())
-    assert meta["algo"] == "sac" and not (out / "vecnormalize.pkl").exists()
+    assert meta["algo"] == "sac" and meta["buffer_action"] == "applied"
     rows = bench.run_matrix([f"sb3:{out}"], [False], ["paper"], [0], 2, 5, show_progress=False)
     assert rows[0]["policy"] == f"sb3:{out}"
 

@@ -3,7 +3,9 @@
 ``pip install quadshield`` gives the environments, the shield and the MPC; the extras add what
 some commands need: ``plots`` (matplotlib: the paper's figures, the bench's PNGs), ``sb3``
 (stable-baselines3 and TensorBoard: ``quadshield train``, ``sb3:`` policies, ``quadshield.sb3``)
-and ``bench`` (OSQP and SciPy: ``quadshield bench mpc``). ``quadshield[all]`` has every one.
+``bench`` (OSQP and SciPy: ``quadshield bench mpc``) and ``sbx`` (sbx, SB3's JAX port: ``quadshield
+train --backend sbx``). ``quadshield[all]`` has every one but ``sbx`` (JAX is a large download
+that the default backend does not need).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "plots": ("matplotlib",),
     "sb3": ("stable_baselines3", "tensorboard", "tqdm", "rich"),
     "bench": ("osqp", "scipy"),
+    "sbx": ("sbx",),
 }
 
 

@@ -5,7 +5,7 @@ quadshield bench [matrix]           policies × shield off/on × scenarios × se
 quadshield bench throughput         environment steps per second against a NumPy SyncVectorEnv
 quadshield bench shield             the shield's cost, dense vs Clarabel, throughput, 1M-step safety run
 quadshield bench mpc                the MPC's time per step against OSQP, batched throughput
-quadshield train --out DIR          SB3 PPO or SAC, shield on or off, with the safety cost of learning
+quadshield train --out DIR          SB3 PPO or SAC behind the shield (or not), the safety cost, the evaluation
 
 Each command checks its optional dependencies first and names the extra to install.
 """
@@ -103,22 +103,41 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _setting(text: str) -> tuple[str, object]:
+    """`KEY=VALUE` with VALUE read as JSON (a bare word stays a string)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
 def _train(args: argparse.Namespace) -> int:
     require("quadshield train", "sb3")
     from quadshield import train
 
+    settings = dict(args.set or [])
+    if args.intervention_weight is not None:
+        settings["intervention_weight"] = args.intervention_weight
     summary = train.train(
         Path(args.out),
         algo=args.algo,
+        backend=args.backend,
         shield=args.shield == "on",
-        scenario=args.scenario,
-        timesteps=args.timesteps,
-        num_envs=args.num_envs,
+        env_id=args.env,
+        **{k: v for k, v in (("timesteps", args.timesteps), ("num_envs", args.num_envs)) if v},
         seed=args.seed,
+        buffer_action=args.buffer_action,
+        eval_every=args.eval_every,
         progress_bar=not args.no_progress,
-        **({"intervention_weight": args.intervention_weight} if args.intervention_weight else {}),
+        defaults=not args.no_defaults,
+        **settings,
     )
-    print(json.dumps(summary, indent=2))
+    print(
+        json.dumps({k: summary[k] for k in ("training_safety", "evaluation", "targets")}, indent=2)
+    )
     return 0
 
 
@@ -160,19 +179,51 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true")
     b.set_defaults(func=_bench)
 
-    t = sub.add_parser("train", help="train PPO or SAC with stable-baselines3")
+    t = sub.add_parser(
+        "train",
+        help="train PPO or SAC (stable-baselines3) behind the shield or not, then evaluate",
+        description="Trains on the env with the measured defaults of docs/training.md "
+        "(collective thrust and body rates, a reference preview, ...), then evaluates the agent "
+        "on the circle alone and on the paper scenario. Writes model.zip, normalization.npz, "
+        "meta.json, training_safety.json, curve.json and evaluation.json into --out.",
+    )
     t.add_argument("--out", default="runs/ppo", help="output folder")
     t.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
-    t.add_argument("--shield", choices=["off", "on"], default="off")
-    t.add_argument("--scenario", choices=["paper", "obstacle_field"], default="paper")
-    t.add_argument("--timesteps", type=int, default=100_000)
-    t.add_argument("--num-envs", type=int, default=16)
+    t.add_argument(
+        "--backend",
+        choices=["sb3", "sbx"],
+        default="sb3",
+        help="stable-baselines3 (PyTorch) or sbx (JAX; pip install 'quadshield[sbx]')",
+    )
+    t.add_argument("--shield", choices=["off", "on"], default="on")
+    t.add_argument("--env", default="paper", help="env id or scenario (paper, obstacle_field)")
+    t.add_argument("--timesteps", type=int, default=None, help="budget (default: train.TIMESTEPS)")
+    t.add_argument("--num-envs", type=int, default=None, help="vehicles (default: train.NUM_ENVS)")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument(
+        "--buffer-action",
+        choices=["own", "applied"],
+        default="own",
+        help="what the agent learns from: its own action, or (SAC) the one the shield applied",
+    )
+    t.add_argument("--eval-every", type=int, default=0, help="steps between curve evaluations")
+    t.add_argument(
+        "--set",
+        type=_setting,
+        action="append",
+        metavar="KEY=VALUE",
+        help="an env setting (JSON value), e.g. --set action_mode=motors; repeatable",
+    )
+    t.add_argument(
+        "--no-defaults",
+        action="store_true",
+        help="start from the env's own defaults instead of the training defaults",
+    )
     t.add_argument(
         "--intervention-weight",
         type=float,
-        default=0.0,
-        help="reward charge for the shield's corrections (0: none)",
+        default=None,
+        help="reward charge for the shield's corrections (the same as --set intervention_weight=W)",
     )
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=_train)

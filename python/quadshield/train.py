@@ -1,161 +1,541 @@
-"""`quadshield train`: stable-baselines3 PPO or SAC on the Rust batch, shield on or off.
+"""`quadshield train`: stable-baselines3 PPO or SAC on the Rust batch, behind the shield or not.
 
-Writes into the output folder: `model.zip` (the agent), `vecnormalize.pkl` (observation
-normalisation statistics, PPO only), `training_safety.json` (the safety cost of learning: collisions,
-ground contacts and cost summed over every training step) and TensorBoard logs under `tb/`.
+Writes into the output folder:
+
+- ``model.zip``: the agent; ``normalization.npz``: its observation statistics (mean, variance,
+  clip), applied by :func:`load_policy`'s policy;
+- ``meta.json``: the env id, the env settings given and every env setting resolved, the shield's
+  settings, the algorithm and its hyperparameters, the budget, the seed, the wall time;
+- ``training_safety.json``: what learning cost in safety, counted over every training step
+  (unsafe steps, collisions, ground contacts, shield interventions and unavoidable states);
+- ``tb/``: TensorBoard logs;
+- ``curve.json``: the evaluations made during training (tracking RMSE, corrected share, unsafe
+  steps, against training steps and wall time), and ``evaluation.json``: the final one.
+
+The defaults (:data:`TRAIN_SETTINGS`, :data:`PPO_DEFAULTS`) are the measured best set of
+``docs/training.md``.
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+import gymnasium
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
 
+from quadshield._extras import require
 from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD
-from quadshield.sb3 import SB3VecEnv
+
+require("quadshield.train", "sb3", ("stable_baselines3",))
+
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+
+from quadshield.sb3 import SB3VecEnv  # noqa: E402
+
+__all__ = [
+    "ALGOS",
+    "BACKENDS",
+    "EVAL_SCENARIOS",
+    "NUM_ENVS",
+    "PPO_DEFAULTS",
+    "SAC_DEFAULTS",
+    "TIMESTEPS",
+    "TRAIN_SETTINGS",
+    "SafetyCounter",
+    "TrainedPolicy",
+    "evaluate",
+    "load_policy",
+    "meets_targets",
+    "train",
+]
 
 ALGOS = ("ppo", "sac")
+#: Where the algorithms come from: stable-baselines3 (PyTorch) or sbx (its JAX port, same API;
+#: ``pip install sbx-rl``). The measurement that chose the default is in docs/training.md.
+BACKENDS = ("sb3", "sbx")
+#: The default budget (env steps, all vehicles together) and number of vehicles.
+TIMESTEPS = 6_000_000
+NUM_ENVS = 32
+
+#: Env settings `quadshield train` uses unless told otherwise (each a keyword of the env; the
+#: measurement that chose them is in docs/training.md): collective thrust and body rates, so
+#: that the zero action hovers; a preview of the reference; the episode ends (with the crash
+#: penalty) 3 m off the reference, the signal a shield that never lets an episode end unsafely
+#: would otherwise take away; no obstacle in the observation (behind the shield the agent learns
+#: to track; the shield keeps it clear, and the same agent flies with or without spheres); a
+#: sharper tracking reward (0.25 m, not 0.5), for centimetre tracking.
+TRAIN_SETTINGS: dict[str, Any] = {
+    "action_mode": "ctbr",
+    "obs_preview": 3,
+    "observed_obstacles": 0,
+    "max_tracking_error": 3.0,
+    "tracking_scale": 0.25,
+}
+
+#: PPO's hyperparameters (SB3 names) unless told otherwise.
+PPO_DEFAULTS: dict[str, Any] = {
+    "n_steps": 128,
+    "batch_size": 1024,
+    "n_epochs": 5,
+    "learning_rate": "lin_0.0003",
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "policy_kwargs": {"log_std_init": -1.0, "net_arch": [64, 64]},
+}
+
+#: SAC's hyperparameters (SB3 names) unless told otherwise.
+SAC_DEFAULTS: dict[str, Any] = {
+    "learning_starts": 5000,
+    "batch_size": 256,
+    "train_freq": 1,
+    "gradient_steps": 1,
+    "gamma": 0.99,
+    "policy_kwargs": {"net_arch": [64, 64]},
+}
+
+#: The evaluation scenarios of the targets: the circle alone and the paper scenario (the trained
+#: env's other settings kept), each from the start position without noise (the paper start on
+#: the ground unless the agent was trained from another).
+EVAL_SCENARIOS: dict[str, dict[str, Any]] = {
+    "circle": {"obstacles": [], "start_noise": 0.0},
+    "paper": {"start_noise": 0.0},
+}
+
+_ENV_IDS = {"paper": CIRCLE_TRACK, "obstacle_field": OBSTACLE_FIELD}
+
+
+def _unwrapped(venv: Any) -> SB3VecEnv:
+    while not isinstance(venv, SB3VecEnv):
+        venv = venv.venv
+    return venv
 
 
 class SafetyCounter(BaseCallback):
-    """Counts unsafe vehicle-steps during training from `infos[i]["cost"]` and episode ends."""
+    """Counts, over every training step and vehicle, the unsafe steps (the `cost`), collisions,
+    ground contacts, the shield's interventions and unavoidable states, read in bulk from the
+    engine's columns of the last step."""
 
     def __init__(self) -> None:
         super().__init__()
-        self.cost = 0.0
-        self.collision_ends = 0
-        self.ground_ends = 0
-        self.episodes = 0
-        self.vehicle_steps = 0
+        self.totals = {
+            "vehicle_steps": 0,
+            "unsafe_steps": 0,
+            "collision_steps": 0,
+            "ground_contact_steps": 0,
+            "out_of_bounds_ends": 0,
+            "off_track_ends": 0,
+            "shield_interventions": 0,
+            "shield_unavoidable": 0,
+        }
 
     def _on_step(self) -> bool:
-        for info in self.locals["infos"]:
-            self.cost += info.get("cost", 0.0)
-            self.vehicle_steps += 1
-            if "terminal_observation" in info:
-                self.episodes += 1
-                self.collision_ends += int(bool(info.get("collision", False)))
-                self.ground_ends += int(bool(info.get("ground_contact", False)))
+        cols = _unwrapped(self.training_env).last_columns
+        t = self.totals
+        t["vehicle_steps"] += len(cols["cost"])
+        t["unsafe_steps"] += int(np.count_nonzero(cols["cost"]))
+        t["collision_steps"] += int(np.count_nonzero(cols["collision"]))
+        t["ground_contact_steps"] += int(np.count_nonzero(cols["ground_contact"]))
+        t["out_of_bounds_ends"] += int(np.count_nonzero(cols["out_of_bounds"]))
+        t["off_track_ends"] += int(np.count_nonzero(cols["off_track"]))
+        if "shield_intervened" in cols:
+            t["shield_interventions"] += int(np.count_nonzero(cols["shield_intervened"]))
+            t["shield_unavoidable"] += int(np.count_nonzero(cols["shield_status"] == 6))
         return True
 
     def summary(self) -> dict[str, Any]:
-        return {
-            "vehicle_steps": self.vehicle_steps,
-            "unsafe_steps": self.cost,
-            "episodes": self.episodes,
-            "episodes_ended_in_collision": self.collision_ends,
-            "episodes_ended_on_ground": self.ground_ends,
-            "unsafe_steps_per_1000": 1000.0 * self.cost / max(self.vehicle_steps, 1),
-        }
+        t = dict(self.totals)
+        t["unsafe_steps_per_1000"] = 1000.0 * t["unsafe_steps"] / max(t["vehicle_steps"], 1)
+        return t
 
 
-class _NormalizedPolicy:
-    """An SB3 model together with its VecNormalize statistics, with SB3's predict signature."""
+class TrainedPolicy:
+    """A trained agent with SB3's ``predict`` signature that normalises its observations itself,
+    and builds the env it was trained on (:meth:`make_env`)."""
 
-    def __init__(self, model: Any, normalizer: Any | None):
-        self.model, self.normalizer = model, normalizer
+    def __init__(self, model: Any, meta: dict[str, Any], obs_stats: Mapping[str, Any] | None):
+        self.model = model
+        #: What `meta.json` records (env id, settings, algorithm, budget).
+        self.meta = meta
+        self._stats = None
+        if obs_stats is not None:
+            self._stats = (
+                np.asarray(obs_stats["mean"], np.float64),
+                np.sqrt(np.asarray(obs_stats["var"], np.float64) + float(obs_stats["epsilon"])),
+                float(obs_stats["clip"]),
+            )
 
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        obs = observation
-        if self.normalizer is not None:
-            obs = self.normalizer.normalize_obs(np.asarray(observation, dtype=np.float32))
+    @property
+    def env_id(self) -> str:
+        return self.meta["env_id"]
+
+    def normalize(self, observation: Any) -> np.ndarray:
+        """The observation as the network sees it (float32)."""
+        obs = np.asarray(observation, dtype=np.float32)
+        if self._stats is None:
+            return obs
+        mean, std, clip = self._stats
+        return np.clip((obs - mean) / std, -clip, clip).astype(np.float32)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Actions for one observation (shape (obs_dim,)) or a batch (N, obs_dim)."""
         return self.model.predict(
-            obs, state=state, episode_start=episode_start, deterministic=deterministic
+            self.normalize(observation),
+            state=state,
+            episode_start=episode_start,
+            deterministic=deterministic,
+        )
+
+    def env_kwargs(self, **overrides: Any) -> dict[str, Any]:
+        """The keywords the env was trained with (settings and ``shield``), overridden."""
+        kwargs = dict(self.meta["env_kwargs"])
+        kwargs["shield"] = self.meta["shield"]
+        kwargs.update(overrides)
+        return kwargs
+
+    def make_env(self, num_envs: int = 1, **overrides: Any) -> gymnasium.vector.VectorEnv:
+        """The vector env it was trained on (same action mode and observation options), with
+        ``overrides`` applied (for example ``shield=False``, ``obstacles=[]``)."""
+        return gymnasium.make_vec(self.env_id, num_envs=num_envs, **self.env_kwargs(**overrides))
+
+
+def algorithms(backend: str) -> dict[str, Any]:
+    """The PPO and SAC classes of `backend` ("sb3" or "sbx")."""
+    if backend == "sb3":
+        from stable_baselines3 import PPO, SAC
+    elif backend == "sbx":
+        require("the sbx backend", "sbx", ("sbx",))
+        from sbx import PPO, SAC
+    else:
+        raise ValueError(f"`backend` must be one of {BACKENDS}, got {backend!r}")
+    return {"ppo": PPO, "sac": SAC}
+
+
+def load_policy(path: str | Path) -> TrainedPolicy:
+    """The agent `quadshield train` wrote into the folder `path`."""
+    folder = Path(path)
+    meta = json.loads((folder / "meta.json").read_text())
+    algo = algorithms(meta.get("backend", "sb3"))[meta["algo"]]
+    model = algo.load(folder / "model.zip", device="cpu")
+    stats_file = folder / "normalization.npz"
+    stats = dict(np.load(stats_file)) if stats_file.exists() else None
+    return TrainedPolicy(model, meta, stats)
+
+
+def _rollout(policy: Any, env: Any, steps: int, seed: int) -> dict[str, Any]:
+    """Flies `policy` on `env` (a QuadVectorEnv with DISABLED autoreset) from the scenario's
+    start for `steps` steps or until every vehicle's episode ended."""
+    core = env.unwrapped.core
+    n, dt = core.num_envs, core.dt
+    obs, _ = env.reset(seed=seed)
+    skip = int(round(10.0 / dt))
+    alive = np.ones(n, bool)
+    sq_err = np.zeros(n)
+    returns = np.zeros(n)
+    counted = np.zeros(n, int)
+    corrected = unavoidable = live_steps = 0
+    collisions = np.zeros(n, bool)
+    ground = np.zeros(n, bool)
+    ended = np.zeros(n, bool)
+    centre = np.asarray(core.settings["reference"]["center"], np.float64)
+
+    def phase() -> np.ndarray:
+        p = core.states[:, :2] - centre
+        return np.arctan2(p[:, 1], p[:, 0])
+
+    start_angle = phase()
+    angle = start_angle.copy()
+    prev = angle.copy()
+    for k in range(steps):
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, reward, term, trunc, info = env.step(action)
+        live = alive.copy()
+        returns += np.where(live, reward, 0.0)
+        live_steps += int(live.sum())
+        if "shield_intervened" in info:
+            corrected += int(np.count_nonzero(info["shield_intervened"] & live))
+            unavoidable += int(np.count_nonzero((info["shield_status"] == 6) & live))
+        collisions |= info["collision"] & live
+        ground |= info["ground_contact"] & live
+        a = phase()
+        angle += np.where(live, (a - prev + np.pi) % (2 * np.pi) - np.pi, 0.0)
+        prev = a
+        if k + 1 > skip:
+            sq_err += np.where(live, info["tracking_error"] ** 2, 0.0)
+            counted += live
+        ended |= term & live
+        alive &= ~(term | trunc)
+        if not alive.any():
+            break
+    turns = (angle - start_angle) / (2 * np.pi)
+    # None when no vehicle flew past the first 10 s.
+    rmse = float(np.sqrt(sq_err.sum() / counted.sum())) if counted.sum() else None
+    return {
+        "vehicles": n,
+        "steps": steps,
+        "tracking_rmse_after_10s": rmse,
+        "corrected_share": corrected / max(live_steps, 1),
+        "unavoidable_steps": unavoidable,
+        "collisions": int(collisions.sum()),
+        "ground_contacts": int(ground.sum()),
+        "episodes_ended_early": int(ended.sum()),
+        "revolutions_completed": int(np.count_nonzero(turns >= 0.98)),
+        "mean_turns": float(turns.mean()),
+        "mean_return": float(returns.mean()),
+    }
+
+
+def evaluate(
+    policy: TrainedPolicy | str,
+    num_envs: int = 16,
+    steps: int = 1000,
+    seed: int = 1_000_000,
+    scenarios: Mapping[str, Mapping[str, Any]] | None = None,
+    **overrides: Any,
+) -> dict[str, dict[str, Any]]:
+    """Deterministic evaluation from the paper start, per scenario (the circle alone and the
+    paper scenario by default): tracking RMSE after the first 10 s (over the vehicles still
+    flying), the share of vehicle-steps the shield corrected, collisions and ground contacts (per
+    vehicle), episodes ended early, revolutions completed (≥ 0.98 turns about the circle's
+    centre) and the mean return (the agent's own reward settings). ``policy``: a :class:`TrainedPolicy` (flown on the env it was trained on) or
+    ``"mpc"`` (the MPC baseline on the paper env, motor actions; ``overrides`` give its shield)."""
+    from quadshield.envs import QuadVectorEnv
+    from quadshield.mpc import MPCPolicy
+
+    out = {}
+    for name, scenario in (scenarios or EVAL_SCENARIOS).items():
+        if isinstance(policy, TrainedPolicy):
+            kwargs = policy.env_kwargs(**{**scenario, **overrides})
+            env_id = policy.env_id
+        elif policy == "mpc":
+            kwargs = {"shield": True, **scenario, **overrides}
+            env_id = CIRCLE_TRACK
+        else:
+            raise ValueError(f"`policy` must be a TrainedPolicy or 'mpc', got {policy!r}")
+        kwargs["max_steps"] = max(steps, kwargs.get("max_steps", 0))
+        env = QuadVectorEnv(
+            num_envs=num_envs,
+            scenario={CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field"}.get(env_id, env_id),
+            autoreset_mode=gymnasium.vector.AutoresetMode.DISABLED,
+            **kwargs,
+        )
+        pol = MPCPolicy(env) if policy == "mpc" else policy
+        out[name] = _rollout(pol, env, steps, seed)
+    return out
+
+
+def meets_targets(ev: Mapping[str, Mapping[str, Any]]) -> dict[str, bool]:
+    """Whether an evaluation meets the targets of docs/training.md: the circle alone tracked to
+    ≤ 0.05 m with ≤ 10 % of steps corrected; the paper scenario with no collision or ground
+    contact, every revolution completed and ≤ 0.35 m."""
+    c, p = ev["circle"], ev["paper"]
+    inf = float("inf")
+    return {
+        "circle": (c["tracking_rmse_after_10s"] or inf) <= 0.05
+        and c["corrected_share"] <= 0.10
+        and c["episodes_ended_early"] == 0,
+        "paper": p["collisions"] == 0
+        and p["ground_contacts"] == 0
+        and p["revolutions_completed"] == p["vehicles"]
+        and (p["tracking_rmse_after_10s"] or inf) <= 0.35,
+    }
+
+
+class _Curve(BaseCallback):
+    """Evaluates the current agent every `every` training steps (the learning curve)."""
+
+    def __init__(
+        self,
+        every: int,
+        evaluate_now: Callable[[], dict[str, Any]],
+        counter: SafetyCounter,
+        t0: float,
+    ):
+        super().__init__()
+        self.every, self.evaluate_now, self.counter, self.t0 = every, evaluate_now, counter, t0
+        self.points: list[dict[str, Any]] = []
+        #: Wall time spent in these evaluations (s), left out of the training time.
+        self.seconds = 0.0
+        self._next = every
+
+    def _on_step(self) -> bool:
+        if self.every > 0 and self.num_timesteps >= self._next:
+            self._next += self.every
+            self.record()
+        return True
+
+    def record(self) -> None:
+        t = time.perf_counter()
+        t_train = t - self.t0 - self.seconds
+        ev = self.evaluate_now()
+        self.seconds += time.perf_counter() - t
+        so_far = self.counter.totals
+        self.points.append(
+            {
+                "timesteps": int(self.num_timesteps),
+                "wall_s": t_train,
+                "training_unsafe_steps": so_far["unsafe_steps"],
+                "training_interventions": so_far["shield_interventions"],
+                **_flat(ev),
+            }
         )
 
 
-def load_model(path: str | Path) -> _NormalizedPolicy:
-    """Loads `model.zip` (PPO or SAC, as written in `meta.json`) and its normaliser if present."""
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.vec_env import VecNormalize
+def _flat(ev: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    return {f"{s}_{k}": v for s, row in ev.items() for k, v in row.items()}
 
-    p = Path(path)
-    folder = p if p.is_dir() else p.parent
-    meta = json.loads((folder / "meta.json").read_text()) if (folder / "meta.json").exists() else {}
-    algo = {"ppo": PPO, "sac": SAC}[meta.get("algo", "ppo")]
-    model = algo.load(folder / "model.zip" if p.is_dir() else p, device="cpu")
-    normalizer = None
-    if (folder / "vecnormalize.pkl").exists():
-        import pickle
 
-        with open(folder / "vecnormalize.pkl", "rb") as f:
-            normalizer = pickle.load(f)
-        assert isinstance(normalizer, VecNormalize)
-        normalizer.training = False
-    return _NormalizedPolicy(model, normalizer)
+def _schedules(hp: dict[str, Any]) -> dict[str, Any]:
+    """rl-zoo3's notation for a schedule: ``"lin_0.0003"`` decays linearly from 3e-4 to 0 over
+    the run (for ``learning_rate`` and ``clip_range``); other values pass through."""
+    out = dict(hp)
+    for key in ("learning_rate", "clip_range"):
+        v = out.get(key)
+        if isinstance(v, str):
+            if not v.startswith("lin_"):
+                raise ValueError(f"`{key}` must be a number or 'lin_<start>', got {v!r}")
+            start = float(v[4:])
+            out[key] = lambda progress_remaining, start=start: progress_remaining * start
+    return out
+
+
+def _sac_with_applied_actions(sac: Any = None) -> Any:
+    """SAC (SB3's, or the class given) whose replay buffer stores the action the shield applied
+    (in the action mode's terms), not the one the actor proposed: off-policy learning of what
+    was flown."""
+    if sac is None:
+        from stable_baselines3 import SAC as sac
+
+    class AppliedActionSAC(sac):
+        def _store_transition(self, replay_buffer, buffer_action, new_obs, reward, dones, infos):
+            applied = _unwrapped(self.env).last_columns.get("applied_action")
+            if applied is not None:
+                buffer_action = np.clip(applied, -1.0, 1.0).astype(buffer_action.dtype)
+            super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+
+    return AppliedActionSAC
 
 
 def train(
-    out: Path,
+    out: str | Path,
     algo: str = "ppo",
-    shield: bool = False,
-    scenario: str = "paper",
-    timesteps: int = 100_000,
-    num_envs: int = 16,
+    shield: bool = True,
+    env_id: str = CIRCLE_TRACK,
+    timesteps: int = TIMESTEPS,
+    num_envs: int = NUM_ENVS,
     seed: int = 0,
-    progress_bar: bool = True,
-    **env_kwargs: Any,
+    buffer_action: str = "own",
+    hyperparameters: Mapping[str, Any] | None = None,
+    eval_every: int = 0,
+    eval_vehicles: int = 16,
+    progress_bar: bool = False,
+    defaults: bool = True,
+    torch_threads: int | None = 1,
+    backend: str = "sb3",
+    **env_settings: Any,
 ) -> dict[str, Any]:
-    """Trains and saves one agent; `env_kwargs` are environment settings (for example
-    `intervention_weight=`, the reward's charge for the shield's corrections)."""
-    from stable_baselines3 import PPO, SAC
+    """Trains and saves one agent; returns the summary written to ``training_safety.json``.
+
+    ``env_settings`` override :data:`TRAIN_SETTINGS` (``defaults=False``: the env's own defaults
+    are the base instead). ``buffer_action``: ``"own"`` stores the agent's own action (PPO: its
+    action and log-probability stay consistent), ``"applied"`` the action the shield applied
+    (SAC only: the corrected action in the off-policy buffer). ``hyperparameters`` override
+    :data:`PPO_DEFAULTS` / :data:`SAC_DEFAULTS`. ``eval_every`` > 0 evaluates the agent during
+    training (``curve.json``); the final evaluation is always made (``evaluation.json``).
+    ``backend``: ``"sb3"`` (PyTorch) or ``"sbx"`` (JAX).
+    ``torch_threads``: PyTorch's intra-op threads for this process (1: the small networks run as
+    fast on one and leave the other cores to the engine; None: PyTorch's choice)."""
+    import torch
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     if algo not in ALGOS:
         raise ValueError(f"`algo` must be one of {ALGOS}, got {algo!r}")
-    env_id = {"paper": CIRCLE_TRACK, "obstacle_field": OBSTACLE_FIELD}.get(scenario, scenario)
+    if buffer_action not in ("own", "applied"):
+        raise ValueError(f"`buffer_action` must be 'own' or 'applied', got {buffer_action!r}")
+    if buffer_action == "applied" and algo != "sac":
+        raise ValueError("`buffer_action='applied'` needs an off-policy algorithm: algo='sac'")
+    classes = algorithms(backend)
+    if torch_threads is not None:
+        torch.set_num_threads(torch_threads)
+    env_id = _ENV_IDS.get(env_id, env_id)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    venv = VecMonitor(SB3VecEnv(env_id, num_envs=num_envs, shield=shield, **env_kwargs))
-    venv.seed(seed)
-    counter = SafetyCounter()
-    tb = str(out / "tb")
+    kwargs = {**(TRAIN_SETTINGS if defaults else {}), **env_settings}
+    base = SB3VecEnv(env_id, num_envs=num_envs, shield=shield, **kwargs)
+    base.seed(seed)
+    hp = {**(PPO_DEFAULTS if algo == "ppo" else SAC_DEFAULTS), **(hyperparameters or {})}
+    venv = VecNormalize(VecMonitor(base), norm_obs=True, norm_reward=True, gamma=hp["gamma"])
+    common = {"seed": seed, "verbose": 0, "device": "cpu", "tensorboard_log": str(out / "tb")}
+    cls = classes[algo]
     if algo == "ppo":
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=0.99)
-        model = PPO(
-            "MlpPolicy",
-            venv,
-            n_steps=256,
-            batch_size=1024,
-            n_epochs=5,
-            gamma=0.99,
-            learning_rate=3e-4,
-            seed=seed,
-            tensorboard_log=tb,
-            verbose=0,
-            device="cpu",
-        )
-    else:
-        model = SAC(
-            "MlpPolicy",
-            venv,
-            learning_starts=1000,
-            batch_size=256,
-            seed=seed,
-            tensorboard_log=tb,
-            verbose=0,
-            device="cpu",
-        )
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=counter, progress_bar=progress_bar)
-    seconds = time.perf_counter() - t0
-    model.save(out / "model.zip")
-    if isinstance(venv, VecNormalize):
-        venv.save(str(out / "vecnormalize.pkl"))
+        hp["batch_size"] = min(hp["batch_size"], hp["n_steps"] * num_envs)
+    elif buffer_action == "applied":
+        cls = _sac_with_applied_actions(cls)
+    model = cls("MlpPolicy", venv, **common, **_schedules(hp))
     meta = {
-        "algo": algo,
+        "env_id": env_id,
+        "env_kwargs": kwargs,
+        "env_settings": base.core.settings,
         "shield": shield,
-        "scenario": scenario,
+        "algo": algo,
+        "backend": backend,
+        "buffer_action": buffer_action,
+        "hyperparameters": hp,
         "timesteps": timesteps,
         "num_envs": num_envs,
         "seed": seed,
-        "seconds": seconds,
-        "env_kwargs": env_kwargs,
     }
-    (out / "meta.json").write_text(json.dumps(meta, indent=2))
-    safety = dict(meta, **counter.summary())
+
+    def snapshot() -> TrainedPolicy:
+        rms = venv.obs_rms
+        stats = {"mean": rms.mean, "var": rms.var, "epsilon": venv.epsilon, "clip": venv.clip_obs}
+        return TrainedPolicy(model, meta, stats)
+
+    counter = SafetyCounter()
+    t0 = time.perf_counter()
+    curve = _Curve(eval_every, lambda: evaluate(snapshot(), num_envs=eval_vehicles), counter, t0)
+    model.learn(total_timesteps=timesteps, callback=[counter, curve], progress_bar=progress_bar)
+    seconds = time.perf_counter() - t0 - curve.seconds
+    policy = snapshot()
+    t1 = time.perf_counter()
+    final = evaluate(policy, num_envs=eval_vehicles)
+    eval_s = time.perf_counter() - t1
+    model.save(out / "model.zip")
+    rms = venv.obs_rms
+    np.savez(
+        out / "normalization.npz",
+        mean=rms.mean,
+        var=rms.var,
+        epsilon=venv.epsilon,
+        clip=venv.clip_obs,
+    )
+    meta.update(
+        seconds_training=seconds,
+        seconds_curve_evaluations=curve.seconds,
+        seconds_final_evaluation=eval_s,
+        env_steps_per_second=timesteps / seconds,
+    )
+    (out / "meta.json").write_text(json.dumps(meta, indent=2, default=_jsonable))
+    safety = {"timesteps": timesteps, "shield": shield, **counter.summary()}
     (out / "training_safety.json").write_text(json.dumps(safety, indent=2))
-    return safety
+    (out / "curve.json").write_text(json.dumps(curve.points, indent=2))
+    report = {"evaluation": final, "targets": meets_targets(final)}
+    (out / "evaluation.json").write_text(json.dumps(report, indent=2))
+    return {**meta, "training_safety": safety, **report}
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")

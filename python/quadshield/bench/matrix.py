@@ -57,10 +57,6 @@ def make_policy(name: str, env: QuadVectorEnv, seed: int):
         from quadshield.mpc import MPCPolicy
 
         return MPCPolicy(env)
-    if name.startswith("sb3:"):
-        from quadshield.train import load_model
-
-        return load_model(name[4:])
     raise ValueError(f"unknown policy {name!r}; expected random, hover, mpc or sb3:<path>")
 
 
@@ -74,8 +70,17 @@ def run_one(
     progress=None,
     **env_kwargs: Any,
 ) -> dict[str, Any]:
-    env = QuadVectorEnv(num_envs=num_envs, scenario=scenario, shield=shield, **env_kwargs)
-    policy = make_policy(policy_name, env, seed)
+    if policy_name.startswith("sb3:"):
+        # A trained agent flies the env it was trained on (action mode, observation options),
+        # in this scenario, with this shield.
+        from quadshield.train import load_policy
+
+        policy = load_policy(policy_name[4:])
+        env_kwargs = {**policy.meta["env_kwargs"], **env_kwargs}
+        env = QuadVectorEnv(num_envs=num_envs, scenario=scenario, shield=shield, **env_kwargs)
+    else:
+        env = QuadVectorEnv(num_envs=num_envs, scenario=scenario, shield=shield, **env_kwargs)
+        policy = make_policy(policy_name, env, seed)
     obs, _ = env.reset(seed=seed)
     n = num_envs
     ep_return = np.zeros(n)
