@@ -74,6 +74,11 @@ def test_ctbr_rate_loop_gain_and_period_refused_together():
         batch(action_mode="ctbr", ctbr_rate_gain=25.0)  # 25 · 0.05 > 1
     batch(action_mode="ctbr", ctbr_rate_gain=20.0)  # 20 · 0.05 = 1: allowed
     batch(action_mode="motors", ctbr_rate_gain=25.0)  # unused in motors mode
+    with pytest.raises(ValueError, match="k_moment"):
+        batch(action_mode="ctbr", k_moment=0.0)  # no yaw authority for the yaw-rate command
+    core = batch(action_mode="ctbr")
+    with pytest.raises(ValueError, match="k_moment"):
+        core.set_params(0, {"k_moment": 0.0})
     with pytest.raises(ValueError, match="action_mode"):
         batch(action_mode="attitude")
 

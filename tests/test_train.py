@@ -174,3 +174,36 @@ def test_backends_are_named_and_a_missing_one_names_its_extra():
     if importlib.util.find_spec("sbx") is None:
         with pytest.raises(MissingDependency, match=r"quadshield\[sbx\]"):
             train.algorithms("sbx")
+
+
+def test_bad_budgets_and_unknown_cli_settings_are_named(tmp_path: Path):
+    from quadshield.cli import main
+
+    with pytest.raises(ValueError, match="timesteps"):
+        train.train(tmp_path, timesteps=0)
+    with pytest.raises(ValueError, match="eval_every"):
+        train.train(tmp_path, timesteps=10, eval_every=-1)
+    with pytest.raises(ValueError, match="num_envs"):
+        main(["train", "--out", str(tmp_path), "--num-envs", "0", "--timesteps", "64"])
+    with pytest.raises(quadshield.UnknownSettingError, match="seed"):
+        main(["train", "--out", str(tmp_path), "--set", "seed=3"])
+
+
+def test_evaluation_goes_on_when_vehicles_end_at_different_steps():
+    """Hovering in place from noisy mid-air starts, each vehicle goes off track (0.5 m) when the
+    reference has moved far enough from it, each at its own step: the ended vehicles are
+    restarted and left out, the rest fly on (DISABLED autoreset would refuse otherwise)."""
+    meta = {
+        "env_id": quadshield.CIRCLE_TRACK,
+        "env_kwargs": {"action_mode": "ctbr", "max_tracking_error": 0.5, "obstacles": []},
+        "shield": True,
+    }
+    policy = train.TrainedPolicy(_Zero(), meta, None)
+    scenario = {"start_position": [1.0, 0.0, 2.0], "start_noise": 0.15}
+    ev = train.evaluate(policy, num_envs=6, steps=120, scenarios={"noisy": scenario})["noisy"]
+    assert ev["episodes_ended_early"] == 6 and ev["collisions"] == 0
+
+
+class _Zero:
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros((len(obs), 4), np.float32), None

@@ -117,8 +117,15 @@ def _setting(text: str) -> tuple[str, object]:
 def _train(args: argparse.Namespace) -> int:
     require("quadshield train", "sb3")
     from quadshield import train
+    from quadshield.settings import SETTING_KEYS, UnknownSettingError
 
     settings = dict(args.set or [])
+    unknown = sorted(set(settings) - set(SETTING_KEYS))
+    if unknown:
+        raise UnknownSettingError(
+            f"`--set {unknown[0]}=...`: not an env setting; expected one of the keys of "
+            "docs/settings.md (the shield is --shield, the budget --timesteps)"
+        )
     if args.intervention_weight is not None:
         settings["intervention_weight"] = args.intervention_weight
     summary = train.train(
@@ -127,7 +134,11 @@ def _train(args: argparse.Namespace) -> int:
         backend=args.backend,
         shield=args.shield == "on",
         env_id=args.env,
-        **{k: v for k, v in (("timesteps", args.timesteps), ("num_envs", args.num_envs)) if v},
+        **{
+            k: v
+            for k, v in (("timesteps", args.timesteps), ("num_envs", args.num_envs))
+            if v is not None
+        },
         seed=args.seed,
         buffer_action=args.buffer_action,
         eval_every=args.eval_every,

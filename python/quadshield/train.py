@@ -273,9 +273,14 @@ def _rollout(policy: Any, env: Any, steps: int, seed: int) -> dict[str, Any]:
             sq_err += np.where(live, info["tracking_error"] ** 2, 0.0)
             counted += live
         ended |= term & live
-        alive &= ~(term | trunc)
+        done = term | trunc
+        alive &= ~done
         if not alive.any():
             break
+        if done.any():
+            # Vehicles end at different steps: restart the ended ones (DISABLED autoreset asks
+            # for it) and leave them out of every count from now on.
+            obs, _ = env.reset(options={"reset_mask": done})
     turns = (angle - start_angle) / (2 * np.pi)
     # None when no vehicle flew past the first 10 s.
     rmse = float(np.sqrt(sq_err.sum() / counted.sum())) if counted.sum() else None
@@ -369,7 +374,7 @@ class _Curve(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.every > 0 and self.num_timesteps >= self._next:
-            self._next += self.every
+            self._next = (self.num_timesteps // self.every + 1) * self.every
             self.record()
         return True
 
@@ -459,6 +464,9 @@ def train(
 
     if algo not in ALGOS:
         raise ValueError(f"`algo` must be one of {ALGOS}, got {algo!r}")
+    for name, value, least in (("timesteps", timesteps, 1), ("eval_every", eval_every, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise ValueError(f"`{name}` must be an integer >= {least}, got {value!r}")
     if buffer_action not in ("own", "applied"):
         raise ValueError(f"`buffer_action` must be 'own' or 'applied', got {buffer_action!r}")
     if buffer_action == "applied" and algo != "sac":
@@ -505,10 +513,7 @@ def train(
     curve = _Curve(eval_every, lambda: evaluate(snapshot(), num_envs=eval_vehicles), counter, t0)
     model.learn(total_timesteps=timesteps, callback=[counter, curve], progress_bar=progress_bar)
     seconds = time.perf_counter() - t0 - curve.seconds
-    policy = snapshot()
-    t1 = time.perf_counter()
-    final = evaluate(policy, num_envs=eval_vehicles)
-    eval_s = time.perf_counter() - t1
+    # The agent and what it was trained with are saved before the final evaluation.
     model.save(out / "model.zip")
     rms = venv.obs_rms
     np.savez(
@@ -518,16 +523,21 @@ def train(
         epsilon=venv.epsilon,
         clip=venv.clip_obs,
     )
+    flown = int(model.num_timesteps)  # whole rollouts: at least the budget
     meta.update(
+        timesteps_flown=flown,
         seconds_training=seconds,
         seconds_curve_evaluations=curve.seconds,
-        seconds_final_evaluation=eval_s,
-        env_steps_per_second=timesteps / seconds,
+        env_steps_per_second=flown / seconds,
     )
     (out / "meta.json").write_text(json.dumps(meta, indent=2, default=_jsonable))
     safety = {"timesteps": timesteps, "shield": shield, **counter.summary()}
     (out / "training_safety.json").write_text(json.dumps(safety, indent=2))
     (out / "curve.json").write_text(json.dumps(curve.points, indent=2))
+    t1 = time.perf_counter()
+    final = evaluate(snapshot(), num_envs=eval_vehicles)
+    meta["seconds_final_evaluation"] = time.perf_counter() - t1
+    (out / "meta.json").write_text(json.dumps(meta, indent=2, default=_jsonable))
     report = {"evaluation": final, "targets": meets_targets(final)}
     (out / "evaluation.json").write_text(json.dumps(report, indent=2))
     return {**meta, "training_safety": safety, **report}

@@ -57,9 +57,20 @@ settings! {
 impl SettingsCheck for ActionSettings {}
 
 impl ActionSettings {
-    /// Refuses a rate loop that overshoots at the control period `dt` (`ctbr_rate_gain · dt > 1`).
-    pub fn check_period(&self, dt: f64) -> Result<()> {
-        if self.action_mode == ActionMode::Ctbr && self.ctbr_rate_gain * dt > 1.0 + 1e-12 {
+    /// Refuses what the ctbr inner loop cannot do: a rate loop that overshoots at the control
+    /// period `dt` (`ctbr_rate_gain · dt > 1`), or a vehicle `p` without yaw authority
+    /// (`k_moment = 0`: a yaw-rate command would be dropped silently).
+    pub fn check(&self, dt: f64, p: &QuadParams) -> Result<()> {
+        if self.action_mode != ActionMode::Ctbr {
+            return Ok(());
+        }
+        if p.k_moment <= 0.0 {
+            return Err(Error::invalid(
+                "k_moment",
+                "must be positive with action_mode='ctbr' (the yaw-rate command needs yaw authority)",
+            ));
+        }
+        if self.ctbr_rate_gain * dt > 1.0 + 1e-12 {
             return Err(Error::invalid(
                 "ctbr_rate_gain",
                 format!(
@@ -234,11 +245,16 @@ mod tests {
     }
 
     #[test]
-    fn a_rate_gain_above_one_over_dt_is_refused() {
+    fn a_rate_gain_above_one_over_dt_or_no_yaw_authority_is_refused() {
         let s = ctbr();
-        assert!(s.check_period(0.1).is_ok());
-        let e = s.check_period(0.2).unwrap_err();
+        let p = QuadParams::default();
+        assert!(s.check(0.1, &p).is_ok());
+        let e = s.check(0.2, &p).unwrap_err();
         assert!(matches!(e, Error::InvalidArgument { ref name, .. } if name == "ctbr_rate_gain"));
-        assert!(ActionSettings::default().check_period(0.2).is_ok());
+        assert!(ActionSettings::default().check(0.2, &p).is_ok());
+        let no_yaw = QuadParams { k_moment: 0.0, ..p };
+        let e = s.check(0.05, &no_yaw).unwrap_err();
+        assert!(matches!(e, Error::InvalidArgument { ref name, .. } if name == "k_moment"));
+        assert!(ActionSettings::default().check(0.05, &no_yaw).is_ok());
     }
 }

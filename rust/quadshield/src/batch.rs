@@ -153,6 +153,7 @@ impl Batch {
         self.shield = shield;
         for v in &mut self.vehicles {
             v.shield_memory = ShieldMemory::default();
+            v.shield_correction = [0.0; 4];
         }
         Ok(())
     }
@@ -185,6 +186,7 @@ impl Batch {
     /// from now on and at every reset (domain randomisation, if on, varies around them).
     pub fn set_params(&mut self, index: usize, params: QuadParams) -> Result<()> {
         params.validate()?;
+        self.settings.action.check(self.settings.dt, &params)?;
         if self.shield.is_some() {
             Shield::check_vehicle(&params, self.settings.domain_randomization)?;
         }

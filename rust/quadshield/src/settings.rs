@@ -95,7 +95,7 @@ impl SettingsCheck for EnvSettings {
                 "must be above ground_height",
             ));
         }
-        self.action.check_period(self.dt)
+        self.action.check(self.dt, &self.params)
     }
 
     /// Giving `obstacle_field` without `obstacles` makes the obstacles random (the motor limits
