@@ -11,6 +11,8 @@ from quadshield.envs import QuadEnv, QuadVectorEnv
 
 CIRCLE_TRACK = "quadshield/CircleTrack-v0"
 OBSTACLE_FIELD = "quadshield/ObstacleField-v0"
+#: The engine scenario (preset) of each registered id.
+SCENARIOS = {CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field"}
 
 
 def circle_track(**kwargs: Any) -> QuadEnv:

@@ -29,13 +29,12 @@ from quadshield.envs import (
     as_states,
     make_core,
 )
-from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD
+from quadshield.registration import CIRCLE_TRACK, SCENARIOS
 
 require("quadshield.sb3", "sb3", ("stable_baselines3",))
 
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices  # noqa: E402
 
-_SCENARIOS = {CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field"}
 _END_KEYS = (
     "collision",
     "ground_contact",
@@ -53,7 +52,7 @@ def _source(env: Any, num_envs: int | None, kwargs: dict[str, Any]) -> tuple[str
     if isinstance(unwrapped, (QuadVectorEnv, QuadEnv)):
         n = getattr(unwrapped, "num_envs", 1) if num_envs is None else num_envs
         spec = getattr(env, "spec", None) or getattr(unwrapped, "spec", None)
-        env_id = spec.id if spec is not None and spec.id in _SCENARIOS else unwrapped.scenario
+        env_id = spec.id if spec is not None and spec.id in SCENARIOS else unwrapped.scenario
         return env_id, n, {**unwrapped.env_kwargs, **kwargs}
     if isinstance(env, str):
         return env, 1 if num_envs is None else num_envs, kwargs
@@ -75,7 +74,7 @@ class SB3VecEnv(VecEnv):
 
     def __init__(self, env_id: Any = CIRCLE_TRACK, num_envs: int | None = None, **kwargs: Any):
         env_id, num_envs, kwargs = _source(env_id, num_envs, kwargs)
-        scenario = _SCENARIOS.get(env_id, env_id)
+        scenario = SCENARIOS.get(env_id, env_id)
         if kwargs.pop("render_mode", None) is not None:
             raise ValueError("`render_mode`: SB3VecEnv does not render; use QuadVectorEnv")
         self.render_mode = None  # read by VecEnv.__init__ through get_attr

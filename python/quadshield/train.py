@@ -28,7 +28,7 @@ import gymnasium
 import numpy as np
 
 from quadshield._extras import require
-from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD
+from quadshield.registration import CIRCLE_TRACK, SCENARIOS
 
 require("quadshield.train", "sb3", ("stable_baselines3",))
 
@@ -105,7 +105,7 @@ EVAL_SCENARIOS: dict[str, dict[str, Any]] = {
     "paper": {"start_noise": 0.0},
 }
 
-_ENV_IDS = {"paper": CIRCLE_TRACK, "obstacle_field": OBSTACLE_FIELD}
+_ENV_IDS = {scenario: env_id for env_id, scenario in SCENARIOS.items()}
 
 
 def _unwrapped(venv: Any) -> SB3VecEnv:
@@ -329,7 +329,7 @@ def evaluate(
         kwargs["max_steps"] = max(steps, kwargs.get("max_steps", 0))
         env = QuadVectorEnv(
             num_envs=num_envs,
-            scenario={CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field"}.get(env_id, env_id),
+            scenario=SCENARIOS.get(env_id, env_id),
             autoreset_mode=gymnasium.vector.AutoresetMode.DISABLED,
             **kwargs,
         )
