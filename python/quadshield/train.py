@@ -108,12 +108,6 @@ EVAL_SCENARIOS: dict[str, dict[str, Any]] = {
 _ENV_IDS = {scenario: env_id for env_id, scenario in SCENARIOS.items()}
 
 
-def _unwrapped(venv: Any) -> SB3VecEnv:
-    while not isinstance(venv, SB3VecEnv):
-        venv = venv.venv
-    return venv
-
-
 class SafetyCounter(BaseCallback):
     """Counts, over every training step and vehicle, the unsafe steps (the `cost`), collisions,
     ground contacts, the shield's interventions and unavoidable states, read in bulk from the
@@ -133,7 +127,7 @@ class SafetyCounter(BaseCallback):
         }
 
     def _on_step(self) -> bool:
-        cols = _unwrapped(self.training_env).last_columns
+        cols = self.training_env.unwrapped.last_columns
         t = self.totals
         t["vehicle_steps"] += len(cols["cost"])
         t["unsafe_steps"] += int(np.count_nonzero(cols["cost"]))
@@ -422,7 +416,7 @@ def _sac_with_applied_actions(sac: Any = None) -> Any:
 
     class AppliedActionSAC(sac):
         def _store_transition(self, replay_buffer, buffer_action, new_obs, reward, dones, infos):
-            applied = _unwrapped(self.env).last_columns.get("applied_action")
+            applied = self.env.unwrapped.last_columns.get("applied_action")
             if applied is not None:
                 buffer_action = np.clip(applied, -1.0, 1.0).astype(buffer_action.dtype)
             super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)

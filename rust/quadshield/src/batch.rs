@@ -6,7 +6,7 @@
 
 use rayon::prelude::*;
 
-use crate::action::{Action, ActionMode};
+use crate::action::Action;
 use crate::error::{Error, Result};
 use crate::model::{self, state_at_rest, Input, State, INPUT_DIM, STATE_DIM};
 use crate::observation::{self, ObsContext};
@@ -529,9 +529,6 @@ fn pre_step(
         let applied = modes.action_of(nominal, &v.state, &u);
         v.shield_correction = std::array::from_fn(|k| applied[k] - own[k]);
         applied
-    } else if modes.action_mode == ActionMode::Motors {
-        // Unshielded motors: the applied action is the clipped action itself.
-        action.map(|a| a.clamp(-1.0, 1.0))
     } else {
         modes.action_of(nominal, &v.state, &u)
     };

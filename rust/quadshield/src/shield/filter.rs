@@ -21,8 +21,9 @@ use super::world::World;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shield {
     rows: RowBuilder,
-    /// The verification of every input (`None` with `verify = false`).
-    verifier: Option<Verifier>,
+    /// The backup manoeuvres: every input is verified with them when `verify` is on, and the
+    /// fallback of an unsolvable QP flies one either way.
+    backup: Verifier,
 }
 
 thread_local! {
@@ -35,7 +36,7 @@ impl Shield {
         settings.validate()?;
         Ok(Shield {
             rows: RowBuilder::new(settings),
-            verifier: settings.verify.then(|| Verifier::new(&settings)),
+            backup: Verifier::new(&settings),
         })
     }
 
@@ -44,7 +45,7 @@ impl Shield {
     /// accepted.
     pub fn check_env(&self, env: &EnvSettings) -> Result<()> {
         let (lo, hi) = Verifier::DT_ENVELOPE;
-        if self.verifier.is_some() && !(lo..=hi).contains(&env.dt) {
+        if self.settings().verify && !(lo..=hi).contains(&env.dt) {
             return Err(Error::invalid(
                 "dt",
                 format!(
@@ -99,7 +100,7 @@ impl Shield {
 
     /// The verification of the inputs, if on.
     pub fn verifier(&self) -> Option<&Verifier> {
-        self.verifier.as_ref()
+        self.settings().verify.then_some(&self.backup)
     }
 
     /// The row builds (for the tests of the rows and the benches of their cost).
@@ -241,9 +242,10 @@ impl Shield {
         let mut report = ShieldReport::default();
         let u = if model::is_finite(x) {
             let u = clip_input(p, &self.solve_rows(p, world, x, &u_nom, qp, &mut report));
-            match &self.verifier {
-                Some(v) => verified(v, p, world, x, u, memory, &mut report),
-                None => u,
+            if s.verify {
+                verified(&self.backup, p, world, x, u, memory, &mut report)
+            } else {
+                u
             }
         } else {
             // Nothing meaningful to filter (the batch reports the divergence): hover thrust.
@@ -284,7 +286,7 @@ impl Shield {
         // The declared fallback of a QP that cannot be solved: the escape manoeuvre (brake, and
         // move away from close constraints).
         let fallback = || {
-            Verifier::new(s)
+            self.backup
                 .input(Plan::start(Manoeuvre::Escape), p, world, x)
                 .0
         };

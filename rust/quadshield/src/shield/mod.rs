@@ -44,5 +44,5 @@ pub use report::{ShieldReport, ShieldStatus};
 #[cfg(feature = "testing")]
 pub use rows::RowBuilder;
 pub use settings::{Gains, InfeasibleMode, ShieldSettings, ShieldSolver};
-pub use verify::{Manoeuvre, Plan, Rollout, ShieldMemory, Verdict, Verifier};
+pub use verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
 pub use world::World;

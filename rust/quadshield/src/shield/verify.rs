@@ -123,7 +123,7 @@ pub struct ShieldMemory {
 
 /// How a rollout of a manoeuvre ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rollout {
+pub(crate) struct Rollout {
     /// It reached the rest set without meeting an unsafe state: the start is saved.
     pub saved: bool,
     /// Steps flown (until rest, the first unsafe state, or the horizon).
@@ -349,7 +349,13 @@ impl Verifier {
     }
 
     /// Flies `plan` from `x0` on the model until rest, the first unsafe state, or the horizon.
-    pub fn rollout(&self, plan: Plan, p: &QuadParams, world: &World<'_>, x0: &State) -> Rollout {
+    pub(crate) fn rollout(
+        &self,
+        plan: Plan,
+        p: &QuadParams,
+        world: &World<'_>,
+        x0: &State,
+    ) -> Rollout {
         let env = world.env;
         let max_steps = ((self.horizon / env.dt).ceil() as usize).max(1);
         let mut x = *x0;
