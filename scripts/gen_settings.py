@@ -64,7 +64,8 @@ def doc_type(t: str) -> str:
     for f in _core.settings_schema("env"):
         if f["dict"] is not None:
             name = f["dict"]
-            t = t.replace(f["type"], f"dict ([`{name}`](#{name.replace('_', '-')}))")
+            dict_type = f["type"].split("|")[-1].strip()
+            t = t.replace(dict_type, f"dict ([`{name}`](#{name.replace('_', '-')}))")
     if "Literal[" in t:
         head, rest = t.split("Literal[", 1)
         names, tail = rest.split("]", 1)
@@ -129,7 +130,8 @@ def typed_dicts() -> str:
     def emit(name: str, type_name: str, fields: list[dict[str, Any]]) -> None:
         for f in fields:
             if f["fields"] is not None and f["dict"] not in done:
-                emit(f["dict"], f["type"], f["fields"])
+                # A nested dict that also takes preset names is typed `Literal[...] | _XDict`.
+                emit(f["dict"], f["type"].split("|")[-1].strip(), f["fields"])
         if name in done:
             return
         done.add(name)

@@ -9,10 +9,11 @@ import reference_model as ref
 from conftest import CIRCLE, ENV_IDS, FIELD, HOVER_ACTION, hover_actions, quiet, rest_state
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
-from quadshield import QuadEnv, QuadVectorEnv
+from quadshield import QuadEnv, QuadVectorEnv, disturbance_preset
 
 #: Start in the air so that random actions fly a while before the ground ends the episode.
 AIR = {"start_position": (1.0, 0.0, 2.0)}
+REALISTIC = disturbance_preset("realistic")
 
 
 def random_actions(rng: np.random.Generator, n: int, spread: float = 0.35) -> np.ndarray:
@@ -189,7 +190,8 @@ def _run_batch(num_threads, n=512, steps=80, seed=99):
         num_envs=n,
         num_threads=num_threads,
         start_noise=0.3,
-        domain_randomization=0.2,
+        disturbance={**REALISTIC, "delay": 2},
+        shield=True,
         max_steps=30,
         **AIR,
     )
@@ -438,9 +440,10 @@ def test_disabled_never_resets_by_itself(make_vec):
 # -- per-vehicle parameters, failures isolated ---------------------------------------------------
 
 
-def test_domain_randomization_per_vehicle(make_env, make_vec):
+def test_mass_and_inertia_errors_per_vehicle(make_env, make_vec):
     n, d = 8, 0.2
-    env = make_vec(CIRCLE, n, domain_randomization=d, **AIR)
+    errors = {"disturbance": {"mass_error": d, "inertia_error": d}}
+    env = make_vec(CIRCLE, n, **errors, **AIR)
     env.reset(seed=0)
     nominal = env.core.params(0) if d == 0 else make_vec(CIRCLE, 1).core.params(0)
     params = [env.core.params(i) for i in range(n)]
@@ -459,7 +462,7 @@ def test_domain_randomization_per_vehicle(make_env, make_vec):
     for p, zi in zip(params, z, strict=True):
         assert (zi < 2.0) == (p["mass"] > nominal["mass"])
     # The same vehicle in a single env seeded s + i gets the same parameters.
-    single = make_env(CIRCLE, domain_randomization=d, **AIR)
+    single = make_env(CIRCLE, **errors, **AIR)
     single.reset(seed=5)
     assert single.core.params(0) == params[5]
     # A new episode draws new parameters.

@@ -122,7 +122,9 @@ def test_unshielded_mpc_passes_through_the_sphere(mode):
 def test_batch_equals_single_solves_bit_for_bit():
     n = 64
     rng = np.random.default_rng(5)
-    settings = {**NO_OBSTACLES, "domain_randomization": 0.2}
+    # Privileged: the MPC solves each vehicle's own (true) parameters.
+    errors = {"mass_error": 0.2, "inertia_error": 0.2}
+    settings = {**NO_OBSTACLES, "disturbance": errors, "privileged": True}
     states = np.array([random_state(rng, (1.0, 0.0, 2.0), 0.5) for _ in range(n)])
     seeds = np.arange(100, 100 + n, dtype=np.uint64)
     batch = _core.Batch(n, "paper", settings, "disabled")

@@ -202,7 +202,7 @@ def test_generated_tables_and_stubs_are_up_to_date():
         assert f"class {_core.settings_type_name(name)}(TypedDict, total=False):" in stub
     for f in schema("env"):
         if f["dict"] is not None:
-            assert f"class {f['type']}(TypedDict, total=False):" in stub
+            assert f"class {f['type'].split('|')[-1].strip()}(TypedDict, total=False):" in stub
     doc = (ROOT / "docs" / "settings.md").read_text()
     for key, _ in fields("shield"):
         assert f"| `{key}` |" in doc

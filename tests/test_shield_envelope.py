@@ -211,12 +211,14 @@ def test_at_rest_on_the_ground_is_never_unavoidable():
     assert not np.any(info["shield_status"] == UNAVOIDABLE)
 
 
-def test_domain_randomization_that_cannot_hover_is_refused():
-    with pytest.raises(ValueError, match="domain_randomization"):
-        gym.make("quadshield/CircleTrack-v0", shield=True, domain_randomization=0.6)
-    # Without the shield the setting stays legal; inside the envelope it is accepted.
-    gym.make("quadshield/CircleTrack-v0", domain_randomization=0.6).close()
-    gym.make("quadshield/CircleTrack-v0", shield=True, domain_randomization=0.15).close()
+def test_a_nominal_vehicle_that_cannot_hover_is_refused():
+    with pytest.raises(ValueError, match="motor_min"):
+        gym.make("quadshield/CircleTrack-v0", shield=True, motor_min=1.3)
+    # Without the shield the setting stays legal; a true mass the shield does not know is
+    # accepted (it is what the robust shield copes with).
+    gym.make("quadshield/CircleTrack-v0", motor_min=1.3).close()
+    errors = {"mass_error": 0.6}
+    gym.make("quadshield/CircleTrack-v0", shield=True, disturbance=errors).close()
 
 
 def test_control_periods_outside_the_envelope_are_refused():

@@ -7,7 +7,7 @@ from quadshield.envs import QuadEnv, QuadVectorEnv
 from quadshield.mpc import MPCPolicy
 from quadshield.policies import HoverPolicy, RandomPolicy
 from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD, register_envs
-from quadshield.settings import UnknownSettingError
+from quadshield.settings import UnknownSettingError, disturbance_preset
 from quadshield.shield import Shield, ShieldSettings
 
 __version__ = "0.1.0"
@@ -36,5 +36,6 @@ __all__ = [
     "QuadVectorEnv",
     "UnknownSettingError",
     "__version__",
+    "disturbance_preset",
     "load_policy",
 ]

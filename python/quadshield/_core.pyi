@@ -115,6 +115,38 @@ class _ObstacleFieldDict(TypedDict, total=False):
     start_clearance: float
     """Smallest distance (m) from a surface to the start and to the reference's first point."""
 
+class _DisturbanceDict(TypedDict, total=False):
+    """The keys of a `disturbance` settings dict (all optional)."""
+
+    wind_speed: float
+    """Largest mean wind speed (m/s): each episode draws its speed uniformly in [0, wind_speed], in a uniformly random horizontal direction."""
+    gust_std: float
+    """Standard deviation (m/s) of the gusts on each world axis: a stationary Ornstein–Uhlenbeck process added to the mean wind."""
+    gust_time: float
+    """Correlation time (s) of the gusts."""
+    drag: float | Sequence[float]
+    """Rotor drag coefficients D (1/s) along the body axes: the aerodynamic acceleration is −D (v − Qᵀ w_air) in B. The wind acts through it."""
+    motor_time_constant: float
+    """Time constant τ (s) of first-order motors: ṁ = (u − m)/τ (0: the motors follow the command at once)."""
+    thrust_error: float
+    """Thrust coefficient error: each episode scales each motor's thrust by U[1 − e, 1 + e]."""
+    thrust_noise: float
+    """Thrust noise: each motor's thrust is scaled by 1 + σ·n at every control step (n standard normal)."""
+    mass_error: float
+    """Mass error: each episode scales the mass by U[1 − e, 1 + e] (the motors stay the nominal vehicle's)."""
+    inertia_error: float
+    """Inertia error: each episode scales each inertia entry by U[1 − e, 1 + e]."""
+    noise_position: float
+    """Observation noise (m): standard deviation added to each position coordinate."""
+    noise_velocity: float
+    """Observation noise (m/s): standard deviation added to each body velocity entry."""
+    noise_attitude: float
+    """Observation noise (rad): standard deviation of a small rotation about each body axis applied to the attitude."""
+    noise_rate: float
+    """Observation noise (rad/s): standard deviation added to each body rate."""
+    delay: int
+    """Control delay (control steps): the motors receive the input sent `delay` steps before (hover before the first)."""
+
 class _EnvDict(TypedDict, total=False):
     """The keys of a `env` settings dict (all optional)."""
 
@@ -124,8 +156,6 @@ class _EnvDict(TypedDict, total=False):
     """RK4 sub-steps per control period."""
     max_steps: int
     """Episode length in control steps, then truncation (1000 = 50 s)."""
-    domain_randomization: float
-    """Mass and each inertia entry scaled by U[1 − d, 1 + d] per vehicle and episode."""
     reference: _ReferenceDict
     """The reference circle."""
     start_position: Sequence[float]
@@ -160,6 +190,10 @@ class _EnvDict(TypedDict, total=False):
     """Body rate (rad/s) beyond which the vehicle counts as diverged."""
     max_tracking_error: float | None
     """Tracking error (m) beyond which the episode ends as lost (`off_track`; None: never)."""
+    disturbance: Literal["none", "realistic"] | _DisturbanceDict
+    """The plant's effects (wind, drag, motors, thrust errors, mass and inertia errors, noise, delay): a dict or a preset ("none", "realistic")."""
+    privileged: bool
+    """The shield, the MPC and the inner loop read the true state and the true parameters (an upper bound) rather than the observed state and the nominal parameters."""
     mass: float
     """Mass m (kg)."""
     arm_length: float
@@ -246,6 +280,18 @@ class _ShieldDict(TypedDict, total=False):
     """Clearance (m) below which the escape manoeuvre moves away from a constraint."""
     escape_speed: float
     """Speed (m/s) of the escape manoeuvre away from close constraints."""
+    estimate_gain: float
+    """Robust shield (under disturbance only): weight of each step's prediction error in the disturbance estimate, an acceleration its model adds (0: no estimate)."""
+    estimate_max: float
+    """Robust shield: largest norm (m/s²) of the disturbance estimate."""
+    robust_margin: float | None
+    """Robust shield: clearance (m) kept from every constraint besides the margins above; None: derived from the declared disturbance."""
+    delay_compensation: bool
+    """Robust shield: under a control delay, filter the state predicted after the inputs in flight."""
+    model_plant: bool
+    """Robust shield: its model includes the declared rotor drag (against still air) and motor time constant, and its manoeuvres' attitude loop is slowed for the motors' lag."""
+    reverify: bool
+    """Robust shield: when the input is refused, check that the remembered manoeuvre still saves the observed state (else look for another, or report it unavoidable)."""
 
 class _MpcDict(TypedDict, total=False):
     """The keys of a `mpc` settings dict (all optional)."""

@@ -26,7 +26,7 @@ def _paper(args: argparse.Namespace) -> int:
     require("quadshield paper", "plots")
     from quadshield import paper
 
-    paper.run(Path(args.out), steps=args.steps, mode=args.mpc_mode)
+    paper.run(Path(args.out), steps=args.steps, mode=args.mpc_mode, disturbance=args.disturbance)
     print(f"figures and tables written to {args.out}")
     return 0
 
@@ -39,8 +39,29 @@ def _write_json(folder: str | None, name: str, data: object) -> None:
         (out / name).write_text(json.dumps(data, indent=1))
 
 
+def _disturbance(text: str) -> str | dict:
+    """`--disturbance`: a preset name or a JSON dict of disturbance settings."""
+    if text.lstrip().startswith("{"):
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise argparse.ArgumentTypeError(f"--disturbance: not valid JSON ({e})") from e
+        if not isinstance(value, dict):
+            raise argparse.ArgumentTypeError("--disturbance: expected a JSON object")
+        return value
+    return text
+
+
 def _bench(args: argparse.Namespace) -> int:
     mode = args.mode_flag or args.mode or "matrix"
+    if args.disturbance != "none" and mode != "matrix":
+        print(
+            f"quadshield bench {mode}: --disturbance is not supported in this mode (its cost and "
+            "safety figures under disturbance come from `cargo bench`, docs/disturbance.md); "
+            "use it with the matrix",
+            file=sys.stderr,
+        )
+        return 2
     if mode == "shield":
         from quadshield.bench import shield
 
@@ -98,6 +119,7 @@ def _bench(args: argparse.Namespace) -> int:
         steps=args.steps or 1000,
         out=Path(args.out) if args.out else None,
         show_progress=not args.no_progress,
+        disturbance=args.disturbance,
     )
     print(bench.format_table(rows))
     return 0
@@ -162,6 +184,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/paper", help="output folder")
     p.add_argument("--steps", type=int, default=1000, help="control steps (1000 = 50 s)")
     p.add_argument("--mpc-mode", choices=["preview", "paper"], default="preview")
+    p.add_argument(
+        "--disturbance",
+        type=_disturbance,
+        default="none",
+        help="plant effects: a preset (none, realistic) or a JSON dict (docs/disturbance.md)",
+    )
     p.set_defaults(func=_paper)
 
     b = sub.add_parser("bench", help="benchmarks: matrix (default), throughput, shield, mpc")
@@ -188,6 +216,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--horizons", default="20,50", help="mpc: horizons")
     b.add_argument("--out", default=None, help="output folder (CSV, JSON, PNG)")
     b.add_argument("--no-progress", action="store_true")
+    b.add_argument(
+        "--disturbance",
+        type=_disturbance,
+        default="none",
+        help="matrix: plant effects, a preset (none, realistic) or a JSON dict",
+    )
     b.set_defaults(func=_bench)
 
     t = sub.add_parser(

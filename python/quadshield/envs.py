@@ -285,10 +285,11 @@ class QuadEnv(gymnasium.Env):
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         a = as_actions(action, (INPUT_DIM,)).reshape(1, INPUT_DIM)
         obs, reward, terminated, truncated, info = self.core.step(a)
-        rows = ("applied_input", "applied_action")
-        out = {k: info[k][0].item() for k in info if k not in (*rows, "final_obs")}
-        for k in rows:
-            out[k] = info[k][0]
+        out = {
+            k: info[k][0].item() if info[k].ndim == 1 else info[k][0]
+            for k in info
+            if k != "final_obs"
+        }
         if self.render_mode is not None:
             self._trail.append(self.core.states[0, :3])
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), out

@@ -45,8 +45,17 @@ class Run:
     row: dict[str, Any] = field(default_factory=dict)
 
 
-def fly(shield: bool, mode: str = "preview", steps: int = 1000, **mpc_settings: Any) -> Run:
-    """One vehicle, paper scenario, `terminate_on_collision=False`, for `steps` control steps."""
+def fly(
+    shield: bool,
+    mode: str = "preview",
+    steps: int = 1000,
+    disturbance: str | dict[str, Any] = "none",
+    seed: int = 0,
+    **mpc_settings: Any,
+) -> Run:
+    """One vehicle, paper scenario, `terminate_on_collision=False`, for `steps` control steps,
+    under `disturbance` (a preset name or a dict; the MPC and the shield then see the observed
+    state and the nominal vehicle)."""
     from quadshield.mpc import MPCPolicy
 
     env = QuadVectorEnv(
@@ -56,9 +65,10 @@ def fly(shield: bool, mode: str = "preview", steps: int = 1000, **mpc_settings: 
         terminate_on_collision=False,
         max_steps=max(steps, 1),
         shield=shield,
+        disturbance=disturbance,
     )
     policy = MPCPolicy(env, mode=mode, **mpc_settings)
-    obs, _ = env.reset(seed=0)
+    obs, _ = env.reset(seed=seed)
     sphere_c, sphere_r = env.core.obstacles(0)[0]
     c = np.array(sphere_c)
     pos = [env.states[0, :3]]
@@ -176,10 +186,15 @@ def write_table(rows: list[dict[str, Any]], out: Path, stem: str = "summary") ->
     return text
 
 
-def run(out: Path, steps: int = 1000, mode: str = "preview") -> list[dict[str, Any]]:
+def run(
+    out: Path,
+    steps: int = 1000,
+    mode: str = "preview",
+    disturbance: str | dict[str, Any] = "none",
+) -> list[dict[str, Any]]:
     out.mkdir(parents=True, exist_ok=True)
-    nominal = fly(False, mode=mode, steps=steps)
-    safe = fly(True, mode=mode, steps=steps)
+    nominal = fly(False, mode=mode, steps=steps, disturbance=disturbance)
+    safe = fly(True, mode=mode, steps=steps, disturbance=disturbance)
     figure(nominal, out / "fig1_nominal.png", "Nominal MPC (no shield)", elev=25, azim=-60)
     figure(safe, out / "fig2_safe.png", "MPC with the ECBF shield", elev=25, azim=-60)
     figure(safe, out / "fig3_safe_side.png", "MPC with the ECBF shield, side", elev=5, azim=0)

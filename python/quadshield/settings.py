@@ -44,8 +44,21 @@ SETTING_KEYS = tuple(_core.SETTING_KEYS)
 PARAM_KEYS = tuple(_core.PARAM_KEYS)
 
 
+#: Keywords that were replaced, with what replaced them (the error says so).
+RENAMED = {
+    "domain_randomization": "disturbance={'mass_error': d, 'inertia_error': d}",
+}
+
+
+def disturbance_preset(name: str) -> dict[str, Any]:
+    """The keys of the disturbance preset ``name`` ("none", "realistic") as a dict, to modify:
+    ``disturbance={**disturbance_preset("realistic"), "delay": 2}``."""
+    return {f["key"]: f["default"] for f in schema("disturbance", name)}
+
+
 def schema(name: str, preset: str | None = None) -> list[dict[str, Any]]:
-    """The declared fields of the settings ``name`` ("env", "params", "shield", "mpc"): dicts
+    """The declared fields of the settings ``name`` ("env", "params", "shield", "mpc",
+    "disturbance"): dicts
     with ``key``, ``type``, ``default`` (the preset's), ``range``, ``doc`` and, for nested dicts,
     ``dict`` and ``fields``."""
     return _core.settings_schema(name, preset)
@@ -61,6 +74,8 @@ def split_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> tuple[dict[str, Any]
             options[key] = value
         elif key in SETTING_KEYS:
             settings[key] = value
+        elif key in RENAMED:
+            raise UnknownSettingError(f"{env_id}: {key!r} was replaced by {RENAMED[key]}")
         else:
             raise UnknownSettingError(
                 f"{env_id}: unknown keyword argument {key!r}; expected one of "
@@ -242,6 +257,18 @@ if TYPE_CHECKING:
         """Clearance (m) below which the escape manoeuvre moves away from a constraint."""
         escape_speed: float = 1.0
         """Speed (m/s) of the escape manoeuvre away from close constraints."""
+        estimate_gain: float = 0.2
+        """Robust shield (under disturbance only): weight of each step's prediction error in the disturbance estimate, an acceleration its model adds (0: no estimate)."""
+        estimate_max: float = 5.0
+        """Robust shield: largest norm (m/s²) of the disturbance estimate."""
+        robust_margin: float | None = None
+        """Robust shield: clearance (m) kept from every constraint besides the margins above; None: derived from the declared disturbance."""
+        delay_compensation: bool = True
+        """Robust shield: under a control delay, filter the state predicted after the inputs in flight."""
+        model_plant: bool = True
+        """Robust shield: its model includes the declared rotor drag (against still air) and motor time constant, and its manoeuvres' attitude loop is slowed for the motors' lag."""
+        reverify: bool = True
+        """Robust shield: when the input is refused, check that the remembered manoeuvre still saves the observed state (else look for another, or report it unavoidable)."""
         # END GENERATED: ShieldSettings fields
 
         def to_dict(self) -> dict[str, Any]: ...

@@ -192,6 +192,7 @@ impl PyBatch {
         // The shield columns only when there is a shield (they would be all zeros otherwise).
         if self.inner.shield().is_some() {
             shield_info(py, &info, r, |x| &x.shield)?;
+            info.set_item("barrier_true", column(py, r, |x| x.barrier_true))?;
         }
         info.set_item("applied_input", rows(py, r, |x| &x.applied_input)?)?;
         info.set_item("applied_action", rows(py, r, |x| &x.applied_action)?)?;

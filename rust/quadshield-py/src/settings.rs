@@ -8,7 +8,8 @@ use pyo3::types::{PyDict, PyList};
 
 use quadshield::schema::dict_type_name;
 use quadshield::{
-    EnvSettings, FieldSpec, MpcSettings, QuadParams, Settings, ShieldSettings, Value,
+    DisturbanceSettings, EnvSettings, FieldSpec, MpcSettings, QuadParams, Settings, ShieldSettings,
+    Value,
 };
 
 use crate::errors::to_py;
@@ -82,6 +83,7 @@ enum Declared {
     Params(QuadParams),
     Shield(ShieldSettings),
     Mpc(MpcSettings),
+    Disturbance(DisturbanceSettings),
 }
 
 /// The declared settings by name, with their presets (the default first).
@@ -90,6 +92,7 @@ const NAMES: &[(&str, &[&str])] = &[
     ("params", &["paper"]),
     ("shield", ShieldSettings::PRESETS),
     ("mpc", MpcSettings::PRESETS),
+    ("disturbance", DisturbanceSettings::PRESETS),
 ];
 
 impl Declared {
@@ -117,6 +120,9 @@ impl Declared {
             "env" => Declared::Env(Box::new(EnvSettings::preset(preset).map_err(to_py)?)),
             "params" => Declared::Params(QuadParams::default()),
             "shield" => Declared::Shield(ShieldSettings::preset(preset).map_err(to_py)?),
+            "disturbance" => {
+                Declared::Disturbance(DisturbanceSettings::preset(preset).map_err(to_py)?)
+            }
             _ => Declared::Mpc(MpcSettings::preset(preset).map_err(to_py)?),
         })
     }
@@ -127,6 +133,7 @@ impl Declared {
             Declared::Params(s) => s.specs(),
             Declared::Shield(s) => s.specs(),
             Declared::Mpc(s) => s.specs(),
+            Declared::Disturbance(s) => s.specs(),
         }
     }
 
@@ -136,6 +143,7 @@ impl Declared {
             Declared::Params(s) => s.to_map(),
             Declared::Shield(s) => s.to_map(),
             Declared::Mpc(s) => s.to_map(),
+            Declared::Disturbance(s) => s.to_map(),
         }
     }
 
@@ -148,6 +156,9 @@ impl Declared {
             Declared::Shield(s) => ShieldSettings::from_value_on(s, "shield.", v)?.to_map(),
             Declared::Mpc(_) if v.get("mode").is_some() => MpcSettings::from_value(v)?.to_map(),
             Declared::Mpc(s) => MpcSettings::from_value_on(s, "", v)?.to_map(),
+            Declared::Disturbance(s) => {
+                DisturbanceSettings::from_value_on(s, "disturbance.", v)?.to_map()
+            }
         })
     }
 
@@ -158,13 +169,14 @@ impl Declared {
             Declared::Params(_) => QuadParams::NAME,
             Declared::Shield(_) => ShieldSettings::NAME,
             Declared::Mpc(_) => MpcSettings::NAME,
+            Declared::Disturbance(_) => DisturbanceSettings::NAME,
         };
         dict_type_name(name)
     }
 }
 
 /// `_core.settings_schema(name, preset=None)`: the declared fields of the settings `name`
-/// ("env", "params", "shield", "mpc"), each a dict with `key`, `type`, `default` (the preset's),
+/// ("env", "params", "shield", "mpc", "disturbance"), each a dict with `key`, `type`, `default` (the preset's),
 /// `range`, `doc`, and for nested dicts `dict` and `fields`.
 #[pyfunction]
 #[pyo3(signature = (name, preset=None))]

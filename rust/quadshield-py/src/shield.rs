@@ -25,7 +25,7 @@ const SLACK_KEYS: [&str; SLACKS] = [
 ];
 
 /// Every info key [`shield_info`] writes (`_core.SHIELD_INFO_KEYS`).
-pub const INFO_KEYS: [&str; 10] = [
+pub const INFO_KEYS: [&str; 12] = [
     "shield_intervened",
     "shield_correction",
     SLACK_KEYS[0],
@@ -36,6 +36,8 @@ pub const INFO_KEYS: [&str; 10] = [
     "barrier_min",
     "shield_manoeuvre",
     "shield_verify_steps",
+    "shield_estimate",
+    "shield_margin",
 ];
 
 /// `{code: name}` of the shield's statuses (`_core.STATUS_NAMES`).
@@ -80,6 +82,12 @@ pub fn shield_info<T>(
         PyArray1::from_iter(py, items.iter().map(|t| report(t).status.code())),
     )?;
     info.set_item("barrier_min", col(&|r| r.barrier_min))?;
+    info.set_item("shield_margin", col(&|r| r.margin))?;
+    let est: Vec<f64> = items.iter().flat_map(|t| report(t).estimate).collect();
+    info.set_item(
+        "shield_estimate",
+        PyArray1::from_vec(py, est).reshape([items.len(), 3])?,
+    )?;
     info.set_item(
         "shield_manoeuvre",
         PyArray1::from_iter(

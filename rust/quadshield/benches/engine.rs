@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use quadshield::{Autoreset, Batch, EnvSettings, Obstacles, StepReport};
+use quadshield::{Autoreset, Batch, DisturbanceSettings, EnvSettings, Obstacles, StepReport};
 
 fn lcg(state: &mut u64) -> f32 {
     *state = state
@@ -99,6 +99,54 @@ fn main() {
             threads.map_or("global".to_string(), |t| t.to_string()),
             m * 1e9,
             1.0 / m
+        );
+    }
+    // The plant's effects: the realistic preset against the plain engine, interleaved rounds
+    // in the same run (N = 4096, no shield).
+    for threads in [Some(1), None] {
+        let n = 4096;
+        let make = |d: DisturbanceSettings| {
+            let settings = EnvSettings {
+                obstacles: Obstacles::paper(),
+                terminate_on_collision: false,
+                start_position: [1.0, 0.0, 2.0],
+                disturbance: d,
+                ..EnvSettings::default()
+            };
+            let mut b = Batch::new(settings, n, Autoreset::NextStep, threads).unwrap();
+            let mut obs = vec![0.0f32; n * b.obs_dim()];
+            b.reset(None, None, None, &mut obs).unwrap();
+            b
+        };
+        let mut batches = [
+            make(DisturbanceSettings::default()),
+            make(DisturbanceSettings::realistic()),
+        ];
+        let d = batches[0].obs_dim();
+        let (mut obs, mut fin) = (vec![0.0f32; n * d], vec![0.0f32; n * d]);
+        let mut reports = vec![StepReport::default(); n];
+        let mut s = 1u64;
+        // Hover-ish actions keep the vehicles flying for the whole measurement.
+        let actions: Vec<f32> = (0..n * 4).map(|_| 0.05 * lcg(&mut s) - 0.5).collect();
+        let mut samples = [Vec::new(), Vec::new()];
+        let reps = 40;
+        for _ in 0..15 {
+            for (b, out) in batches.iter_mut().zip(samples.iter_mut()) {
+                let t = Instant::now();
+                for _ in 0..reps {
+                    b.step(&actions, &mut obs, &mut reports, &mut fin).unwrap();
+                }
+                out.push(t.elapsed().as_secs_f64() / (reps * n) as f64);
+            }
+        }
+        let [plain, realistic] = samples.map(median);
+        println!(
+            "disturbance, N = {n}, threads = {:>6}: plain {:.1} ns, realistic {:.1} ns per \
+             vehicle-step: realistic keeps {:.2} of the plain throughput",
+            threads.map_or("global".to_string(), |t| t.to_string()),
+            plain * 1e9,
+            realistic * 1e9,
+            plain / realistic
         );
     }
 }

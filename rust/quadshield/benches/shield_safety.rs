@@ -270,6 +270,185 @@ fn adversarial(vehicles: usize, steps: usize) {
     }
 }
 
+/// The scenarios of the disturbed runs: fields of 1 to 8 spheres and the paper scenario, each
+/// under `d`, with the policies flown in each (vehicles, steps).
+fn disturbed_cases(
+    d: DisturbanceSettings,
+    scale: f64,
+) -> Vec<(String, EnvSettings, Policy, usize, usize)> {
+    let field = EnvSettings {
+        disturbance: d,
+        ..testing::field(1, 8)
+    };
+    let paper = EnvSettings {
+        disturbance: d,
+        ..EnvSettings::default()
+    };
+    let n = |k: usize| ((k as f64 * scale).round() as usize).max(4);
+    vec![
+        (
+            "field/random".into(),
+            field.clone(),
+            Policy::Random,
+            n(2048),
+            250,
+        ),
+        (
+            "field/pd".into(),
+            field.clone(),
+            Policy::Pd(16.0, 8.0),
+            n(1024),
+            500,
+        ),
+        ("field/mpc".into(), field, Policy::Mpc, n(256), 500),
+        (
+            "paper/random".into(),
+            paper.clone(),
+            Policy::Random,
+            n(1024),
+            250,
+        ),
+        (
+            "paper/pd".into(),
+            paper.clone(),
+            Policy::Pd(16.0, 8.0),
+            n(512),
+            1000,
+        ),
+        ("paper/mpc".into(), paper, Policy::Mpc, n(256), 1000),
+    ]
+}
+
+/// Flies every case of [`disturbed_cases`] behind each shield; prints one line per case and the
+/// totals per shield.
+fn disturbed_runs(d: DisturbanceSettings, shields: &[(&str, Option<ShieldSettings>)], scale: f64) {
+    for (name, shield) in shields {
+        let (mut steps, mut unsafe_events) = (0u64, 0u64);
+        let t0 = Instant::now();
+        for (case, s, policy, n, k) in disturbed_cases(d, scale) {
+            let t = run(&s, *shield, n, k, policy, 1);
+            t.line(&format!("{name}:{case}"));
+            println!(
+                "      rmse {:.3} m, collisions+ground {}, out {}",
+                t.rmse(),
+                t.collisions + t.ground,
+                t.oob
+            );
+            steps += t.steps;
+            unsafe_events += t.collisions + t.ground;
+        }
+        println!(
+            "  == {name}: {steps} vehicle-steps, {unsafe_events} collisions + ground contacts ({:.0} s)",
+            t0.elapsed().as_secs_f64()
+        );
+    }
+}
+
+/// Under `disturbance="realistic"`: the robust shield (the default), the plain one and none.
+fn disturbed() {
+    let shields = [
+        ("robust", Some(ShieldSettings::default())),
+        ("plain", Some(ShieldSettings::plain())),
+        ("none", None),
+    ];
+    disturbed_runs(DisturbanceSettings::realistic(), &shields, 1.0);
+}
+
+/// Each effect of the realistic preset alone: PD tracking and random actions in fields, behind
+/// the robust shield, the plain one and none.
+fn effects() {
+    let r = DisturbanceSettings::realistic();
+    let none = DisturbanceSettings::default();
+    let cases: Vec<(&str, DisturbanceSettings)> = vec![
+        (
+            "wind+gusts",
+            DisturbanceSettings {
+                wind_speed: r.wind_speed,
+                gust_std: r.gust_std,
+                drag: r.drag,
+                ..none
+            },
+        ),
+        (
+            "drag",
+            DisturbanceSettings {
+                drag: r.drag,
+                ..none
+            },
+        ),
+        (
+            "motor lag",
+            DisturbanceSettings {
+                motor_time_constant: r.motor_time_constant,
+                ..none
+            },
+        ),
+        (
+            "thrust err+noise",
+            DisturbanceSettings {
+                thrust_error: r.thrust_error,
+                thrust_noise: r.thrust_noise,
+                ..none
+            },
+        ),
+        (
+            "mass+inertia",
+            DisturbanceSettings {
+                mass_error: r.mass_error,
+                inertia_error: r.inertia_error,
+                ..none
+            },
+        ),
+        (
+            "obs noise",
+            DisturbanceSettings {
+                noise_position: r.noise_position,
+                noise_velocity: r.noise_velocity,
+                noise_attitude: r.noise_attitude,
+                noise_rate: r.noise_rate,
+                ..none
+            },
+        ),
+        ("delay 1", DisturbanceSettings { delay: 1, ..none }),
+        ("realistic", r),
+        (
+            "realistic without lag",
+            DisturbanceSettings {
+                motor_time_constant: 0.0,
+                ..r
+            },
+        ),
+        (
+            "realistic without lag, mass",
+            DisturbanceSettings {
+                motor_time_constant: 0.0,
+                mass_error: 0.0,
+                inertia_error: 0.0,
+                ..r
+            },
+        ),
+    ];
+    for (name, d) in cases {
+        let field = EnvSettings {
+            disturbance: d,
+            ..testing::field(1, 8)
+        };
+        for (sname, shield) in [
+            ("robust", Some(ShieldSettings::default())),
+            ("plain", Some(ShieldSettings::plain())),
+            ("none", None),
+        ] {
+            for (pname, policy, n, k) in [
+                ("random", Policy::Random, 512, 250),
+                ("pd", Policy::Pd(16.0, 8.0), 256, 500),
+            ] {
+                let t = run(&field, shield, n, k, policy, 1);
+                t.line(&format!("{name}:{sname}:{pname}"));
+            }
+        }
+    }
+}
+
 fn main() {
     let modes = BenchModes::from_args("long");
     let want = |m: &str| modes.want(m);
@@ -284,5 +463,18 @@ fn main() {
     }
     if want("adversarial-quick") {
         adversarial(100, 200);
+    }
+    if want("disturbed") {
+        disturbed();
+    }
+    if want("effects") {
+        effects();
+    }
+    if want("disturbed-quick") {
+        let shields = [
+            ("robust", Some(ShieldSettings::default())),
+            ("plain", Some(ShieldSettings::plain())),
+        ];
+        disturbed_runs(DisturbanceSettings::realistic(), &shields, 0.125);
     }
 }

@@ -138,6 +138,20 @@ impl Kinematics {
         }
     }
 
+    /// The quantities with a forcing's drag (against still air) and external acceleration
+    /// added to the drift of the world acceleration, at this state's velocity.
+    #[inline]
+    pub fn forced(mut self, f: &crate::model::Forcing) -> Self {
+        let v_body = self.rot.transpose() * self.vel_world;
+        let drag = Vector3::new(
+            f.drag[0] * (Vector3::from(f.air).dot(&self.rot.column(0)) - v_body[0]),
+            f.drag[1] * (Vector3::from(f.air).dot(&self.rot.column(1)) - v_body[1]),
+            f.drag[2] * (Vector3::from(f.air).dot(&self.rot.column(2)) - v_body[2]),
+        );
+        self.gravity += self.rot * drag + Vector3::from(f.accel);
+        self
+    }
+
     /// `σᵀ Q (y × e3)` as a row over the motors, `y = J⁻¹ M u`: the torque part of `σᵀ n̈`.
     #[inline]
     fn torque_row(&self, sigma: &Vector3<f64>) -> [f64; INPUT_DIM] {

@@ -7,8 +7,9 @@
 use rayon::prelude::*;
 
 use crate::action::Action;
+use crate::disturbance::{Plant, MAX_DELAY};
 use crate::error::{Error, Result};
-use crate::model::{self, state_at_rest, Input, State, INPUT_DIM, STATE_DIM};
+use crate::model::{self, state_at_rest, Forcing, Input, State, INPUT_DIM, STATE_DIM};
 use crate::observation::{self, ObsContext};
 use crate::params::QuadParams;
 use crate::rng::Rng;
@@ -22,10 +23,20 @@ use crate::shield::{Shield, ShieldMemory, ShieldReport, ShieldSettings, World};
 pub struct Vehicle {
     /// The 13-dim state (see [`crate::model`]).
     pub state: State,
-    /// Its parameters this episode: `base_params`, randomised at reset if the settings say so.
+    /// What its sensors report of the state: `state` with the observation noise (`state` itself
+    /// without). The observation, the shield and the MPC read it unless `privileged`.
+    pub observed: State,
+    /// Its true parameters this episode: `base_params` with the disturbance's mass and inertia
+    /// errors drawn at reset.
     pub params: QuadParams,
-    /// Its nominal parameters (the settings' unless set with [`Batch::set_params`]).
+    /// Its nominal parameters (the settings' unless set with [`Batch::set_params`]): what its
+    /// controllers know unless `privileged`.
     pub base_params: QuadParams,
+    /// Its plant's effects and their random stream (see [`crate::disturbance`]).
+    pub plant: Plant,
+    /// Under disturbance, a vehicle that starts on the ground is held by it until it first rises
+    /// [`TAKE_OFF_HEIGHT`] above it (a heavier true vehicle does not sink through it).
+    pub on_ground: bool,
     /// Its obstacles this episode.
     pub obstacles: Vec<Sphere>,
     /// Control steps taken this episode.
@@ -38,6 +49,19 @@ pub struct Vehicle {
     pub shield_correction: Action,
     rng: Rng,
     needs_reset: bool,
+}
+
+impl Vehicle {
+    /// What its controllers (the inner loop's state, the shield, the MPC) know of it: the
+    /// nominal parameters and the observed state, or with `privileged` the truth.
+    #[inline]
+    pub fn known(&self, privileged: bool) -> (&QuadParams, &State) {
+        if privileged {
+            (&self.params, &self.state)
+        } else {
+            (&self.base_params, &self.observed)
+        }
+    }
 }
 
 /// What happened to one vehicle in one step (the bindings turn these into `info` columns).
@@ -72,6 +96,10 @@ pub struct StepReport {
     /// The applied inputs as an action of the action mode (what the agent's action became:
     /// the shield's correction and the inner loop's saturation included).
     pub applied_action: Action,
+    /// The smallest plain barrier value at the true state before the step (see
+    /// [`ShieldReport::barrier_min`], which is the one at the state the shield saw); +inf
+    /// without constraints, NaN without a shield.
+    pub barrier_true: f64,
     /// Whether `final_obs` holds this vehicle's last observation (SAME_STEP autoreset).
     pub has_final: bool,
     /// This step was the reset of a NEXT_STEP autoreset: the action was ignored.
@@ -91,6 +119,9 @@ pub struct Batch {
 
 /// Largest batch (about 2 GiB of vehicles and buffers at this size).
 pub const MAX_ENVS: usize = 1 << 22;
+
+/// Height (m) above the ground at which a vehicle that started on it leaves its support.
+pub const TAKE_OFF_HEIGHT: f64 = 0.05;
 
 /// Vehicles per rayon task; below twice this the batch runs on the calling thread.
 const PAR_CHUNK: usize = 128;
@@ -115,8 +146,11 @@ impl Batch {
         let vehicles = (0..num_envs)
             .map(|i| Vehicle {
                 state: state_at_rest(settings.start_position),
+                observed: state_at_rest(settings.start_position),
                 params: settings.params,
                 base_params: settings.params,
+                plant: Plant::new(i as u64),
+                on_ground: false,
                 obstacles: Vec::new(),
                 steps: 0,
                 shield_memory: ShieldMemory::default(),
@@ -147,7 +181,7 @@ impl Batch {
         if let Some(shield) = &shield {
             shield.check_env(&self.settings)?;
             for v in &self.vehicles {
-                Shield::check_vehicle(&v.base_params, self.settings.domain_randomization)?;
+                Shield::check_vehicle(&v.base_params)?;
             }
         }
         self.shield = shield;
@@ -188,7 +222,7 @@ impl Batch {
         params.validate()?;
         self.settings.action.check(self.settings.dt, &params)?;
         if self.shield.is_some() {
-            Shield::check_vehicle(&params, self.settings.domain_randomization)?;
+            Shield::check_vehicle(&params)?;
         }
         let n = self.len();
         let v = self
@@ -235,6 +269,7 @@ impl Batch {
             }
             if let Some(seeds) = seeds {
                 v.rng = Rng::new(seeds[i]);
+                v.plant.reseed(seeds[i]);
             }
             let start = states.map(|s| {
                 let mut x = [0.0; STATE_DIM];
@@ -351,16 +386,8 @@ fn validate_states(states: &[f64]) -> Result<()> {
 }
 
 fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) {
-    v.params = v.base_params;
-    let dr = settings.domain_randomization;
-    if dr > 0.0 {
-        // The motors stay the nominal vehicle's (a payload changes, not the motors): the shield
-        // refuses randomisations under which some vehicle could not hover (`set_shield`).
-        v.params.mass *= v.rng.range(1.0 - dr, 1.0 + dr);
-        for j in &mut v.params.inertia {
-            *j *= v.rng.range(1.0 - dr, 1.0 + dr);
-        }
-    }
+    // The motors stay the nominal vehicle's (a payload changes, not the motors).
+    v.params = v.plant.reset(&settings.disturbance, &v.base_params);
     v.state = match start {
         Some(mut x) => {
             model::normalize_quaternion(&mut x);
@@ -392,6 +419,8 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
             );
         }
     }
+    v.on_ground = settings.disturbance.is_active() && v.state[2] <= settings.ground_height + 1e-9;
+    v.observed = v.plant.observe(&settings.disturbance, &v.state);
     v.steps = 0;
     v.shield_memory = ShieldMemory::default();
     v.previous_action = [0.0; 4];
@@ -399,8 +428,9 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
     v.needs_reset = false;
 }
 
-/// Writes the observation; returns the reference position and the smallest signed distance to an
-/// obstacle surface (computed once, for the observation and the report).
+/// Writes the observation (of the observed state); returns the reference position and the
+/// smallest signed distance of the true state to an obstacle surface (computed once, for the
+/// observation and the report, when the two states are the same).
 fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> ([f64; 3], f64) {
     let t = v.steps as f64 * settings.dt;
     let (ref_pos, ref_vel) = settings.reference.position_velocity(t);
@@ -417,8 +447,17 @@ fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> ([f64; 3],
         previous_action: &v.previous_action,
         shield_correction: &v.shield_correction,
     };
-    let nearest = observation::write(&v.state, &ctx, out);
-    (ref_pos, nearest)
+    let nearest = observation::write(&v.observed, &ctx, out);
+    if !settings.disturbance.noisy() {
+        return (ref_pos, nearest);
+    }
+    let r = [v.state[0], v.state[1], v.state[2]];
+    let true_nearest = v
+        .obstacles
+        .iter()
+        .map(|s| s.signed_distance(&r) - settings.vehicle_radius)
+        .fold(f64::INFINITY, f64::min);
+    (ref_pos, true_nearest)
 }
 
 /// What every vehicle's step shares.
@@ -449,17 +488,64 @@ fn step_chunk(
         let mut inputs = [[0.0; INPUT_DIM]; LANES];
         let mut acts = [[0.0; INPUT_DIM]; LANES];
         let mut moving = [false; LANES];
+        let mut forcing = [Forcing::NONE; LANES];
+        let dist = &ctx.settings.disturbance;
         for i in start..end {
             let a = &actions[i * INPUT_DIM..(i + 1) * INPUT_DIM];
             let act = &mut acts[i - start];
             *act = [a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64];
             let o = &mut obs[i * d..(i + 1) * d];
-            if let Some(u) = pre_step(ctx, &mut vehicles[i], act, o, &mut reports[i]) {
-                inputs[i - start] = u;
+            let v = &mut vehicles[i];
+            if let Some(u) = pre_step(ctx, v, act, o, &mut reports[i]) {
+                inputs[i - start] = v.plant.send(dist, u);
                 moving[i - start] = true;
+                if dist.forces() {
+                    forcing[i - start] = v.plant.forcing(dist);
+                }
             }
         }
-        if end - start == LANES {
+        if dist.forces() {
+            if end - start == LANES {
+                let g = &vehicles[start..end];
+                let (next, motors) = model::step_lanes_forced(
+                    [&g[0].params, &g[1].params, &g[2].params, &g[3].params],
+                    [&g[0].state, &g[1].state, &g[2].state, &g[3].state],
+                    [
+                        &g[0].plant.motors,
+                        &g[1].plant.motors,
+                        &g[2].plant.motors,
+                        &g[3].plant.motors,
+                    ],
+                    &inputs,
+                    [&forcing[0], &forcing[1], &forcing[2], &forcing[3]],
+                    dt,
+                    substeps,
+                );
+                for (l, (x, m)) in next.into_iter().zip(motors).enumerate() {
+                    if moving[l] {
+                        vehicles[start + l].state = x;
+                        vehicles[start + l].plant.motors = m;
+                    }
+                }
+            } else {
+                for i in start..end {
+                    if moving[i - start] {
+                        let v = &mut vehicles[i];
+                        let (x, m) = model::step_forced(
+                            &v.params,
+                            &v.state,
+                            &v.plant.motors,
+                            &inputs[i - start],
+                            &forcing[i - start],
+                            dt,
+                            substeps,
+                        );
+                        v.state = x;
+                        v.plant.motors = m;
+                    }
+                }
+            }
+        } else if end - start == LANES {
             let g = &vehicles[start..end];
             let next = model::step_lanes(
                 [&g[0].params, &g[1].params, &g[2].params, &g[3].params],
@@ -516,21 +602,38 @@ fn pre_step(
         report.min_distance = nearest;
         return None;
     }
-    // The inner loop flies the nominal vehicle's book values; the shield, the vehicle itself.
+    // The inner loop flies the nominal vehicle's book values on the observed state; the shield
+    // the nominal vehicle on the observed state too, unless privileged (the truth).
     let modes = &settings.action;
     let nominal = &v.base_params;
-    let mut u = modes.input_of(nominal, &v.state, action);
+    // (Copied: the shield updates the vehicle's memory while it reads them.)
+    let (p_ctrl, x_ctrl) = {
+        let (p, x) = v.known(settings.privileged);
+        (&p.clone(), &x.clone())
+    };
+    let mut u = modes.input_of(nominal, x_ctrl, action);
     let applied = if let Some(s) = ctx.shield {
-        let world = World::of(settings, &v.obstacles);
-        let (safe, rep) = s.filter(&v.params, &world, &v.state, &u, &mut v.shield_memory);
+        let mut pending = [[0.0; INPUT_DIM]; MAX_DELAY];
+        let dist = &settings.disturbance;
+        for (slot, u) in pending.iter_mut().zip(v.plant.in_flight(dist)) {
+            *slot = *u;
+        }
+        let world = World::of(settings, &v.obstacles).with_pending(&pending[..dist.delay]);
+        let (safe, rep) = s.filter(p_ctrl, &world, x_ctrl, &u, &mut v.shield_memory);
         report.shield = rep;
-        let own = modes.action_of(nominal, &v.state, &u);
+        report.barrier_true = if settings.disturbance.is_active() {
+            s.barrier_min(&world, &v.state)
+        } else {
+            rep.barrier_min
+        };
+        let own = modes.action_of(nominal, x_ctrl, &u);
         u = safe;
-        let applied = modes.action_of(nominal, &v.state, &u);
+        let applied = modes.action_of(nominal, x_ctrl, &u);
         v.shield_correction = std::array::from_fn(|k| applied[k] - own[k]);
         applied
     } else {
-        modes.action_of(nominal, &v.state, &u)
+        report.barrier_true = f64::NAN;
+        modes.action_of(nominal, x_ctrl, &u)
     };
     v.previous_action = applied;
     report.applied_input = u;
@@ -549,6 +652,12 @@ fn post_step(
 ) {
     let settings = ctx.settings;
     v.steps += 1;
+    if v.on_ground {
+        hold_on_ground(settings.ground_height, &mut v.state);
+        v.on_ground = v.state[2] < settings.ground_height + TAKE_OFF_HEIGHT;
+    }
+    v.plant.advance(&settings.disturbance, settings.dt);
+    v.observed = v.plant.observe(&settings.disturbance, &v.state);
     let x = &v.state;
     report.diverged = settings.diverged(x);
     let (ref_pos, nearest) = write_obs(settings, v, obs);
@@ -597,6 +706,22 @@ fn post_step(
             reset_vehicle(settings, v, None);
             write_obs(settings, v, obs);
         }
+    }
+}
+
+/// The ground's reaction on a vehicle that has not taken off: no lower than the ground, no
+/// downward world velocity.
+fn hold_on_ground(ground: f64, x: &mut State) {
+    if x[2] >= ground || !model::is_finite(x) {
+        return;
+    }
+    x[2] = ground;
+    let rot = model::rotation(x);
+    let mut w = rot * model::vel_body(x);
+    if w[2] < 0.0 {
+        w[2] = 0.0;
+        let v = rot.transpose() * w;
+        x[7..10].copy_from_slice(v.as_slice());
     }
 }
 

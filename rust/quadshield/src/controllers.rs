@@ -77,6 +77,11 @@ fn attitude_pole(dt: f64) -> f64 {
     0.5f64.powf(dt / 0.05)
 }
 
+/// How much slower the attitude loop is per second of motor time constant: with motors of
+/// time constant τ, half of an attitude error is left after `50 ms + LAG_SLOWDOWN · τ` (the
+/// loop tuned for instant motors oscillates against a 30 ms lag; measured in `docs/shield.md`).
+const LAG_SLOWDOWN: f64 = 3.0;
+
 /// Motor inputs that track a desired world acceleration `acc_des` (m/s², gravity excluded, i.e.
 /// `r̈ = acc_des` is asked), with the thrust axis kept within `tilt_limit` of the vertical and no
 /// yaw rate. A geometric attitude loop tuned for the sampled rate `dt`; always within limits.
@@ -86,6 +91,19 @@ pub fn track_acceleration(
     acc_des: &Vector3<f64>,
     dt: f64,
     tilt_limit: f64,
+) -> Input {
+    track_acceleration_lagged(p, x, acc_des, dt, tilt_limit, 0.0)
+}
+
+/// [`track_acceleration`] for motors of time constant `motor_time_constant` (s): the attitude
+/// loop slowed to keep its margin against the lag (the same loop for 0).
+pub fn track_acceleration_lagged(
+    p: &QuadParams,
+    x: &State,
+    acc_des: &Vector3<f64>,
+    dt: f64,
+    tilt_limit: f64,
+    motor_time_constant: f64,
 ) -> Input {
     let rot = model::rotation(x);
     let n = rot.column(2).into_owned();
@@ -118,7 +136,12 @@ pub fn track_acceleration(
         Vector3::zeros()
     };
     let err_body = rot.transpose() * err_world;
-    let (k_att, k_rate) = attitude_gains(dt, attitude_pole(dt));
+    let pole = if motor_time_constant > 0.0 {
+        0.5f64.powf(dt / (0.05 + LAG_SLOWDOWN * motor_time_constant))
+    } else {
+        attitude_pole(dt)
+    };
+    let (k_att, k_rate) = attitude_gains(dt, pole);
     let alpha = Vector3::new(
         k_att * err_body[0] - k_rate * w[0],
         k_att * err_body[1] - k_rate * w[1],

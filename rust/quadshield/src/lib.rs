@@ -5,6 +5,7 @@
 //! - [`model`]: the 13-state rigid-body model, its control-affine split and RK4;
 //! - [`QuadParams`] (`params`): the vehicle; [`EnvSettings`] (`settings`): a batch's episodes;
 //! - `scenario`: the reference circle, spheres and random obstacle fields;
+//! - [`disturbance`]: the plant's effects (wind, drag, motors, errors, noise, delay), off by default;
 //! - [`action`]: the action modes (motors, collective thrust and body rates) and their inner loop;
 //! - [`observation`]: the documented observation layout and its options;
 //! - [`Batch`] (`batch`): N vehicles stepped in parallel with rayon;
@@ -25,6 +26,7 @@ pub mod action;
 pub mod barrier;
 mod batch;
 mod controllers;
+pub mod disturbance;
 mod error;
 pub mod model;
 pub mod mpc;
@@ -45,6 +47,7 @@ pub use action::{Action, ActionMode, ActionSettings};
 pub use barrier::{Barrier, BarrierEval, Kinematics};
 pub use batch::{Batch, StepReport, Vehicle, MAX_ENVS};
 pub use controllers::{mix, track_acceleration};
+pub use disturbance::{DisturbanceSettings, Plant};
 pub use error::{Error, Result};
 pub use model::{Input, State, INPUT_DIM, STATE_DIM};
 pub use mpc::{

@@ -93,7 +93,7 @@ pub fn torque(p: &QuadParams, u: &Input) -> Vector3<f64> {
 pub fn derivative(p: &QuadParams, x: &State, u: &Input) -> State {
     let lanes = LaneCoeffs::new(&[Coeffs::new(p)], &[*u]);
     let x1: Lanes<1> = std::array::from_fn(|i| [x[i]]);
-    let d = lanes.derivative(&x1);
+    let d = lanes.derivative::<false>(&x1);
     std::array::from_fn(|i| d[i][0])
 }
 
@@ -207,18 +207,147 @@ fn step_lanes_portable<const L: usize>(
     let lanes = LaneCoeffs::new(&c, us);
     let h = dt / substeps as f64;
     for _ in 0..substeps {
-        x = lanes.rk4(&x, h);
+        x = lanes.rk4::<false>(&x, h);
     }
     std::array::from_fn(|l| std::array::from_fn(|i| x[i][l]))
 }
 
-/// [`Coeffs`] and the held input's thrust and torque, one entry per lane.
+/// [`Coeffs`] and the held input's thrust and torque, one entry per lane; with the forcing of
+/// the plant's effects (drag, air velocity, an external acceleration) when stepped forced.
 struct LaneCoeffs<const L: usize> {
     gravity: [f64; L],
     thrust: [f64; L],
     torque: [[f64; L]; 3],
     j: [[f64; L]; 3],
     inv_j: [[f64; L]; 3],
+    drag: [[f64; L]; 3],
+    air: [[f64; L]; 3],
+    accel: [[f64; L]; 3],
+}
+
+/// What acts on a vehicle besides its motors and gravity over one control period, and how its
+/// motors respond (the plant's effects, `crate::disturbance`; the robust shield's model too).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Forcing {
+    /// Drag coefficients (1/s) along the body axes: the aerodynamic acceleration is
+    /// `−D (v − Qᵀ w_air)` in B.
+    pub drag: [f64; 3],
+    /// Air velocity `w_air` in N (m/s), held over the period.
+    pub air: [f64; 3],
+    /// An external acceleration in N (m/s²), held over the period.
+    pub accel: [f64; 3],
+    /// Time constant τ (s) of the first-order motors (0: they follow the command at once).
+    pub motor_time_constant: f64,
+    /// Each motor's thrust per unit of its state (1 for the model's motors).
+    pub thrust_gain: [f64; INPUT_DIM],
+}
+
+impl Forcing {
+    /// No forcing: the model's own motors, no drag, still air.
+    pub const NONE: Forcing = Forcing {
+        drag: [0.0; 3],
+        air: [0.0; 3],
+        accel: [0.0; 3],
+        motor_time_constant: 0.0,
+        thrust_gain: [1.0; INPUT_DIM],
+    };
+}
+
+/// One forced step of one vehicle: `x` with its motors in state `motors` (input units) under
+/// the command `u` held over `dt` (see [`step_lanes_forced`]). Returns the state and the motors.
+#[inline]
+pub fn step_forced(
+    p: &QuadParams,
+    x: &State,
+    motors: &Input,
+    u: &Input,
+    forcing: &Forcing,
+    dt: f64,
+    substeps: usize,
+) -> (State, Input) {
+    let (x, m) = step_lanes_forced_portable([p], [x], [motors], &[*u], [forcing], dt, substeps);
+    (x[0], m[0])
+}
+
+multiversion! {
+    /// [`step_lanes`] with each lane's [`Forcing`]: drag against the air, an external
+    /// acceleration and first-order motors. Each motor's state `m` follows the command `u` as
+    /// `ṁ = (u − m)/τ`, solved exactly; over each RK4 sub-step of length `h` the thrust is the
+    /// motor's exact mean over it, `u + (m₀ − u)·(τ/h)(1 − e^{−h/τ})`, times its thrust gain.
+    /// Returns the states and the motors' states after `dt`. Bit-identical across lanes and
+    /// builds, as [`step_lanes`] is.
+    pub fn step_lanes_forced / step_lanes_forced_avx2 [const L: usize] (
+        params: [&QuadParams; L],
+        xs: [&State; L],
+        motors: [&Input; L],
+        us: &[Input; L],
+        forcing: [&Forcing; L],
+        dt: f64,
+        substeps: usize,
+    ) -> ([State; L], [Input; L]) => step_lanes_forced_portable
+}
+
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lanes index several arrays alike: the layout that vectorises
+fn step_lanes_forced_portable<const L: usize>(
+    params: [&QuadParams; L],
+    xs: [&State; L],
+    motors: [&Input; L],
+    us: &[Input; L],
+    forcing: [&Forcing; L],
+    dt: f64,
+    substeps: usize,
+) -> ([State; L], [Input; L]) {
+    let c: [Coeffs; L] = std::array::from_fn(|l| Coeffs::new(params[l]));
+    let mut x = [[0.0; L]; STATE_DIM];
+    for l in 0..L {
+        for i in 0..STATE_DIM {
+            x[i][l] = xs[l][i];
+        }
+    }
+    let h = dt / substeps as f64;
+    // Per lane: the fraction of the motor's initial offset left at the end of a sub-step, and
+    // its mean over the sub-step.
+    let (decay, mean): ([f64; L], [f64; L]) = {
+        let mut d = [0.0; L];
+        let mut m = [0.0; L];
+        for l in 0..L {
+            let tau = forcing[l].motor_time_constant;
+            if tau > 0.0 {
+                d[l] = (-h / tau).exp();
+                m[l] = tau / h * (1.0 - d[l]);
+            }
+        }
+        (d, m)
+    };
+    let mut motor: [Input; L] = std::array::from_fn(|l| *motors[l]);
+    for _ in 0..substeps {
+        let thrust: [Input; L] = std::array::from_fn(|l| {
+            std::array::from_fn(|k| {
+                let u = us[l][k];
+                forcing[l].thrust_gain[k] * (u + (motor[l][k] - u) * mean[l])
+            })
+        });
+        let mut lanes = LaneCoeffs::new(&c, &thrust);
+        for a in 0..3 {
+            for l in 0..L {
+                lanes.drag[a][l] = forcing[l].drag[a];
+                lanes.air[a][l] = forcing[l].air[a];
+                lanes.accel[a][l] = forcing[l].accel[a];
+            }
+        }
+        x = lanes.rk4::<true>(&x, h);
+        for l in 0..L {
+            for k in 0..INPUT_DIM {
+                let u = us[l][k];
+                motor[l][k] = u + (motor[l][k] - u) * decay[l];
+            }
+        }
+    }
+    (
+        std::array::from_fn(|l| std::array::from_fn(|i| x[i][l])),
+        motor,
+    )
 }
 
 type Lanes<const L: usize> = [[f64; L]; STATE_DIM];
@@ -241,11 +370,16 @@ impl<const L: usize> LaneCoeffs<L> {
             torque,
             j: std::array::from_fn(|a| std::array::from_fn(|l| c[l].j[a])),
             inv_j: std::array::from_fn(|a| std::array::from_fn(|l| c[l].inv_j[a])),
+            drag: [[0.0; L]; 3],
+            air: [[0.0; L]; 3],
+            accel: [[0.0; L]; 3],
         }
     }
 
+    /// The vector field; with `FORCED`, plus the drag against the air and the external
+    /// acceleration, both rotated into B (without it, the model's field exactly).
     #[inline(always)]
-    fn derivative(&self, x: &Lanes<L>) -> Lanes<L> {
+    fn derivative<const FORCED: bool>(&self, x: &Lanes<L>) -> Lanes<L> {
         let mut out = [[0.0; L]; STATE_DIM];
         for l in 0..L {
             let (s, a, b, c) = (x[3][l], x[4][l], x[5][l], x[6][l]);
@@ -282,12 +416,31 @@ impl<const L: usize> LaneCoeffs<L> {
             out[10][l] = (self.torque[0][l] - (jz - jy) * wy * wz) * self.inv_j[0][l];
             out[11][l] = (self.torque[1][l] - (jx - jz) * wz * wx) * self.inv_j[1][l];
             out[12][l] = (self.torque[2][l] - (jy - jx) * wx * wy) * self.inv_j[2][l];
+            if FORCED {
+                // Qᵀ w_air and Qᵀ a_ext: the columns of Q dotted with the world vectors.
+                let (a0, a1, a2) = (self.air[0][l], self.air[1][l], self.air[2][l]);
+                let (e0, e1, e2) = (self.accel[0][l], self.accel[1][l], self.accel[2][l]);
+                let air_b = [
+                    q00 * a0 + q10 * a1 + q20 * a2,
+                    q01 * a0 + q11 * a1 + q21 * a2,
+                    q02 * a0 + q12 * a1 + q22 * a2,
+                ];
+                let acc_b = [
+                    q00 * e0 + q10 * e1 + q20 * e2,
+                    q01 * e0 + q11 * e1 + q21 * e2,
+                    q02 * e0 + q12 * e1 + q22 * e2,
+                ];
+                let v = [vx, vy, vz];
+                for a in 0..3 {
+                    out[7 + a][l] += acc_b[a] - self.drag[a][l] * (v[a] - air_b[a]);
+                }
+            }
         }
         out
     }
 
     #[inline(always)]
-    fn rk4(&self, x: &Lanes<L>, h: f64) -> Lanes<L> {
+    fn rk4<const FORCED: bool>(&self, x: &Lanes<L>, h: f64) -> Lanes<L> {
         let axpy = |k: &Lanes<L>, f: f64| -> Lanes<L> {
             let mut o = *x;
             for i in 0..STATE_DIM {
@@ -297,10 +450,10 @@ impl<const L: usize> LaneCoeffs<L> {
             }
             o
         };
-        let k1 = self.derivative(x);
-        let k2 = self.derivative(&axpy(&k1, 0.5 * h));
-        let k3 = self.derivative(&axpy(&k2, 0.5 * h));
-        let k4 = self.derivative(&axpy(&k3, h));
+        let k1 = self.derivative::<FORCED>(x);
+        let k2 = self.derivative::<FORCED>(&axpy(&k1, 0.5 * h));
+        let k3 = self.derivative::<FORCED>(&axpy(&k2, 0.5 * h));
+        let k4 = self.derivative::<FORCED>(&axpy(&k3, h));
         let mut out = *x;
         for i in 0..STATE_DIM {
             for l in 0..L {
@@ -420,6 +573,55 @@ mod tests {
             for l in 0..4 {
                 assert_eq!(out[l], step(params[l], &xs[l], &us[l], 0.05, substeps));
             }
+        }
+    }
+
+    /// Without forcing the forced step is the model's step; with it, each lane is bit-identical
+    /// to the same vehicle stepped alone.
+    #[test]
+    fn forced_step_reduces_to_the_model_and_lanes_match() {
+        let p = QuadParams::default();
+        let mut x = state_at_rest([0.2, -0.1, 1.5]);
+        x[3..7].copy_from_slice(&[0.95, 0.1, -0.2, 0.05]);
+        normalize_quaternion(&mut x);
+        x[7..13].copy_from_slice(&[0.5, -0.3, 0.2, 1.0, -0.5, 0.3]);
+        let u = [1.0, 1.6, 2.0, 0.9];
+        for substeps in [1, 4] {
+            let (y, m) = step_forced(&p, &x, &u, &u, &Forcing::NONE, 0.05, substeps);
+            let z = step(&p, &x, &u, 0.05, substeps);
+            for i in 0..STATE_DIM {
+                assert!((y[i] - z[i]).abs() < 1e-14, "{i}");
+            }
+            assert_eq!(m, u);
+        }
+        let f = Forcing {
+            drag: [0.4, 0.3, 0.2],
+            air: [2.0, -1.0, 0.3],
+            accel: [0.1, 0.2, -0.4],
+            motor_time_constant: 0.03,
+            thrust_gain: [1.05, 0.97, 1.0, 0.99],
+        };
+        let f2 = Forcing {
+            motor_time_constant: 0.0,
+            ..f
+        };
+        let m0 = [1.2; 4];
+        let out = step_lanes_forced(
+            [&p, &p, &p, &p],
+            [&x, &x, &x, &x],
+            [&m0, &u, &m0, &u],
+            &[u, u, [2.0; 4], u],
+            [&f, &f2, &f, &f],
+            0.05,
+            3,
+        );
+        for (l, (m, uu, ff)) in [(m0, u, f), (u, u, f2), (m0, [2.0; 4], f), (u, u, f)]
+            .into_iter()
+            .enumerate()
+        {
+            let (y, mm) = step_forced(&p, &x, &m, &uu, &ff, 0.05, 3);
+            assert_eq!(out.0[l], y);
+            assert_eq!(out.1[l], mm);
         }
     }
 

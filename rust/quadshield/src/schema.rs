@@ -514,6 +514,9 @@ pub trait Settings: SettingsCheck + Sized + Clone + Default {
         let mut given = Vec::with_capacity(items.len());
         for (key, value) in items {
             if !self.set(prefix, key, value)? {
+                if let Some(why) = Self::renamed(key) {
+                    return Err(Error::invalid(format!("{prefix}{key}"), why));
+                }
                 return Err(Error::UnknownKey {
                     noun: Self::NOUN.to_string(),
                     name: format!("{prefix}{key}"),
@@ -691,12 +694,25 @@ macro_rules! settings {
 
         impl $crate::schema::Setting for $name {
             fn py_type() -> String {
-                $crate::schema::dict_type_name($dict)
+                let dict = $crate::schema::dict_type_name($dict);
+                let presets = <$name as $crate::schema::SettingsCheck>::preset_names();
+                if presets.is_empty() {
+                    dict
+                } else {
+                    let names: Vec<String> = presets.iter().map(|p| format!("\"{p}\"")).collect();
+                    format!("Literal[{}] | {dict}", names.join(", "))
+                }
             }
             fn to_value(&self) -> $crate::schema::Value {
                 $crate::schema::Settings::to_map(self)
             }
             fn read(&mut self, key: &str, v: &$crate::schema::Value) -> $crate::error::Result<()> {
+                if let $crate::schema::Value::Str(name) = v {
+                    if !<$name as $crate::schema::SettingsCheck>::preset_names().is_empty() {
+                        *self = <$name as $crate::schema::SettingsCheck>::preset_named(key, name)?;
+                        return Ok(());
+                    }
+                }
                 $crate::schema::Settings::apply(self, &format!("{key}."), v)
             }
             fn check(&self, key: &str, _range: &$crate::schema::Range) -> $crate::error::Result<()> {
@@ -721,6 +737,27 @@ pub trait SettingsCheck {
     /// from them (the motor limits from the mass, say).
     fn finish_fields(&mut self, _prefix: &str, _given: &[&str]) -> Result<()> {
         Ok(())
+    }
+    /// What became of a key that is no longer there (an error names it with this), if anything.
+    fn renamed(_key: &str) -> Option<&'static str>
+    where
+        Self: Sized,
+    {
+        None
+    }
+    /// The names a nested struct also takes instead of a dict (its presets); none by default.
+    fn preset_names() -> &'static [&'static str]
+    where
+        Self: Sized,
+    {
+        &[]
+    }
+    /// The preset `name` (one of [`SettingsCheck::preset_names`]), or the error naming `key`.
+    fn preset_named(key: &str, name: &str) -> Result<Self>
+    where
+        Self: Sized,
+    {
+        Err(Error::invalid(key, format!("must be a dict, got '{name}'")))
     }
 }
 

@@ -1,6 +1,7 @@
 //! Settings of an environment batch: what defines its episodes. `Default` is the paper scenario.
 
 use crate::action::ActionSettings;
+use crate::disturbance::DisturbanceSettings;
 use crate::error::{Error, Result};
 use crate::model::{self, State};
 use crate::observation::{Layout, MAX_OBSERVED_OBSTACLES, MAX_PREVIEW};
@@ -40,8 +41,6 @@ settings! {
         substeps: usize = 1, range = Range::Count { lo: 1, hi: 1000 };
         /// Episode length in control steps, then truncation (1000 = 50 s).
         max_steps: usize = 1000, range = Range::at_least(1);
-        /// Mass and each inertia entry scaled by U[1 − d, 1 + d] per vehicle and episode.
-        domain_randomization: f64 = 0.0, range = Range::closed_open(0.0, 1.0);
         /// The reference circle.
         reference: CircleReference = CircleReference::default();
         /// Start position in N (m), level and at rest.
@@ -76,6 +75,10 @@ settings! {
         max_body_rate: f64 = 50.0, range = Range::Positive;
         /// Tracking error (m) beyond which the episode ends as lost (`off_track`; None: never).
         max_tracking_error: Option<f64> = None, range = Range::Positive;
+        /// The plant's effects (wind, drag, motors, thrust errors, mass and inertia errors, noise, delay): a dict or a preset ("none", "realistic").
+        disturbance: DisturbanceSettings = DisturbanceSettings::default();
+        /// The shield, the MPC and the inner loop read the true state and the true parameters (an upper bound) rather than the observed state and the nominal parameters.
+        privileged: bool = false;
     }
     flatten {
         /// The nominal vehicle (its keys at this level).
@@ -95,7 +98,15 @@ impl SettingsCheck for EnvSettings {
                 "must be above ground_height",
             ));
         }
+        self.disturbance.check_episode(self.max_steps)?;
         self.action.check(self.dt, &self.params)
+    }
+
+    fn renamed(key: &str) -> Option<&'static str> {
+        (key == "domain_randomization").then_some(
+            "was replaced by the disturbance's mass and inertia errors: \
+             disturbance={'mass_error': d, 'inertia_error': d}",
+        )
     }
 
     /// Giving `obstacle_field` without `obstacles` makes the obstacles random (the motor limits

@@ -1,15 +1,21 @@
 //! Closed-loop and determinism tests of the MPC.
 
 use quadshield::{
-    Autoreset, Batch, EnvSettings, Mpc, MpcController, MpcOutput, MpcSettings, MpcStatus,
-    Obstacles, StepReport, INPUT_DIM, STATE_DIM,
+    Autoreset, Batch, DisturbanceSettings, EnvSettings, Mpc, MpcController, MpcOutput, MpcSettings,
+    MpcStatus, Obstacles, StepReport, INPUT_DIM, STATE_DIM,
 };
 
 fn batch(n: usize, obstacles: Obstacles, dr: f64) -> Batch {
     let settings = EnvSettings {
         obstacles,
         terminate_on_collision: false,
-        domain_randomization: dr,
+        disturbance: DisturbanceSettings {
+            mass_error: dr,
+            inertia_error: dr,
+            ..Default::default()
+        },
+        // With errors, the MPC of these tests reads each vehicle's own parameters (the truth).
+        privileged: dr > 0.0,
         ..EnvSettings::default()
     };
     Batch::new(settings, n, Autoreset::Disabled, None).unwrap()

@@ -124,7 +124,8 @@ impl Mpc {
         Ok(())
     }
 
-    /// Solves for every vehicle of `batch` (its true states, own parameters, episode times
+    /// Solves for every vehicle of `batch` (what its controllers know of it, [`Vehicle::known`]:
+    /// the observed state and the nominal parameters unless `privileged`; episode times
     /// `steps · dt` and the batch's reference) and writes one output per vehicle.
     pub fn compute(&mut self, batch: &Batch, out: &mut [MpcOutput]) -> Result<()> {
         let n = batch.len();
@@ -151,7 +152,7 @@ impl Mpc {
         let state = self.state.as_mut().expect("prepared");
         self.plants.clear();
         for v in batch.vehicles() {
-            let pl = state.cache.get(&self.weights, &v.params)?;
+            let pl = state.cache.get(&self.weights, v.known(s.privileged).0)?;
             self.plants.push(pl);
         }
         let state = self.state.as_ref().expect("prepared");
@@ -174,7 +175,7 @@ impl Mpc {
                 w,
                 solver,
                 &plants[i],
-                &v.state,
+                v.known(s.privileged).1,
                 v.steps as f64 * dt,
                 dt,
                 reference,
@@ -219,9 +220,10 @@ impl Mpc {
             )
         })?;
         let s = batch.settings();
-        let x = state.copied().unwrap_or(v.state);
+        let (p, known) = v.known(s.privileged);
+        let x = state.copied().unwrap_or(*known);
         let t = time.unwrap_or(v.steps as f64 * s.dt);
         let mut c = MpcController::new(self.settings.clone(), &s.params, s.dt)?;
-        c.export_qp(&x, &v.params, t, &s.reference)
+        c.export_qp(&x, p, t, &s.reference)
     }
 }

@@ -3,8 +3,9 @@
 use std::cell::RefCell;
 
 use crate::controllers::clip_input;
+use crate::disturbance::DisturbanceSettings;
 use crate::error::{Error, Result};
-use crate::model::{self, Input, State, INPUT_DIM, STATE_DIM};
+use crate::model::{self, Forcing, Input, State, INPUT_DIM, STATE_DIM};
 use crate::params::QuadParams;
 use crate::qp::QpStatus;
 use crate::schema::Settings;
@@ -59,38 +60,71 @@ impl Shield {
         Ok(())
     }
 
-    /// Checks that the shield can fly vehicle `p` with its mass randomised by up to
-    /// `domain_randomization` = `dr`: its backup manoeuvres need every such vehicle to hover
-    /// within the motor limits, `4 kT u_min < m (1 ± dr) g < 4 kT u_max`.
-    pub fn check_vehicle(p: &QuadParams, dr: f64) -> Result<()> {
+    /// Checks that the shield can fly the (nominal) vehicle `p`: its backup manoeuvres need it
+    /// to hover within the motor limits, `4 kT u_min < m g < 4 kT u_max`. (A vehicle whose true
+    /// mass differs is what the robust shield copes with: it does not know the true mass.)
+    pub fn check_vehicle(p: &QuadParams) -> Result<()> {
         let lo = 4.0 * p.k_thrust * p.motor_min;
         let hi = 4.0 * p.k_thrust * p.motor_max;
         let w = p.mass * p.gravity;
-        let (light, heavy) = ((1.0 - dr) * w, (1.0 + dr) * w);
-        let (name, what, weight) = if lo >= light {
-            ("motor_min", "descend", light)
-        } else if hi <= heavy {
-            ("motor_max", "climb", heavy)
+        let (name, what) = if lo >= w {
+            ("motor_min", "descend")
+        } else if hi <= w {
+            ("motor_max", "climb")
         } else {
             return Ok(());
-        };
-        let (name, hint) = if dr > 0.0 {
-            let most = (1.0 - lo / w).min(hi / w - 1.0).max(0.0);
-            (
-                "domain_randomization",
-                format!("; with these motors domain_randomization must stay below {most:.4}"),
-            )
-        } else {
-            (name, String::new())
         };
         Err(Error::invalid(
             name,
             format!(
-                "the shield needs every vehicle able to hover (4·kT·motor_min < m·g < \
-                 4·kT·motor_max): one of weight {weight:.4} N could not {what} with motors of \
-                 {lo:.4} N to {hi:.4} N in all{hint}"
+                "the shield needs the vehicle able to hover (4·kT·motor_min < m·g < \
+                 4·kT·motor_max): one of weight {w:.4} N could not {what} with motors of \
+                 {lo:.4} N to {hi:.4} N in all"
             ),
         ))
+    }
+
+    /// The smallest plain barrier value of the rows this shield has (spheres, and the ground,
+    /// ceiling and walls where on) at state `x`: what [`ShieldReport::barrier_min`] reports,
+    /// at any state (the batch reports it at the true state beside the observed one).
+    pub fn barrier_min(&self, world: &World<'_>, x: &State) -> f64 {
+        let s = self.settings();
+        let e = world.env;
+        let r = model::position(x);
+        let mut b = world
+            .spheres
+            .iter()
+            .map(|sp| {
+                let rp = sp.radius + e.vehicle_radius;
+                (r - nalgebra::Vector3::from(sp.center)).norm_squared() - rp * rp
+            })
+            .fold(f64::INFINITY, f64::min);
+        if s.ground {
+            b = b.min(r[2] - e.ground_height);
+        }
+        if s.ceiling {
+            b = b.min(e.ceiling - r[2]);
+        }
+        if s.walls {
+            let w = e.arena_half_width;
+            b = b.min(w - r[0]).min(w + r[0]).min(w - r[1]).min(w + r[1]);
+        }
+        b
+    }
+
+    /// The robust shield's margin (m) under the declared disturbance `d`: `robust_margin`, or
+    /// when None, three standard deviations of the position noise, plus the distance three of
+    /// the velocity noise's carry a braking manoeuvre (`3 σ_v / k`), plus what an unmodelled
+    /// acceleration `a` displaces it by while it brakes (`a / k²`), `a` the gusts through the
+    /// drag and the thrust errors (`2 D_max σ_gust + (e_T + σ_T) g`), with `k` the brake rate.
+    pub fn robust_margin(&self, d: &DisturbanceSettings) -> f64 {
+        let s = self.settings();
+        s.robust_margin.unwrap_or_else(|| {
+            let k = s.backup_brake_rate;
+            let drag = d.drag.iter().fold(0.0f64, |a, b| a.max(*b));
+            let a = 2.0 * drag * d.gust_std + (d.thrust_error + d.thrust_noise) * 9.81;
+            3.0 * d.noise_position + 3.0 * d.noise_velocity / k + a / (k * k)
+        })
     }
 
     /// The settings.
@@ -161,7 +195,7 @@ impl Shield {
         shape("safe", safe.len(), INPUT_DIM)?;
         shape("inputs", inputs.len(), INPUT_DIM)?;
         p.validate()?;
-        Shield::check_vehicle(p, 0.0)?;
+        Shield::check_vehicle(p)?;
         world.validate()?;
         self.check_env(world.env)?;
         if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
@@ -227,7 +261,8 @@ impl Shield {
         Ok(())
     }
 
-    /// [`Shield::filter`] with an explicit QP buffer.
+    /// [`Shield::filter`] with an explicit QP buffer: the plain filter when the plant is the
+    /// model, else the robust one around it.
     pub(crate) fn filter_with(
         &self,
         p: &QuadParams,
@@ -237,13 +272,82 @@ impl Shield {
         memory: &mut ShieldMemory,
         qp: &mut ShieldQp,
     ) -> (Input, ShieldReport) {
+        let dist = &world.env.disturbance;
+        if !dist.is_active() {
+            return self.filter_plain(p, world, x, u_nom, memory, qp, false);
+        }
+        let s = self.settings();
+        let finite = model::is_finite(x);
+        // The estimate: each step's prediction error of the world velocity, as an acceleration,
+        // folded in with weight `estimate_gain` (the prediction included the estimate: the error
+        // is what it still lacks).
+        if s.estimate_gain > 0.0 && finite {
+            if let Some(pred) = memory.predicted {
+                let w = model::rotation(x) * model::vel_body(x);
+                let wp = model::rotation(&pred) * model::vel_body(&pred);
+                let mut e = nalgebra::Vector3::from(memory.estimate)
+                    + (w - wp) * (s.estimate_gain / world.env.dt);
+                let n = e.norm();
+                if n > s.estimate_max {
+                    e *= s.estimate_max / n;
+                }
+                if e.iter().all(|v| v.is_finite()) {
+                    memory.estimate = e.into();
+                }
+            }
+        }
+        let robust = World {
+            model: if s.model_plant {
+                Forcing {
+                    accel: memory.estimate,
+                    ..dist.declared()
+                }
+            } else {
+                Forcing {
+                    accel: memory.estimate,
+                    ..Forcing::NONE
+                }
+            },
+            margin: self.robust_margin(dist),
+            ..*world
+        };
+        // Under a delay the input chosen now reaches the motors after those in flight: filter
+        // the state they lead to.
+        let mut x_eff = *x;
+        if s.delay_compensation && finite {
+            for u in world.pending {
+                x_eff = robust.model_step(p, &x_eff, u);
+            }
+        }
+        let (u, mut report) = self.filter_plain(p, &robust, &x_eff, u_nom, memory, qp, s.reverify);
+        memory.predicted = (s.estimate_gain > 0.0 && finite).then(|| {
+            let arriving = world.pending.first().unwrap_or(&u);
+            robust.model_step(p, x, arriving)
+        });
+        report.estimate = memory.estimate;
+        report.margin = robust.margin;
+        (u, report)
+    }
+
+    /// The filter on the world as given (the plain shield, or the robust one's world).
+    #[allow(clippy::too_many_arguments)]
+    fn filter_plain(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
+        memory: &mut ShieldMemory,
+        qp: &mut ShieldQp,
+        reverify: bool,
+    ) -> (Input, ShieldReport) {
         let s = self.settings();
         let u_nom = clip_input(p, u_nom);
         let mut report = ShieldReport::default();
         let u = if model::is_finite(x) {
             let u = clip_input(p, &self.solve_rows(p, world, x, &u_nom, qp, &mut report));
             if s.verify {
-                verified(&self.backup, p, world, x, u, memory, &mut report)
+                verified(&self.backup, p, world, x, u, memory, &mut report, reverify)
             } else {
                 u
             }
@@ -331,7 +435,9 @@ impl Shield {
 /// The verification of the QP's input `u` at state `x` (see [`super::verify`]): `u` if the state
 /// it leads to is saved by a backup manoeuvre, else the first input of the manoeuvre that saves
 /// `x` (status `Backup`), else, when none saves `x`, of the one that stays safe the longest
-/// (status `Unavoidable`). Updates the vehicle's memory.
+/// (status `Unavoidable`). Updates the vehicle's memory. With `reverify` (the robust shield,
+/// whose model is not the plant), a remembered manoeuvre is checked again at `x` before it flies.
+#[allow(clippy::too_many_arguments)]
 fn verified(
     v: &Verifier,
     p: &QuadParams,
@@ -340,8 +446,8 @@ fn verified(
     u: Input,
     memory: &mut ShieldMemory,
     report: &mut ShieldReport,
+    reverify: bool,
 ) -> Input {
-    let env = world.env;
     let mut steps = 0;
     // The manoeuvre that saves the current state: known from the step before, or looked for.
     let current = match memory.saved_by {
@@ -357,7 +463,7 @@ fn verified(
             }
         },
     };
-    let next = model::step(p, x, &u, env.dt, env.substeps);
+    let next = world.model_step(p, x, &u);
     let (applied, saved_by) = match v.saving(p, world, &next, current.ok()) {
         Verdict::Saved { by, steps: k } => {
             steps += k;
@@ -367,6 +473,19 @@ fn verified(
             steps += k;
             // The QP's answer is not applied: its slacks say nothing of what is.
             report.slacks = [0.0; SLACKS];
+            let current = match current {
+                Ok(plan) if reverify => match v.saving(p, world, x, Some(plan)) {
+                    Verdict::Saved { by, steps: k } => {
+                        steps += k;
+                        Ok(by)
+                    }
+                    Verdict::Unsaved { best, steps: k } => {
+                        steps += k;
+                        Err(best)
+                    }
+                },
+                c => c,
+            };
             match current {
                 Ok(plan) => {
                     // One step of the manoeuvre that saves x lands on its own verified flight.

@@ -83,4 +83,8 @@ pub struct ShieldReport {
     pub manoeuvre: Option<Manoeuvre>,
     /// Steps of the model the verification flew for this vehicle-step (its cost).
     pub verify_steps: u32,
+    /// The robust shield's disturbance estimate (m/s², N) used at this step (0 otherwise).
+    pub estimate: [f64; 3],
+    /// The robust shield's margin (m) used at this step (0 otherwise).
+    pub margin: f64,
 }

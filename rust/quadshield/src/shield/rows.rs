@@ -21,7 +21,7 @@ use super::world::World;
 #[cfg(any(test, feature = "testing"))]
 use crate::barrier::Barrier;
 use crate::barrier::{lookahead_length, Kinematics};
-use crate::model::{Input, State, INPUT_DIM};
+use crate::model::{Forcing, Input, State, INPUT_DIM};
 use crate::params::QuadParams;
 use crate::qp::Rows;
 use crate::simd::multiversion;
@@ -310,6 +310,11 @@ impl RowBuilder {
         let (lo, span) = (p.motor_min, p.motor_max - p.motor_min);
         qp.start(p, u_nom);
         let kin = Kinematics::new(p, x);
+        let kin = if world.model == Forcing::NONE {
+            kin
+        } else {
+            kin.forced(&world.model)
+        };
         let rows = &mut qp.rows;
         let mut unreachable_row = None;
         rows.reserve(world.spheres.len() + 13); // + 6 planes, the tilt limit, 6 rate rows
@@ -350,7 +355,7 @@ impl RowBuilder {
             for l in 0..SPHERE_LANES {
                 let (dx, dy, dz) = (pos[0] - c[0][l], pos[1] - c[1][l], pos[2] - c[2][l]);
                 plain[l] = dx * dx + dy * dy + dz * dz - rp[l] * rp[l];
-                let r = rp[l] + s.sphere_margin + infl;
+                let r = rp[l] + s.sphere_margin + world.margin + infl;
                 let (x, y, z) = (sv[0] - c[0][l], sv[1] - c[1][l], sv[2] - c[2][l]);
                 let h = x * x + y * y + z * z - r * r;
                 let lf = 2.0 * (x * vv[0] + y * vv[1] + z * vv[2]);
@@ -406,7 +411,7 @@ impl RowBuilder {
                 } else {
                     (0.0, 0.0, pos, kin.vel_world, kin.gravity)
                 };
-                let h = sign * pt[i] - offset - margin - inf;
+                let h = sign * pt[i] - offset - margin - world.margin - inf;
                 let axial = sign * kt * n[i];
                 let t0 = sign * l * ay * q0[i];
                 let t1 = sign * l * ax * q1[i];

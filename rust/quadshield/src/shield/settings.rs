@@ -94,6 +94,18 @@ settings! {
         escape_distance: f64 = 0.5, range = Range::NonNegative;
         /// Speed (m/s) of the escape manoeuvre away from close constraints.
         escape_speed: f64 = 1.0, range = Range::NonNegative;
+        /// Robust shield (under disturbance only): weight of each step's prediction error in the disturbance estimate, an acceleration its model adds (0: no estimate).
+        estimate_gain: f64 = 0.2, range = Range::closed(0.0, 1.0);
+        /// Robust shield: largest norm (m/s²) of the disturbance estimate.
+        estimate_max: f64 = 5.0, range = Range::Positive;
+        /// Robust shield: clearance (m) kept from every constraint besides the margins above; None: derived from the declared disturbance.
+        robust_margin: Option<f64> = None, range = Range::NonNegative;
+        /// Robust shield: under a control delay, filter the state predicted after the inputs in flight.
+        delay_compensation: bool = true;
+        /// Robust shield: its model includes the declared rotor drag (against still air) and motor time constant, and its manoeuvres' attitude loop is slowed for the motors' lag.
+        model_plant: bool = true;
+        /// Robust shield: when the input is refused, check that the remembered manoeuvre still saves the observed state (else look for another, or report it unavoidable).
+        reverify: bool = true;
     }
 }
 
@@ -114,21 +126,36 @@ impl ShieldSettings {
             yaw_rate_max: None,
             lookahead_time: 0.0,
             verify: false,
+            ..ShieldSettings::plain()
+        }
+    }
+
+    /// The project's shield without its robust elements (no disturbance estimate, no robust
+    /// margin, no delay compensation, no drag or motor lag in its model, no re-verification): under
+    /// disturbance, the shield as it was designed for the exact model.
+    pub fn plain() -> Self {
+        ShieldSettings {
+            estimate_gain: 0.0,
+            robust_margin: Some(0.0),
+            delay_compensation: false,
+            model_plant: false,
+            reverify: false,
             ..ShieldSettings::default()
         }
     }
 
     /// The presets of [`ShieldSettings::preset`], the default first.
-    pub const PRESETS: &'static [&'static str] = &["default", "paper"];
+    pub const PRESETS: &'static [&'static str] = &["default", "plain", "paper"];
 
-    /// The preset of a name: `"default"` or `"paper"`.
+    /// The preset of a name: `"default"`, `"plain"` or `"paper"`.
     pub fn preset(name: &str) -> Result<Self> {
         match name {
             "default" => Ok(ShieldSettings::default()),
+            "plain" => Ok(ShieldSettings::plain()),
             "paper" => Ok(ShieldSettings::paper()),
             other => Err(Error::invalid(
                 "preset",
-                format!("unknown shield preset '{other}'; expected 'default' or 'paper'"),
+                format!("unknown shield preset '{other}'; expected 'default', 'plain' or 'paper'"),
             )),
         }
     }

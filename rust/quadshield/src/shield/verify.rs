@@ -25,7 +25,7 @@
 
 use nalgebra::Vector3;
 
-use crate::controllers::track_acceleration;
+use crate::controllers::track_acceleration_lagged;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
 
@@ -114,11 +114,16 @@ impl Plan {
 }
 
 /// What the shield remembers of one vehicle between its steps: the manoeuvre (in flight) known to
-/// save the current state, if any. Cleared at every reset.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// save the current state, if any; for the robust shield its disturbance estimate and its
+/// prediction of the state it will see next. Cleared at every reset.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ShieldMemory {
     /// The plan that saves the vehicle's current state, as verified at the step before.
     pub saved_by: Option<Plan>,
+    /// The disturbance estimate: an acceleration in N (m/s²) the model lacks.
+    pub estimate: [f64; 3],
+    /// The state the shield's model predicted for this step (robust shield with an estimate).
+    pub predicted: Option<State>,
 }
 
 /// How a rollout of a manoeuvre ended.
@@ -202,10 +207,13 @@ impl Verifier {
     }
 
     /// The clearances of the position `r` to every constraint (m), each with the unit direction
-    /// that increases it: spheres (vehicle radius included), the ground, the ceiling, the walls.
+    /// that increases it: spheres (vehicle radius included), the ground, the ceiling, the walls;
+    /// each less the world's margin (the robust shield's).
     #[inline]
     fn clearances(world: &World<'_>, r: &Vector3<f64>, mut f: impl FnMut(f64, Vector3<f64>)) {
         let e = world.env;
+        let m = world.margin;
+        let mut f = |d: f64, away: Vector3<f64>| f(d - m, away);
         for s in world.spheres {
             let d = r - Vector3::from(s.center);
             let n = d.norm();
@@ -267,7 +275,17 @@ impl Verifier {
                 HARD_TILT.max(self.tilt_max),
             ),
         };
-        (track_acceleration(p, x, &acc, world.env.dt, tilt), plan)
+        // The robust shield's manoeuvres feed its disturbance estimate forward.
+        let acc = if world.model.accel == [0.0; 3] {
+            acc
+        } else {
+            acc - Vector3::from(world.model.accel)
+        };
+        let lag = world.model.motor_time_constant;
+        (
+            track_acceleration_lagged(p, x, &acc, world.env.dt, tilt, lag),
+            plan,
+        )
     }
 
     /// The dodge's acceleration when a sphere closer than [`DODGE_DISTANCE`] is approached:
@@ -360,6 +378,9 @@ impl Verifier {
         let max_steps = ((self.horizon / env.dt).ceil() as usize).max(1);
         let mut x = *x0;
         let mut plan = plan;
+        // The motors of the shield's model (when it has a lag) start at the manoeuvre's first
+        // command.
+        let mut motors: Option<Input> = None;
         for k in 0..=max_steps {
             if world.unsafe_state(&x) {
                 return Rollout {
@@ -380,7 +401,9 @@ impl Verifier {
             }
             let (u, next) = self.input(plan, p, world, &x);
             plan = next;
-            x = model::step(p, &x, &u, env.dt, env.substeps);
+            let (y, m) = world.model_step_motors(p, &x, motors.as_ref().unwrap_or(&u), &u);
+            x = y;
+            motors = Some(m);
         }
         Rollout {
             saved: false,

@@ -1,7 +1,7 @@
 //! What the shield sees of the world besides the vehicle.
 
 use crate::error::{Error, Result};
-use crate::model::State;
+use crate::model::{self, Forcing, Input, State};
 use crate::params::QuadParams;
 use crate::scenario::{validate_spheres, Obstacles, Sphere};
 use crate::schema::{Settings, Value};
@@ -9,13 +9,22 @@ use crate::settings::EnvSettings;
 
 /// What the shield sees of the world besides the vehicle: the vehicle's spheres this episode
 /// and the environment's settings (vehicle radius, ground, ceiling, walls, control period,
-/// sub-steps and divergence threshold).
+/// sub-steps and divergence threshold); under disturbance also the inputs in flight to the
+/// motors, and (set by the robust shield) its model's forcing and its margin.
 #[derive(Debug, Clone, Copy)]
 pub struct World<'a> {
     /// The spheres to avoid (the vehicle's obstacles this episode).
     pub spheres: &'a [Sphere],
     /// The environment: the arena, the vehicle radius, the control period and its sub-steps.
     pub env: &'a EnvSettings,
+    /// The inputs sent but not yet at the motors (a control delay), oldest first.
+    pub pending: &'a [Input],
+    /// What the shield's model adds to the engine's model (the declared drag, the disturbance
+    /// estimate); [`Forcing::NONE`] for the plain shield.
+    pub model: Forcing,
+    /// Clearance (m) the shield keeps from every constraint besides its own margins (the robust
+    /// shield's margin; 0 for the plain shield).
+    pub margin: f64,
 }
 
 impl<'a> World<'a> {
@@ -65,7 +74,48 @@ impl<'a> World<'a> {
 
     /// The world of a batch's settings with the given spheres.
     pub fn of(env: &'a EnvSettings, spheres: &'a [Sphere]) -> Self {
-        World { spheres, env }
+        World {
+            spheres,
+            env,
+            pending: &[],
+            model: Forcing::NONE,
+            margin: 0.0,
+        }
+    }
+
+    /// This world with the inputs in flight to the motors.
+    pub fn with_pending(self, pending: &'a [Input]) -> Self {
+        World { pending, ..self }
+    }
+
+    /// One control period of the shield's model from motors in state `motors`: the engine's
+    /// model, plus the world's forcing when it has one. Returns the state and the motors.
+    #[inline]
+    pub fn model_step_motors(
+        &self,
+        p: &QuadParams,
+        x: &State,
+        motors: &Input,
+        u: &Input,
+    ) -> (State, Input) {
+        let e = self.env;
+        if self.model == Forcing::NONE {
+            (model::step(p, x, u, e.dt, e.substeps), *u)
+        } else {
+            model::step_forced(p, x, motors, u, &self.model, e.dt, e.substeps)
+        }
+    }
+
+    /// One control period of the shield's model: the engine's model, plus the world's forcing
+    /// when it has one (the motors taken to follow their command).
+    #[inline]
+    pub fn model_step(&self, p: &QuadParams, x: &State, u: &Input) -> State {
+        let e = self.env;
+        if self.model == Forcing::NONE {
+            model::step(p, x, u, e.dt, e.substeps)
+        } else {
+            model::step_forced(p, x, u, u, &self.model, e.dt, e.substeps).0
+        }
     }
 
     /// Checks the spheres and the environment; the error names the offending field.
@@ -75,16 +125,22 @@ impl<'a> World<'a> {
     }
 
     /// Whether state `x` is one the episode counts as unsafe: inside a sphere (vehicle radius
-    /// included), below the ground, out of the arena or diverged (the batch's end conditions).
+    /// included), below the ground, out of the arena or diverged (the batch's end conditions),
+    /// the spheres, ceiling and walls moved in by the world's `margin` (not the ground: a
+    /// vehicle resting on it is safe; the rest set keeps the margin from it).
     #[inline]
     pub fn unsafe_state(&self, x: &State) -> bool {
         let r = [x[0], x[1], x[2]];
-        self.env.diverged(x)
-            || self.env.out_of_bounds(&r)
-            || r[2] < self.env.ground_height
+        let m = self.margin;
+        let e = self.env;
+        e.diverged(x)
+            || r[0].abs() > e.arena_half_width - m
+            || r[1].abs() > e.arena_half_width - m
+            || r[2] > e.ceiling - m
+            || r[2] < e.ground_height
             || self
                 .spheres
                 .iter()
-                .any(|s| s.signed_distance(&r) - self.env.vehicle_radius < 0.0)
+                .any(|s| s.signed_distance(&r) - e.vehicle_radius - m < 0.0)
     }
 }

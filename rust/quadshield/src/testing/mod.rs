@@ -79,17 +79,19 @@ pub fn mid_air(mut settings: EnvSettings) -> EnvSettings {
 
 /// PD tracking of the batch's reference through [`track_acceleration`] (tilt within 0.5 rad):
 /// the nominal controller of the shield's tests and benchmarks. Writes the normalised actions
-/// (N × 4) of every vehicle of `batch` into `out`; it reads the true states.
+/// (N × 4) of every vehicle of `batch` into `out`; it reads what the controllers know
+/// ([`crate::Vehicle::known`]: the observed state and the nominal parameters unless privileged).
 pub fn pd_tracking_actions(batch: &Batch, kp: f64, kd: f64, out: &mut [f32]) {
     let s = batch.settings();
     for (v, o) in batch.vehicles().iter().zip(out.chunks_mut(INPUT_DIM)) {
+        let (p, x) = v.known(s.privileged);
         let t = v.steps as f64 * s.dt;
         let (r, rv) = (s.reference.position(t), s.reference.velocity(t));
-        let w = model::rotation(&v.state) * model::vel_body(&v.state);
-        let a = Vector3::from_fn(|k, _| kp * (r[k] - v.state[k]) + kd * (rv[k] - w[k]));
-        let u = track_acceleration(&v.params, &v.state, &a, s.dt, 0.5);
+        let w = model::rotation(x) * model::vel_body(x);
+        let a = Vector3::from_fn(|k, _| kp * (r[k] - x[k]) + kd * (rv[k] - w[k]));
+        let u = track_acceleration(p, x, &a, s.dt, 0.5);
         for k in 0..INPUT_DIM {
-            o[k] = v.params.input_to_action(u[k]) as f32;
+            o[k] = p.input_to_action(u[k]) as f32;
         }
     }
 }
@@ -160,6 +162,8 @@ pub enum Policy {
     Random,
     /// [`pd_tracking_actions`] with gains `kp`, `kd`.
     Pd(f64, f64),
+    /// The MPC baseline (preview mode).
+    Mpc,
 }
 
 /// What a closed-loop run counted, over the vehicle-steps that flew (NEXT_STEP reset steps left
@@ -194,9 +198,16 @@ pub struct Tally {
     pub min_barrier: f64,
     /// Largest tilt (deg) of the thrust axis.
     pub max_tilt: f64,
+    /// Sum of the squared tracking errors (m²).
+    pub sum_sq_error: f64,
 }
 
 impl Tally {
+    /// Root mean square tracking error (m) over the steps flown.
+    pub fn rmse(&self) -> f64 {
+        (self.sum_sq_error / self.steps.max(1) as f64).sqrt()
+    }
+
     /// Prints the tally on one line, under `name`.
     pub fn line(&self, name: &str) {
         println!(
@@ -233,6 +244,9 @@ pub fn run(
     let mut r = Ready::new(settings, seeds, Autoreset::NextStep, None, shield);
     let mut acts = vec![0.0f32; seeds.len() * INPUT_DIM];
     let mut rng = Rng::new(action_seed);
+    let mut mpc = matches!(policy, Policy::Mpc)
+        .then(|| crate::mpc::Mpc::new(crate::mpc::MpcSettings::preview(), None).unwrap());
+    let mut mpc_out = vec![crate::mpc::MpcOutput::default(); seeds.len()];
     let mut t = Tally {
         min_distance: f64::INFINITY,
         min_barrier: f64::INFINITY,
@@ -244,6 +258,17 @@ pub fn run(
                 .iter_mut()
                 .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
             Policy::Pd(kp, kd) => pd_tracking_actions(&r.b, kp, kd, &mut acts),
+            Policy::Mpc => {
+                let m = mpc.as_mut().expect("made for Policy::Mpc");
+                m.compute(&r.b, &mut mpc_out).unwrap();
+                for ((o, v), a) in mpc_out
+                    .iter()
+                    .zip(r.b.vehicles())
+                    .zip(acts.chunks_mut(INPUT_DIM))
+                {
+                    a.copy_from_slice(&o.action(&v.base_params));
+                }
+            }
         }
         r.step(&acts);
         for (rep, v) in r.reports.iter().zip(r.b.vehicles()) {
@@ -265,6 +290,7 @@ pub fn run(
             t.failed += (rep.shield.status == ShieldStatus::SolverFailed) as u64;
             t.unavoidable += (rep.shield.status == ShieldStatus::Unavoidable) as u64;
             t.min_distance = t.min_distance.min(rep.min_distance);
+            t.sum_sq_error += rep.tracking_error * rep.tracking_error;
             if shield.is_some() {
                 let p = &v.params;
                 t.outside_limits +=
