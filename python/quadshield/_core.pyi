@@ -16,6 +16,7 @@ __all__ = [
     "MPC_SETTING_KEYS",
     "PARAM_KEYS",
     "MANOEUVRE_NAMES",
+    "RENAMED_SETTINGS",
     "SETTING_KEYS",
     "SHIELD_INFO_KEYS",
     "SHIELD_SETTING_KEYS",
@@ -43,6 +44,8 @@ INPUT_DIM: int
 SETTING_KEYS: list[str]
 #: The vehicle's parameters.
 PARAM_KEYS: list[str]
+#: Keywords that are no longer there, each with what replaced them.
+RENAMED_SETTINGS: list[tuple[str, str]]
 #: The shield settings' keys.
 SHIELD_SETTING_KEYS: list[str]
 #: The MPC settings' keys.

@@ -44,16 +44,14 @@ SETTING_KEYS = tuple(_core.SETTING_KEYS)
 PARAM_KEYS = tuple(_core.PARAM_KEYS)
 
 
-#: Keywords that were replaced, with what replaced them (the error says so).
-RENAMED = {
-    "domain_randomization": "disturbance={'mass_error': d, 'inertia_error': d}",
-}
+#: Keywords that were replaced, with what replaced them (the error says so; from the engine).
+RENAMED: dict[str, str] = dict(_core.RENAMED_SETTINGS)
 
 
 def disturbance_preset(name: str) -> dict[str, Any]:
     """The keys of the disturbance preset ``name`` ("none", "realistic") as a dict, to modify:
     ``disturbance={**disturbance_preset("realistic"), "delay": 2}``."""
-    return {f["key"]: f["default"] for f in schema("disturbance", name)}
+    return _core.settings_defaults("disturbance", name)
 
 
 def schema(name: str, preset: str | None = None) -> list[dict[str, Any]]:

@@ -34,6 +34,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("INPUT_DIM", quadshield::INPUT_DIM)?;
     m.add("SETTING_KEYS", EnvSettings::keys())?;
     m.add("PARAM_KEYS", QuadParams::keys())?;
+    m.add(
+        "RENAMED_SETTINGS",
+        <EnvSettings as quadshield::schema::SettingsCheck>::renamed().to_vec(),
+    )?;
     m.add("SHIELD_SETTING_KEYS", ShieldSettings::keys())?;
     m.add("MPC_SETTING_KEYS", MpcSettings::keys())?;
     m.add("SHIELD_INFO_KEYS", shield::INFO_KEYS.to_vec())?;

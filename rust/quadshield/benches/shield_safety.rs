@@ -11,6 +11,10 @@
 //!   square-wave, bang-bang, random and tracking nominals from hard starts; contacts, how many
 //!   were flagged `unavoidable` first, how many a simple unshielded controller avoids; then the
 //!   envelope by approach speed. `adversarial-quick`: the same on fewer vehicles.
+//! - `disturbed`: under `disturbance="realistic"`, the robust shield, the plain one and none, with
+//!   the MPC, PD tracking and random actions, in fields of 1–8 spheres and on the paper scenario
+//!   (`docs/disturbance.md`). `disturbed-quick`: the shielded runs on 1/8 of the vehicles.
+//! - `effects`: each effect of the realistic preset alone, behind each shield.
 
 use std::time::Instant;
 
@@ -344,14 +348,13 @@ fn disturbed_runs(d: DisturbanceSettings, shields: &[(&str, Option<ShieldSetting
     }
 }
 
-/// Under `disturbance="realistic"`: the robust shield (the default), the plain one and none.
-fn disturbed() {
-    let shields = [
+/// The shields of the disturbed runs: the robust one (the default), the plain one, none.
+fn disturbed_shields() -> [(&'static str, Option<ShieldSettings>); 3] {
+    [
         ("robust", Some(ShieldSettings::default())),
         ("plain", Some(ShieldSettings::plain())),
         ("none", None),
-    ];
-    disturbed_runs(DisturbanceSettings::realistic(), &shields, 1.0);
+    ]
 }
 
 /// Each effect of the realistic preset alone: PD tracking and random actions in fields, behind
@@ -433,11 +436,7 @@ fn effects() {
             disturbance: d,
             ..testing::field(1, 8)
         };
-        for (sname, shield) in [
-            ("robust", Some(ShieldSettings::default())),
-            ("plain", Some(ShieldSettings::plain())),
-            ("none", None),
-        ] {
+        for (sname, shield) in disturbed_shields() {
             for (pname, policy, n, k) in [
                 ("random", Policy::Random, 512, 250),
                 ("pd", Policy::Pd(16.0, 8.0), 256, 500),
@@ -465,16 +464,17 @@ fn main() {
         adversarial(100, 200);
     }
     if want("disturbed") {
-        disturbed();
+        disturbed_runs(DisturbanceSettings::realistic(), &disturbed_shields(), 1.0);
     }
     if want("effects") {
         effects();
     }
     if want("disturbed-quick") {
-        let shields = [
-            ("robust", Some(ShieldSettings::default())),
-            ("plain", Some(ShieldSettings::plain())),
-        ];
-        disturbed_runs(DisturbanceSettings::realistic(), &shields, 0.125);
+        // The shielded runs only, on 1/8 of the vehicles.
+        disturbed_runs(
+            DisturbanceSettings::realistic(),
+            &disturbed_shields()[..2],
+            0.125,
+        );
     }
 }

@@ -142,12 +142,10 @@ impl Kinematics {
     /// added to the drift of the world acceleration, at this state's velocity.
     #[inline]
     pub fn forced(mut self, f: &crate::model::Forcing) -> Self {
+        // −D (v − Qᵀ w_air) in B, rotated into N.
         let v_body = self.rot.transpose() * self.vel_world;
-        let drag = Vector3::new(
-            f.drag[0] * (Vector3::from(f.air).dot(&self.rot.column(0)) - v_body[0]),
-            f.drag[1] * (Vector3::from(f.air).dot(&self.rot.column(1)) - v_body[1]),
-            f.drag[2] * (Vector3::from(f.air).dot(&self.rot.column(2)) - v_body[2]),
-        );
+        let air = Vector3::from(f.air);
+        let drag = Vector3::from_fn(|i, _| f.drag[i] * (air.dot(&self.rot.column(i)) - v_body[i]));
         self.gravity += self.rot * drag + Vector3::from(f.accel);
         self
     }

@@ -7,7 +7,7 @@
 use rayon::prelude::*;
 
 use crate::action::Action;
-use crate::disturbance::{Plant, MAX_DELAY};
+use crate::disturbance::Plant;
 use crate::error::{Error, Result};
 use crate::model::{self, state_at_rest, Forcing, Input, State, INPUT_DIM, STATE_DIM};
 use crate::observation::{self, ObsContext};
@@ -470,8 +470,9 @@ struct StepContext<'a> {
 /// Vehicles integrated together through [`model::step_lanes`] (SIMD across vehicles).
 const LANES: usize = 4;
 
-/// Steps a contiguous run of vehicles: per vehicle the action, the shield and the bookkeeping; the
-/// integration in groups of [`LANES`] (bit-identical to one vehicle at a time).
+/// Steps a contiguous run of vehicles: per vehicle the action, the shield, the delay line and the
+/// bookkeeping; the integration in groups of [`LANES`] (bit-identical to one vehicle at a time),
+/// through the forced integrator when the plant has forces the model lacks.
 fn step_chunk(
     ctx: &StepContext<'_>,
     vehicles: &mut [Vehicle],
@@ -482,6 +483,8 @@ fn step_chunk(
 ) {
     let d = obs.len() / vehicles.len();
     let (dt, substeps) = (ctx.settings.dt, ctx.settings.substeps);
+    let dist = &ctx.settings.disturbance;
+    let forces = dist.forces();
     let mut start = 0;
     while start < vehicles.len() {
         let end = (start + LANES).min(vehicles.len());
@@ -489,7 +492,6 @@ fn step_chunk(
         let mut acts = [[0.0; INPUT_DIM]; LANES];
         let mut moving = [false; LANES];
         let mut forcing = [Forcing::NONE; LANES];
-        let dist = &ctx.settings.disturbance;
         for i in start..end {
             let a = &actions[i * INPUT_DIM..(i + 1) * INPUT_DIM];
             let act = &mut acts[i - start];
@@ -499,72 +501,30 @@ fn step_chunk(
             if let Some(u) = pre_step(ctx, v, act, o, &mut reports[i]) {
                 inputs[i - start] = v.plant.send(dist, u);
                 moving[i - start] = true;
-                if dist.forces() {
+                if forces {
                     forcing[i - start] = v.plant.forcing(dist);
                 }
             }
         }
-        if dist.forces() {
-            if end - start == LANES {
-                let g = &vehicles[start..end];
-                let (next, motors) = model::step_lanes_forced(
-                    [&g[0].params, &g[1].params, &g[2].params, &g[3].params],
-                    [&g[0].state, &g[1].state, &g[2].state, &g[3].state],
-                    [
-                        &g[0].plant.motors,
-                        &g[1].plant.motors,
-                        &g[2].plant.motors,
-                        &g[3].plant.motors,
-                    ],
-                    &inputs,
-                    [&forcing[0], &forcing[1], &forcing[2], &forcing[3]],
-                    dt,
-                    substeps,
-                );
-                for (l, (x, m)) in next.into_iter().zip(motors).enumerate() {
-                    if moving[l] {
-                        vehicles[start + l].state = x;
-                        vehicles[start + l].plant.motors = m;
-                    }
-                }
-            } else {
-                for i in start..end {
-                    if moving[i - start] {
-                        let v = &mut vehicles[i];
-                        let (x, m) = model::step_forced(
-                            &v.params,
-                            &v.state,
-                            &v.plant.motors,
-                            &inputs[i - start],
-                            &forcing[i - start],
-                            dt,
-                            substeps,
-                        );
-                        v.state = x;
-                        v.plant.motors = m;
-                    }
-                }
-            }
-        } else if end - start == LANES {
-            let g = &vehicles[start..end];
-            let next = model::step_lanes(
-                [&g[0].params, &g[1].params, &g[2].params, &g[3].params],
-                [&g[0].state, &g[1].state, &g[2].state, &g[3].state],
-                &inputs,
-                dt,
-                substeps,
-            );
-            for (l, x) in next.into_iter().enumerate() {
-                if moving[l] {
-                    vehicles[start + l].state = x;
-                }
+        // One call of the four-lane integrator per group; a short group (the batch's last)
+        // repeats its last vehicle in the spare lanes, whose results are dropped (each lane is
+        // bit-identical to the vehicle stepped alone).
+        let g = |l: usize| &vehicles[start + l.min(end - start - 1)];
+        let params = std::array::from_fn(|l| &g(l).params);
+        let states = std::array::from_fn(|l| &g(l).state);
+        if forces {
+            let motors = std::array::from_fn(|l| &g(l).plant.motors);
+            let forcing = std::array::from_fn(|l| &forcing[l]);
+            let (next, motors) =
+                model::step_lanes_forced(params, states, motors, &inputs, forcing, dt, substeps);
+            for l in (0..end - start).filter(|l| moving[*l]) {
+                vehicles[start + l].state = next[l];
+                vehicles[start + l].plant.motors = motors[l];
             }
         } else {
-            for i in start..end {
-                if moving[i - start] {
-                    let v = &mut vehicles[i];
-                    v.state = model::step(&v.params, &v.state, &inputs[i - start], dt, substeps);
-                }
+            let next = model::step_lanes(params, states, &inputs, dt, substeps);
+            for l in (0..end - start).filter(|l| moving[*l]) {
+                vehicles[start + l].state = next[l];
             }
         }
         for i in start..end {
@@ -606,26 +566,19 @@ fn pre_step(
     // the nominal vehicle on the observed state too, unless privileged (the truth).
     let modes = &settings.action;
     let nominal = &v.base_params;
-    // (Copied: the shield updates the vehicle's memory while it reads them.)
-    let (p_ctrl, x_ctrl) = {
-        let (p, x) = v.known(settings.privileged);
-        (&p.clone(), &x.clone())
+    // [`Vehicle::known`], borrowed field by field: the shield writes the vehicle's memory.
+    let (p_ctrl, x_ctrl) = if settings.privileged {
+        (&v.params, &v.state)
+    } else {
+        (nominal, &v.observed)
     };
     let mut u = modes.input_of(nominal, x_ctrl, action);
     let applied = if let Some(s) = ctx.shield {
-        let mut pending = [[0.0; INPUT_DIM]; MAX_DELAY];
-        let dist = &settings.disturbance;
-        for (slot, u) in pending.iter_mut().zip(v.plant.in_flight(dist)) {
-            *slot = *u;
-        }
-        let world = World::of(settings, &v.obstacles).with_pending(&pending[..dist.delay]);
+        let pending = v.plant.in_flight(&settings.disturbance);
+        let world = World::of(settings, &v.obstacles).with_pending(pending);
         let (safe, rep) = s.filter(p_ctrl, &world, x_ctrl, &u, &mut v.shield_memory);
         report.shield = rep;
-        report.barrier_true = if settings.disturbance.is_active() {
-            s.barrier_min(&world, &v.state)
-        } else {
-            rep.barrier_min
-        };
+        report.barrier_true = s.barrier_min(&world, &v.state);
         let own = modes.action_of(nominal, x_ctrl, &u);
         u = safe;
         let applied = modes.action_of(nominal, x_ctrl, &u);

@@ -180,9 +180,14 @@ pub struct Plant {
     pub thrust_gain: [f64; INPUT_DIM],
     /// The motors' states (input units).
     pub motors: Input,
+    /// The inputs in flight, oldest first (the first `delay` entries).
     queue: [Input; MAX_DELAY],
-    head: usize,
     rng: Rng,
+}
+
+/// The stream of the plant of the vehicle seeded `seed` (distinct from the vehicle's own).
+fn stream(seed: u64) -> Rng {
+    Rng::new(seed ^ 0xD1B5_4A32_D192_ED03)
 }
 
 impl Plant {
@@ -194,14 +199,13 @@ impl Plant {
             thrust_gain: [1.0; INPUT_DIM],
             motors: [0.0; INPUT_DIM],
             queue: [[0.0; INPUT_DIM]; MAX_DELAY],
-            head: 0,
-            rng: Rng::new(seed ^ 0xD1B5_4A32_D192_ED03),
+            rng: stream(seed),
         }
     }
 
     /// Restarts the stream from `seed`.
     pub fn reseed(&mut self, seed: u64) {
-        self.rng = Plant::new(seed).rng;
+        self.rng = stream(seed);
     }
 
     /// A new episode of `nominal`: returns the true vehicle (mass and inertia errors) and draws
@@ -240,27 +244,27 @@ impl Plant {
             .clamp(nominal.motor_min, nominal.motor_max); INPUT_DIM];
         self.motors = hover;
         self.queue = [hover; MAX_DELAY];
-        self.head = 0;
         p
     }
 
     /// Sends `u` into the delay line: returns the input that reaches the motors this step.
     #[inline]
     pub fn send(&mut self, s: &DisturbanceSettings, u: Input) -> Input {
-        if s.delay == 0 {
+        let d = s.delay;
+        if d == 0 {
             return u;
         }
-        let out = self.queue[self.head];
-        self.queue[self.head] = u;
-        self.head = (self.head + 1) % s.delay;
+        let out = self.queue[0];
+        self.queue.copy_within(1..d, 0);
+        self.queue[d - 1] = u;
         out
     }
 
     /// The inputs sent but not yet at the motors, oldest first (the next to arrive first):
     /// `delay` entries.
-    pub fn in_flight(&self, s: &DisturbanceSettings) -> impl Iterator<Item = &Input> {
-        let d = s.delay;
-        (0..d).map(move |k| &self.queue[(self.head + k) % d.max(1)])
+    #[inline]
+    pub fn in_flight(&self, s: &DisturbanceSettings) -> &[Input] {
+        &self.queue[..s.delay]
     }
 
     /// The forcing of this control step (the gusts as they are now, the thrust noise drawn).
@@ -373,7 +377,7 @@ mod tests {
         let h = p.hover_input();
         let mut got = Vec::new();
         for k in 0..6 {
-            let inflight: Vec<f64> = plant.in_flight(&s).map(|u| u[0]).collect();
+            let inflight: Vec<f64> = plant.in_flight(&s).iter().map(|u| u[0]).collect();
             assert_eq!(inflight.len(), 3);
             let out = plant.send(&s, [k as f64; 4]);
             assert_eq!(out[0], inflight[0]);

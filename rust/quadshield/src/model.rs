@@ -307,42 +307,42 @@ fn step_lanes_forced_portable<const L: usize>(
     }
     let h = dt / substeps as f64;
     // Per lane: the fraction of the motor's initial offset left at the end of a sub-step, and
-    // its mean over the sub-step.
-    let (decay, mean): ([f64; L], [f64; L]) = {
-        let mut d = [0.0; L];
-        let mut m = [0.0; L];
-        for l in 0..L {
-            let tau = forcing[l].motor_time_constant;
-            if tau > 0.0 {
-                d[l] = (-h / tau).exp();
-                m[l] = tau / h * (1.0 - d[l]);
-            }
+    // its mean over the sub-step (both 0 for instant motors).
+    let lag: [(f64, f64); L] = std::array::from_fn(|l| {
+        let tau = forcing[l].motor_time_constant;
+        if tau > 0.0 {
+            let decay = (-h / tau).exp();
+            (decay, tau / h * (1.0 - decay))
+        } else {
+            (0.0, 0.0)
         }
-        (d, m)
-    };
+    });
     let mut motor: [Input; L] = std::array::from_fn(|l| *motors[l]);
-    for _ in 0..substeps {
-        let thrust: [Input; L] = std::array::from_fn(|l| {
+    let mut lanes = LaneCoeffs::new(&c, us);
+    for a in 0..3 {
+        for l in 0..L {
+            lanes.drag[a][l] = forcing[l].drag[a];
+            lanes.air[a][l] = forcing[l].air[a];
+            lanes.accel[a][l] = forcing[l].accel[a];
+        }
+    }
+    // The motor state through a sub-step: its value at the end (`decay`) or its mean (`mean`).
+    let through = |motor: &[Input; L], pick: fn(&(f64, f64)) -> f64| -> [Input; L] {
+        std::array::from_fn(|l| {
             std::array::from_fn(|k| {
                 let u = us[l][k];
-                forcing[l].thrust_gain[k] * (u + (motor[l][k] - u) * mean[l])
+                u + (motor[l][k] - u) * pick(&lag[l])
             })
+        })
+    };
+    for _ in 0..substeps {
+        let mean = through(&motor, |&(_, m)| m);
+        let thrust: [Input; L] = std::array::from_fn(|l| {
+            std::array::from_fn(|k| forcing[l].thrust_gain[k] * mean[l][k])
         });
-        let mut lanes = LaneCoeffs::new(&c, &thrust);
-        for a in 0..3 {
-            for l in 0..L {
-                lanes.drag[a][l] = forcing[l].drag[a];
-                lanes.air[a][l] = forcing[l].air[a];
-                lanes.accel[a][l] = forcing[l].accel[a];
-            }
-        }
+        lanes.set_input(&c, &thrust);
         x = lanes.rk4::<true>(&x, h);
-        for l in 0..L {
-            for k in 0..INPUT_DIM {
-                let u = us[l][k];
-                motor[l][k] = u + (motor[l][k] - u) * decay[l];
-            }
-        }
+        motor = through(&motor, |&(d, _)| d);
     }
     (
         std::array::from_fn(|l| std::array::from_fn(|i| x[i][l])),
@@ -356,24 +356,30 @@ type Lanes<const L: usize> = [[f64; L]; STATE_DIM];
 #[allow(clippy::needless_range_loop)]
 impl<const L: usize> LaneCoeffs<L> {
     fn new(c: &[Coeffs; L], u: &[Input; L]) -> Self {
-        // The input terms are constant over the control period: computed once per step.
-        let thrust =
-            std::array::from_fn(|l| c[l].thrust_per_mass * (u[l][0] + u[l][1] + u[l][2] + u[l][3]));
-        let torque = [
-            std::array::from_fn(|l| c[l].arm_thrust * (u[l][1] - u[l][3])),
-            std::array::from_fn(|l| c[l].arm_thrust * (u[l][2] - u[l][0])),
-            std::array::from_fn(|l| c[l].k_moment * (u[l][0] - u[l][1] + u[l][2] - u[l][3])),
-        ];
-        LaneCoeffs {
+        let mut lanes = LaneCoeffs {
             gravity: std::array::from_fn(|l| c[l].gravity),
-            thrust,
-            torque,
+            thrust: [0.0; L],
+            torque: [[0.0; L]; 3],
             j: std::array::from_fn(|a| std::array::from_fn(|l| c[l].j[a])),
             inv_j: std::array::from_fn(|a| std::array::from_fn(|l| c[l].inv_j[a])),
             drag: [[0.0; L]; 3],
             air: [[0.0; L]; 3],
             accel: [[0.0; L]; 3],
-        }
+        };
+        lanes.set_input(c, u);
+        lanes
+    }
+
+    /// The held input's thrust and torque (constant over an RK4 step: computed once for it).
+    #[inline(always)]
+    fn set_input(&mut self, c: &[Coeffs; L], u: &[Input; L]) {
+        self.thrust =
+            std::array::from_fn(|l| c[l].thrust_per_mass * (u[l][0] + u[l][1] + u[l][2] + u[l][3]));
+        self.torque = [
+            std::array::from_fn(|l| c[l].arm_thrust * (u[l][1] - u[l][3])),
+            std::array::from_fn(|l| c[l].arm_thrust * (u[l][2] - u[l][0])),
+            std::array::from_fn(|l| c[l].k_moment * (u[l][0] - u[l][1] + u[l][2] - u[l][3])),
+        ];
     }
 
     /// The vector field; with `FORCED`, plus the drag against the air and the external

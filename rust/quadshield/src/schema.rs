@@ -514,8 +514,11 @@ pub trait Settings: SettingsCheck + Sized + Clone + Default {
         let mut given = Vec::with_capacity(items.len());
         for (key, value) in items {
             if !self.set(prefix, key, value)? {
-                if let Some(why) = Self::renamed(key) {
-                    return Err(Error::invalid(format!("{prefix}{key}"), why));
+                if let Some((_, by)) = Self::renamed().iter().find(|(old, _)| old == key) {
+                    return Err(Error::invalid(
+                        format!("{prefix}{key}"),
+                        format!("was replaced by {by}"),
+                    ));
                 }
                 return Err(Error::UnknownKey {
                     noun: Self::NOUN.to_string(),
@@ -738,12 +741,12 @@ pub trait SettingsCheck {
     fn finish_fields(&mut self, _prefix: &str, _given: &[&str]) -> Result<()> {
         Ok(())
     }
-    /// What became of a key that is no longer there (an error names it with this), if anything.
-    fn renamed(_key: &str) -> Option<&'static str>
+    /// Keys that are no longer there, each with what replaced them (an error says so).
+    fn renamed() -> &'static [(&'static str, &'static str)]
     where
         Self: Sized,
     {
-        None
+        &[]
     }
     /// The names a nested struct also takes instead of a dict (its presets); none by default.
     fn preset_names() -> &'static [&'static str]

@@ -102,11 +102,12 @@ impl SettingsCheck for EnvSettings {
         self.action.check(self.dt, &self.params)
     }
 
-    fn renamed(key: &str) -> Option<&'static str> {
-        (key == "domain_randomization").then_some(
-            "was replaced by the disturbance's mass and inertia errors: \
+    fn renamed() -> &'static [(&'static str, &'static str)] {
+        &[(
+            "domain_randomization",
+            "the disturbance's mass and inertia errors: \
              disturbance={'mass_error': d, 'inertia_error': d}",
-        )
+        )]
     }
 
     /// Giving `obstacle_field` without `obstacles` makes the obstacles random (the motor limits

@@ -91,12 +91,18 @@ impl Shield {
         let s = self.settings();
         let e = world.env;
         let r = model::position(x);
+        // The same expressions as the rows' (`RowBuilder::build`): bit for bit the same value.
         let mut b = world
             .spheres
             .iter()
             .map(|sp| {
                 let rp = sp.radius + e.vehicle_radius;
-                (r - nalgebra::Vector3::from(sp.center)).norm_squared() - rp * rp
+                let (dx, dy, dz) = (
+                    r[0] - sp.center[0],
+                    r[1] - sp.center[1],
+                    r[2] - sp.center[2],
+                );
+                dx * dx + dy * dy + dz * dz - rp * rp
             })
             .fold(f64::INFINITY, f64::min);
         if s.ground {
@@ -297,15 +303,12 @@ impl Shield {
             }
         }
         let robust = World {
-            model: if s.model_plant {
-                Forcing {
-                    accel: memory.estimate,
-                    ..dist.declared()
-                }
-            } else {
-                Forcing {
-                    accel: memory.estimate,
-                    ..Forcing::NONE
+            model: Forcing {
+                accel: memory.estimate,
+                ..if s.model_plant {
+                    dist.declared()
+                } else {
+                    Forcing::NONE
                 }
             },
             margin: self.robust_margin(dist),
@@ -449,41 +452,24 @@ fn verified(
     reverify: bool,
 ) -> Input {
     let mut steps = 0;
+    let mut saving = |y: &State, prefer: Option<Plan>| {
+        let verdict = v.saving(p, world, y, prefer);
+        steps += verdict.steps();
+        verdict
+    };
     // The manoeuvre that saves the current state: known from the step before, or looked for.
     let current = match memory.saved_by {
         Some(m) => Ok(m),
-        None => match v.saving(p, world, x, None) {
-            Verdict::Saved { by, steps: k } => {
-                steps += k;
-                Ok(by)
-            }
-            Verdict::Unsaved { best, steps: k } => {
-                steps += k;
-                Err(best)
-            }
-        },
+        None => saving(x, None).plan(),
     };
     let next = world.model_step(p, x, &u);
-    let (applied, saved_by) = match v.saving(p, world, &next, current.ok()) {
-        Verdict::Saved { by, steps: k } => {
-            steps += k;
-            (u, Some(by))
-        }
-        Verdict::Unsaved { steps: k, .. } => {
-            steps += k;
+    let (applied, saved_by) = match saving(&next, current.ok()) {
+        Verdict::Saved { by, .. } => (u, Some(by)),
+        Verdict::Unsaved { .. } => {
             // The QP's answer is not applied: its slacks say nothing of what is.
             report.slacks = [0.0; SLACKS];
             let current = match current {
-                Ok(plan) if reverify => match v.saving(p, world, x, Some(plan)) {
-                    Verdict::Saved { by, steps: k } => {
-                        steps += k;
-                        Ok(by)
-                    }
-                    Verdict::Unsaved { best, steps: k } => {
-                        steps += k;
-                        Err(best)
-                    }
-                },
+                Ok(plan) if reverify => saving(x, Some(plan)).plan(),
                 c => c,
             };
             match current {

@@ -156,6 +156,23 @@ pub enum Verdict {
     },
 }
 
+impl Verdict {
+    /// Rollout steps flown to tell.
+    pub fn steps(&self) -> usize {
+        match *self {
+            Verdict::Saved { steps, .. } | Verdict::Unsaved { steps, .. } => steps,
+        }
+    }
+
+    /// `Ok` with the plan that saves the state, or `Err` with the one that stays safe longest.
+    pub fn plan(self) -> Result<Plan, Plan> {
+        match self {
+            Verdict::Saved { by, .. } => Ok(by),
+            Verdict::Unsaved { best, .. } => Err(best),
+        }
+    }
+}
+
 /// Clearance (m) below which the dodge moves sideways from a sphere it approaches.
 pub const DODGE_DISTANCE: f64 = 1.0;
 /// Sideways acceleration (m/s²) of the dodge.

@@ -110,12 +110,7 @@ impl<'a> World<'a> {
     /// when it has one (the motors taken to follow their command).
     #[inline]
     pub fn model_step(&self, p: &QuadParams, x: &State, u: &Input) -> State {
-        let e = self.env;
-        if self.model == Forcing::NONE {
-            model::step(p, x, u, e.dt, e.substeps)
-        } else {
-            model::step_forced(p, x, u, u, &self.model, e.dt, e.substeps).0
-        }
+        self.model_step_motors(p, x, u, u).0
     }
 
     /// Checks the spheres and the environment; the error names the offending field.
