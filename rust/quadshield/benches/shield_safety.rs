@@ -15,6 +15,7 @@
 //!   the MPC, PD tracking and random actions, in fields of 1–8 spheres and on the paper scenario
 //!   (`docs/disturbance.md`). `disturbed-quick`: the shielded runs on 1/8 of the vehicles.
 //! - `effects`: each effect of the realistic preset alone, behind each shield.
+//! - `envelope`: the shields by wind speed and by delay.
 
 use std::time::Instant;
 
@@ -330,13 +331,17 @@ fn disturbed_runs(d: DisturbanceSettings, shields: &[(&str, Option<ShieldSetting
         let (mut steps, mut unsafe_events) = (0u64, 0u64);
         let t0 = Instant::now();
         for (case, s, policy, n, k) in disturbed_cases(d, scale) {
+            let t1 = Instant::now();
             let t = run(&s, *shield, n, k, policy, 1);
+            let wall = t1.elapsed().as_secs_f64();
             t.line(&format!("{name}:{case}"));
             println!(
-                "      rmse {:.3} m, collisions+ground {}, out {}",
+                "      rmse {:.3} m, collisions+ground {}, out {}, {:.2} µs per vehicle-step (wall, \
+                 all threads, policy included)",
                 t.rmse(),
                 t.collisions + t.ground,
-                t.oob
+                t.oob,
+                1e6 * wall / t.steps.max(1) as f64
             );
             steps += t.steps;
             unsafe_events += t.collisions + t.ground;
@@ -448,6 +453,53 @@ fn effects() {
     }
 }
 
+/// Where the shields stop being safe: wind alone (gusts a third of the mean, realistic drag) by
+/// speed, and the delay alone by steps; random actions and PD tracking in fields of 1–8 spheres.
+fn envelope() {
+    let r = DisturbanceSettings::realistic();
+    let none = DisturbanceSettings::default();
+    let mut cases: Vec<(String, DisturbanceSettings)> = [1.5, 3.0, 6.0, 9.0, 12.0]
+        .into_iter()
+        .map(|w| {
+            let d = DisturbanceSettings {
+                wind_speed: w,
+                gust_std: w / 3.0,
+                drag: r.drag,
+                ..none
+            };
+            (format!("wind {w} m/s"), d)
+        })
+        .collect();
+    cases.extend((1..=5).map(|k| {
+        (
+            format!("delay {k}"),
+            DisturbanceSettings { delay: k, ..none },
+        )
+    }));
+    for (name, d) in cases {
+        let field = EnvSettings {
+            disturbance: d,
+            ..testing::field(1, 8)
+        };
+        for (sname, shield) in &disturbed_shields()[..2] {
+            let mut unsafe_events = [0u64; 2];
+            let mut steps = 0;
+            for (k, policy, n, len) in [
+                (0, Policy::Random, 512, 250),
+                (1, Policy::Pd(16.0, 8.0), 256, 500),
+            ] {
+                let t = run(&field, *shield, n, len, policy, 1);
+                unsafe_events[k] = t.collisions + t.ground;
+                steps += t.steps;
+            }
+            println!(
+                "  {name:>14} {sname:>6}: collisions + ground contacts random {:>5}, pd {:>5} ({steps} vehicle-steps)",
+                unsafe_events[0], unsafe_events[1]
+            );
+        }
+    }
+}
+
 fn main() {
     let modes = BenchModes::from_args("long");
     let want = |m: &str| modes.want(m);
@@ -468,6 +520,9 @@ fn main() {
     }
     if want("effects") {
         effects();
+    }
+    if want("envelope") {
+        envelope();
     }
     if want("disturbed-quick") {
         // The shielded runs only, on 1/8 of the vehicles.
