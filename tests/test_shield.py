@@ -194,9 +194,11 @@ def test_info_columns_with_and_without_shield():
         # Exactly the declared columns, one entry per vehicle each.
         assert {k for k in info if k.startswith("shield_") or k == "barrier_min"} == set(cols)
         for c in cols:
-            assert info[c].shape == ((8, 3) if c == "shield_estimate" else (8,))
+            three = c in ("shield_estimate", "shield_angular")
+            assert info[c].shape == ((8, 3) if three else (8,))
         # Without disturbance the robust elements are idle and the true barrier is the one seen.
-        assert not info["shield_estimate"].any() and not info["shield_margin"].any()
+        for c in ("shield_estimate", "shield_angular", "shield_margin", "shield_mass"):
+            assert not info[c].any(), c
         np.testing.assert_array_equal(info["barrier_true"], info["barrier_min"])
         assert info["shield_intervened"].dtype == np.bool_
         assert info["shield_status"].dtype == np.uint8

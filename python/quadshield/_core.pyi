@@ -287,6 +287,10 @@ class _ShieldDict(TypedDict, total=False):
     """Robust shield (under disturbance only): weight of each step's prediction error in the disturbance estimate, an acceleration its model adds (0: no estimate)."""
     estimate_max: float
     """Robust shield: largest norm (m/s²) of the disturbance estimate."""
+    estimate_vehicle: bool
+    """Robust shield: the prediction errors also estimate the vehicle's mass (along the thrust axis) and its inertia (the body rates), within 1/1.5 to 1.5 times the nominal values."""
+    mass_interval: bool
+    """Robust shield: every input is verified on the lightest and the heaviest vehicle of the mass interval the declared mass and thrust errors leave around the estimate (the lag and the noise aside, the vertical authority of a light vehicle on the nominal motors is what runs out first)."""
     robust_margin: float | None
     """Robust shield: clearance (m) kept from every constraint besides the margins above; None: derived from the declared disturbance."""
     delay_compensation: bool

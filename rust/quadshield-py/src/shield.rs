@@ -25,7 +25,7 @@ const SLACK_KEYS: [&str; SLACKS] = [
 ];
 
 /// Every info key [`shield_info`] writes (`_core.SHIELD_INFO_KEYS`).
-pub const INFO_KEYS: [&str; 12] = [
+pub const INFO_KEYS: [&str; 14] = [
     "shield_intervened",
     "shield_correction",
     SLACK_KEYS[0],
@@ -37,6 +37,8 @@ pub const INFO_KEYS: [&str; 12] = [
     "shield_manoeuvre",
     "shield_verify_steps",
     "shield_estimate",
+    "shield_angular",
+    "shield_mass",
     "shield_margin",
 ];
 
@@ -83,10 +85,16 @@ pub fn shield_info<T>(
     )?;
     info.set_item("barrier_min", col(&|r| r.barrier_min))?;
     info.set_item("shield_margin", col(&|r| r.margin))?;
+    info.set_item("shield_mass", col(&|r| r.mass))?;
     let est: Vec<f64> = items.iter().flat_map(|t| report(t).estimate).collect();
     info.set_item(
         "shield_estimate",
         PyArray1::from_vec(py, est).reshape([items.len(), 3])?,
+    )?;
+    let ang: Vec<f64> = items.iter().flat_map(|t| report(t).angular).collect();
+    info.set_item(
+        "shield_angular",
+        PyArray1::from_vec(py, ang).reshape([items.len(), 3])?,
     )?;
     info.set_item(
         "shield_manoeuvre",

@@ -1,7 +1,8 @@
 //! What the shield keeps safe (manual harness):
 //! `cargo bench -p quadshield --bench shield_safety [-- MODE...]`.
 //!
-//! Modes (default `long`):
+//! Modes (default `long`; `disturbed`, `disturbed-quick`, `effects`, `envelope`, `ablation` and
+//! `margins` fly the plant effects of `disturbance`, see `docs/disturbance.md`):
 //! - `long`: at least 1 000 000 shielded vehicle-steps of a random policy in obstacle fields of 1
 //!   to 8 spheres, with the collision and ground-contact counts (and the unshielded counts).
 //! - `exp`: the ablation behind the shield's design (`docs/shield.md`): shield variants ×
@@ -14,8 +15,11 @@
 //! - `disturbed`: under `disturbance="realistic"`, the robust shield, the plain one and none, with
 //!   the MPC, PD tracking and random actions, in fields of 1–8 spheres and on the paper scenario
 //!   (`docs/disturbance.md`). `disturbed-quick`: the shielded runs on 1/8 of the vehicles.
-//! - `effects`: each effect of the realistic preset alone, behind each shield.
+//! - `effects`: each effect of the realistic preset alone, behind each shield (`QS_EFFECTS` and
+//!   `QS_SHIELDS`, comma-separated name parts, run only some).
 //! - `envelope`: the shields by wind speed and by delay.
+//! - `ablation`: the robust shield's elements defeated one at a time, under the realistic preset.
+//! - `margins`: the robust margin swept, under the realistic preset.
 
 use std::time::Instant;
 
@@ -344,10 +348,10 @@ fn disturbed_runs(d: DisturbanceSettings, shields: &[(&str, Option<ShieldSetting
                 1e6 * wall / t.steps.max(1) as f64
             );
             steps += t.steps;
-            unsafe_events += t.collisions + t.ground;
+            unsafe_events += t.collisions + t.ground + t.oob;
         }
         println!(
-            "  == {name}: {steps} vehicle-steps, {unsafe_events} collisions + ground contacts ({:.0} s)",
+            "  == {name}: {steps} vehicle-steps, {unsafe_events} unsafe (collisions + ground contacts + out of the arena) ({:.0} s)",
             t0.elapsed().as_secs_f64()
         );
     }
@@ -363,8 +367,12 @@ fn disturbed_shields() -> [(&'static str, Option<ShieldSettings>); 3] {
 }
 
 /// Each effect of the realistic preset alone: PD tracking and random actions in fields, behind
-/// the robust shield, the plain one and none.
+/// the robust shield, the plain one and none. `QS_EFFECTS=name,...` runs only the effects whose
+/// names contain one of the given parts (and `QS_SHIELDS` only those shields).
 fn effects() {
+    let only = |var: &str, name: &str| {
+        std::env::var(var).map_or(true, |v| v.split(',').any(|part| name.contains(part)))
+    };
     let r = DisturbanceSettings::realistic();
     let none = DisturbanceSettings::default();
     let cases: Vec<(&str, DisturbanceSettings)> = vec![
@@ -408,6 +416,20 @@ fn effects() {
             },
         ),
         (
+            "mass alone",
+            DisturbanceSettings {
+                mass_error: r.mass_error,
+                ..none
+            },
+        ),
+        (
+            "inertia alone",
+            DisturbanceSettings {
+                inertia_error: r.inertia_error,
+                ..none
+            },
+        ),
+        (
             "obs noise",
             DisturbanceSettings {
                 noise_position: r.noise_position,
@@ -436,12 +458,15 @@ fn effects() {
             },
         ),
     ];
-    for (name, d) in cases {
+    for (name, d) in cases.into_iter().filter(|(n, _)| only("QS_EFFECTS", n)) {
         let field = EnvSettings {
             disturbance: d,
             ..testing::field(1, 8)
         };
-        for (sname, shield) in disturbed_shields() {
+        for (sname, shield) in disturbed_shields()
+            .into_iter()
+            .filter(|(n, _)| only("QS_SHIELDS", n))
+        {
             for (pname, policy, n, k) in [
                 ("random", Policy::Random, 512, 250),
                 ("pd", Policy::Pd(16.0, 8.0), 256, 500),
@@ -489,14 +514,46 @@ fn envelope() {
                 (1, Policy::Pd(16.0, 8.0), 256, 500),
             ] {
                 let t = run(&field, *shield, n, len, policy, 1);
-                unsafe_events[k] = t.collisions + t.ground;
+                unsafe_events[k] = t.collisions + t.ground + t.oob;
                 steps += t.steps;
             }
             println!(
-                "  {name:>14} {sname:>6}: collisions + ground contacts random {:>5}, pd {:>5} ({steps} vehicle-steps)",
+                "  {name:>14} {sname:>6}: unsafe (collisions + ground + out) random {:>5}, pd {:>5} ({steps} vehicle-steps)",
                 unsafe_events[0], unsafe_events[1]
             );
         }
+    }
+}
+
+/// The robust shield's elements defeated one at a time (and the margin swept), under the
+/// realistic preset: random actions and PD tracking in fields of 1–8 spheres.
+fn ablation(variants: &[(&str, ShieldSettings)]) {
+    let field = EnvSettings {
+        disturbance: DisturbanceSettings::realistic(),
+        ..testing::field(1, 8)
+    };
+    for (name, shield) in variants {
+        let mut line = String::new();
+        let mut total = 0;
+        let t0 = Instant::now();
+        let mut steps = 0;
+        for (pname, policy, n, len) in [
+            ("random", Policy::Random, 512, 250),
+            ("pd", Policy::Pd(16.0, 8.0), 256, 500),
+        ] {
+            let t = run(&field, Some(*shield), n, len, policy, 1);
+            let u = t.collisions + t.ground + t.oob;
+            total += u;
+            steps += t.steps;
+            line += &format!(
+                " {pname}: {} coll {} ground {} out {} unavoidable {};",
+                u, t.collisions, t.ground, t.oob, t.unavoidable
+            );
+        }
+        println!(
+            "  {name:>22}: unsafe {total:>4} in {steps} vehicle-steps |{line} {:.1} µs per vehicle-step (wall)",
+            1e6 * t0.elapsed().as_secs_f64() / steps.max(1) as f64
+        );
     }
 }
 
@@ -523,6 +580,68 @@ fn main() {
     }
     if want("envelope") {
         envelope();
+    }
+    if want("ablation") {
+        let d = ShieldSettings::default();
+        ablation(&[
+            ("robust (default)", d),
+            (
+                "no motor state/lag model",
+                ShieldSettings {
+                    model_plant: false,
+                    ..d
+                },
+            ),
+            (
+                "no acceleration estimate",
+                ShieldSettings {
+                    estimate_gain: 0.0,
+                    ..d
+                },
+            ),
+            (
+                "no vehicle estimate",
+                ShieldSettings {
+                    estimate_vehicle: false,
+                    ..d
+                },
+            ),
+            (
+                "no mass interval",
+                ShieldSettings {
+                    mass_interval: false,
+                    ..d
+                },
+            ),
+            (
+                "no margin",
+                ShieldSettings {
+                    robust_margin: Some(0.0),
+                    ..d
+                },
+            ),
+            (
+                "no re-verification",
+                ShieldSettings {
+                    reverify: false,
+                    ..d
+                },
+            ),
+            ("plain", ShieldSettings::plain()),
+        ]);
+    }
+    if want("margins") {
+        let d = ShieldSettings::default();
+        let m = |v: f64| ShieldSettings {
+            robust_margin: Some(v),
+            ..d
+        };
+        ablation(&[
+            ("derived (0.505 m)", d),
+            ("0.3 m", m(0.3)),
+            ("0.8 m", m(0.8)),
+            ("1.0 m", m(1.0)),
+        ]);
     }
     if want("disturbed-quick") {
         // The shielded runs only, on 1/8 of the vehicles.

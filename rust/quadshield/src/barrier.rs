@@ -147,6 +147,7 @@ impl Kinematics {
         let air = Vector3::from(f.air);
         let drag = Vector3::from_fn(|i, _| f.drag[i] * (air.dot(&self.rot.column(i)) - v_body[i]));
         self.gravity += self.rot * drag + Vector3::from(f.accel);
+        self.rate_dot_drift += Vector3::from(f.angular);
         self
     }
 

@@ -92,11 +92,12 @@ pub fn track_acceleration(
     dt: f64,
     tilt_limit: f64,
 ) -> Input {
-    track_acceleration_lagged(p, x, acc_des, dt, tilt_limit, 0.0)
+    track_acceleration_lagged(p, x, acc_des, dt, tilt_limit, 0.0, &Vector3::zeros())
 }
 
-/// [`track_acceleration`] for motors of time constant `motor_time_constant` (s): the attitude
-/// loop slowed to keep its margin against the lag (the same loop for 0).
+/// [`track_acceleration`] for motors of time constant `motor_time_constant` (s), the attitude
+/// loop slowed to keep its margin against the lag (the same loop for 0), against a known
+/// angular acceleration `angular` (rad/s², body) that the torques cancel.
 pub fn track_acceleration_lagged(
     p: &QuadParams,
     x: &State,
@@ -104,6 +105,7 @@ pub fn track_acceleration_lagged(
     dt: f64,
     tilt_limit: f64,
     motor_time_constant: f64,
+    angular: &Vector3<f64>,
 ) -> Input {
     let rot = model::rotation(x);
     let n = rot.column(2).into_owned();
@@ -146,7 +148,7 @@ pub fn track_acceleration_lagged(
         k_att * err_body[0] - k_rate * w[0],
         k_att * err_body[1] - k_rate * w[1],
         -k_rate * w[2],
-    );
+    ) - angular;
     let j = Vector3::new(p.inertia[0], p.inertia[1], p.inertia[2]);
     let tau = j.component_mul(&alpha) + w.cross(&j.component_mul(&w));
     mix(p, sum_u, &tau)

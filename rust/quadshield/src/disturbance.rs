@@ -280,6 +280,7 @@ impl Plant {
             drag: s.drag,
             air: std::array::from_fn(|i| self.wind_mean[i] + self.gust[i]),
             accel: [0.0; 3],
+            angular: [0.0; 3],
             motor_time_constant: s.motor_time_constant,
             thrust_gain: gain,
         }

@@ -223,6 +223,7 @@ struct LaneCoeffs<const L: usize> {
     drag: [[f64; L]; 3],
     air: [[f64; L]; 3],
     accel: [[f64; L]; 3],
+    angular: [[f64; L]; 3],
 }
 
 /// What acts on a vehicle besides its motors and gravity over one control period, and how its
@@ -236,6 +237,8 @@ pub struct Forcing {
     pub air: [f64; 3],
     /// An external acceleration in N (m/s²), held over the period.
     pub accel: [f64; 3],
+    /// An external angular acceleration in B (rad/s²), held over the period.
+    pub angular: [f64; 3],
     /// Time constant τ (s) of the first-order motors (0: they follow the command at once).
     pub motor_time_constant: f64,
     /// Each motor's thrust per unit of its state (1 for the model's motors).
@@ -248,6 +251,7 @@ impl Forcing {
         drag: [0.0; 3],
         air: [0.0; 3],
         accel: [0.0; 3],
+        angular: [0.0; 3],
         motor_time_constant: 0.0,
         thrust_gain: [1.0; INPUT_DIM],
     };
@@ -324,6 +328,7 @@ fn step_lanes_forced_portable<const L: usize>(
             lanes.drag[a][l] = forcing[l].drag[a];
             lanes.air[a][l] = forcing[l].air[a];
             lanes.accel[a][l] = forcing[l].accel[a];
+            lanes.angular[a][l] = forcing[l].angular[a];
         }
     }
     // The motor state through a sub-step: its value at the end (`decay`) or its mean (`mean`).
@@ -365,6 +370,7 @@ impl<const L: usize> LaneCoeffs<L> {
             drag: [[0.0; L]; 3],
             air: [[0.0; L]; 3],
             accel: [[0.0; L]; 3],
+            angular: [[0.0; L]; 3],
         };
         lanes.set_input(c, u);
         lanes
@@ -439,6 +445,7 @@ impl<const L: usize> LaneCoeffs<L> {
                 let v = [vx, vy, vz];
                 for a in 0..3 {
                     out[7 + a][l] += acc_b[a] - self.drag[a][l] * (v[a] - air_b[a]);
+                    out[10 + a][l] += self.angular[a][l];
                 }
             }
         }
@@ -604,6 +611,7 @@ mod tests {
             drag: [0.4, 0.3, 0.2],
             air: [2.0, -1.0, 0.3],
             accel: [0.1, 0.2, -0.4],
+            angular: [0.5, -1.0, 0.2],
             motor_time_constant: 0.03,
             thrust_gain: [1.05, 0.97, 1.0, 0.99],
         };

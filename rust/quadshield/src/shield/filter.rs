@@ -16,7 +16,11 @@ use super::report::{ShieldReport, ShieldStatus};
 use super::rows::RowBuilder;
 use super::settings::{InfeasibleMode, ShieldSettings};
 use super::verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
-use super::world::World;
+use super::world::{MotorLag, World};
+
+/// Below this half-width (a share of the nominal mass) the mass interval is taken as known: the
+/// verification saves the believed vehicle alone.
+const MASS_SPREAD_MIN: f64 = 0.01;
 
 /// The shield: validated settings with their derived constants. Cheap to copy.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -280,54 +284,110 @@ impl Shield {
     ) -> (Input, ShieldReport) {
         let dist = &world.env.disturbance;
         if !dist.is_active() {
-            return self.filter_plain(p, world, x, u_nom, memory, qp, false);
+            let plain = Robustness {
+                reverify: false,
+                vehicles: std::slice::from_ref(p),
+            };
+            return self.filter_plain(p, world, x, u_nom, memory, qp, plain);
         }
         let s = self.settings();
         let finite = model::is_finite(x);
-        // The estimate: each step's prediction error of the world velocity, as an acceleration,
-        // folded in with weight `estimate_gain` (the prediction included the estimate: the error
-        // is what it still lacks).
+        // The estimates (`super::estimate`) from the error of the step before's prediction.
+        let vehicle = s.estimate_vehicle;
         if s.estimate_gain > 0.0 && finite {
             if let Some(pred) = memory.predicted {
-                let w = model::rotation(x) * model::vel_body(x);
-                let wp = model::rotation(&pred) * model::vel_body(&pred);
-                let mut e = nalgebra::Vector3::from(memory.estimate)
-                    + (w - wp) * (s.estimate_gain / world.env.dt);
-                let n = e.norm();
-                if n > s.estimate_max {
-                    e *= s.estimate_max / n;
-                }
-                if e.iter().all(|v| v.is_finite()) {
-                    memory.estimate = e.into();
-                }
+                let (g, max) = (s.estimate_gain, s.estimate_max);
+                let dt = world.env.dt;
+                memory.estimates.update(p, x, &pred, dt, g, max, vehicle);
             }
         }
+        // The vehicle the shield believes in: the nominal one with the estimated mass and
+        // inertia.
+        let nominal = p;
+        let believed = memory.estimates.believed(nominal, vehicle);
+        let p = &believed;
+        let model = Forcing {
+            accel: memory.estimates.accel,
+            angular: memory.estimates.angular,
+            ..if s.model_plant {
+                dist.declared()
+            } else {
+                Forcing::NONE
+            }
+        };
+        // With a declared motor lag its model tracks the motors from the inputs it sent (they
+        // start each episode at the nominal hover input, as the plant's do).
+        let motors = (model.motor_time_constant > 0.0).then(|| {
+            memory
+                .motors
+                .unwrap_or_else(|| clip_input(p, &[p.hover_input(); INPUT_DIM]))
+        });
         let robust = World {
-            model: Forcing {
-                accel: memory.estimate,
-                ..if s.model_plant {
-                    dist.declared()
-                } else {
-                    Forcing::NONE
-                }
-            },
+            model,
             margin: self.robust_margin(dist),
+            motors,
             ..*world
         };
         // Under a delay the input chosen now reaches the motors after those in flight: filter
-        // the state they lead to.
-        let mut x_eff = *x;
+        // the state (and the motors) they lead to.
+        let (mut x_eff, mut at) = (*x, robust);
         if s.delay_compensation && finite {
             for u in world.pending {
-                x_eff = robust.model_step(p, &x_eff, u);
+                let (y, m) = at.model_step(p, &x_eff, u);
+                x_eff = y;
+                at = at.at_motors(m);
             }
         }
-        let (u, mut report) = self.filter_plain(p, &robust, &x_eff, u_nom, memory, qp, s.reverify);
-        memory.predicted = (s.estimate_gain > 0.0 && finite).then(|| {
-            let arriving = world.pending.first().unwrap_or(&u);
-            robust.model_step(p, x, arriving)
-        });
-        report.estimate = memory.estimate;
+        // The vehicles the verification must save: the ends of an interval of masses around
+        // the believed one, as wide as the declared mass and thrust errors before the first
+        // informative step, then three standard errors of the estimate (one step's error
+        // `σ₁` from the declared thrust and velocity noise, shrinking as `1/√n`), within the
+        // declared range.
+        let declared = dist.mass_error + dist.thrust_error;
+        let sigma_v = dist.noise_velocity / (world.env.dt * p.gravity);
+        let sigma_1 = ((0.5 * dist.thrust_noise).powi(2) + 2.0 * sigma_v * sigma_v).sqrt();
+        let steps = memory.estimates.mass_steps;
+        let nominal_mass = nominal.mass;
+        let half = if vehicle && s.estimate_gain > 0.0 && steps > 0 {
+            declared.min(3.0 * sigma_1 / f64::from(steps).sqrt())
+        } else {
+            declared
+        } * nominal_mass;
+        let ends;
+        let vehicles = if s.verify && s.mass_interval && half > MASS_SPREAD_MIN * nominal_mass {
+            let range = declared;
+            let (lo, hi) = (nominal_mass * (1.0 - range), nominal_mass * (1.0 + range));
+            ends = [
+                QuadParams {
+                    mass: (p.mass - half).max(lo),
+                    ..*p
+                },
+                QuadParams {
+                    mass: (p.mass + half).min(hi),
+                    ..*p
+                },
+            ];
+            &ends[..]
+        } else {
+            std::slice::from_ref(p)
+        };
+        let checks = Robustness {
+            reverify: s.reverify,
+            vehicles,
+        };
+        let (u, mut report) = self.filter_plain(p, &at, &x_eff, u_nom, memory, qp, checks);
+        // What reaches the motors this step: the oldest input in flight, or this one.
+        let arriving = world.pending.first().unwrap_or(&u);
+        let (pred, m) = robust.model_step(p, x, arriving);
+        memory.predicted = (s.estimate_gain > 0.0 && finite).then_some(pred);
+        memory.motors = motors.map(|_| m);
+        // The mean input over the step (the motors' lag included): what the next error says of
+        // the mass and the inertia is relative to it.
+        let mean = MotorLag::of(&robust).map_or(*arriving, |a| a.mean(arriving));
+        memory.estimates.predicted(nominal, p, &mean);
+        report.estimate = memory.estimates.accel;
+        report.angular = memory.estimates.angular;
+        report.mass = p.mass;
         report.margin = robust.margin;
         (u, report)
     }
@@ -342,7 +402,7 @@ impl Shield {
         u_nom: &Input,
         memory: &mut ShieldMemory,
         qp: &mut ShieldQp,
-        reverify: bool,
+        checks: Robustness<'_>,
     ) -> (Input, ShieldReport) {
         let s = self.settings();
         let u_nom = clip_input(p, u_nom);
@@ -350,7 +410,7 @@ impl Shield {
         let u = if model::is_finite(x) {
             let u = clip_input(p, &self.solve_rows(p, world, x, &u_nom, qp, &mut report));
             if s.verify {
-                verified(&self.backup, p, world, x, u, memory, &mut report, reverify)
+                verified(&self.backup, p, world, x, u, memory, &mut report, checks)
             } else {
                 u
             }
@@ -435,11 +495,24 @@ impl Shield {
     }
 }
 
+/// What the verification does about the model's errors (the robust shield's elements).
+#[derive(Debug, Clone, Copy)]
+struct Robustness<'a> {
+    /// Check the remembered manoeuvre again at the observed state before it flies.
+    reverify: bool,
+    /// The vehicles an input must be saved on (each flying the manoeuvres as its own
+    /// controller): the believed one, or the ends of the mass interval.
+    vehicles: &'a [QuadParams],
+}
+
 /// The verification of the QP's input `u` at state `x` (see [`super::verify`]): `u` if the state
 /// it leads to is saved by a backup manoeuvre, else the first input of the manoeuvre that saves
 /// `x` (status `Backup`), else, when none saves `x`, of the one that stays safe the longest
-/// (status `Unavoidable`). Updates the vehicle's memory. With `reverify` (the robust shield,
-/// whose model is not the plant), a remembered manoeuvre is checked again at `x` before it flies.
+/// (status `Unavoidable`). Updates the vehicle's memory. The robust shield's checks: with
+/// `reverify` a remembered manoeuvre is checked again at `x` before it flies; every state is
+/// to be saved on each of `vehicles` (the ends of the mass interval while the estimate is young);
+/// inside the robust margin, where no manoeuvre keeps it, one that saves the state from the
+/// constraints themselves flies.
 #[allow(clippy::too_many_arguments)]
 fn verified(
     v: &Verifier,
@@ -449,27 +522,38 @@ fn verified(
     u: Input,
     memory: &mut ShieldMemory,
     report: &mut ShieldReport,
-    reverify: bool,
+    checks: Robustness<'_>,
 ) -> Input {
     let mut steps = 0;
-    let mut saving = |y: &State, prefer: Option<Plan>| {
-        let verdict = v.saving(p, world, y, prefer);
+    let vehicles = checks.vehicles;
+    // (One or two vehicles: the believed one, or the ends of the mass interval.)
+    let n = vehicles.len().clamp(1, 2);
+    let mut saving = |w: &World<'_>, ys: &[State; 2], prefer: Option<Plan>| {
+        let starts: [(&QuadParams, State); 2] =
+            std::array::from_fn(|i| (&vehicles[i.min(n - 1)], ys[i]));
+        let verdict = v.saving_all(&starts[..n], w, prefer);
         steps += verdict.steps();
         verdict
     };
+    let here = [*x; 2];
     // The manoeuvre that saves the current state: known from the step before, or looked for.
     let current = match memory.saved_by {
         Some(m) => Ok(m),
-        None => saving(x, None).plan(),
+        None => saving(world, &here, None).plan(),
     };
-    let next = world.model_step(p, x, &u);
-    let (applied, saved_by) = match saving(&next, current.ok()) {
+    // The states (and the motors of the shield's model) the input leads to.
+    let mut next = [*x; 2];
+    let mut motors = u;
+    for (y, q) in next.iter_mut().zip(vehicles) {
+        (*y, motors) = world.model_step(q, x, &u);
+    }
+    let (applied, saved_by) = match saving(&world.at_motors(motors), &next, current.ok()) {
         Verdict::Saved { by, .. } => (u, Some(by)),
         Verdict::Unsaved { .. } => {
             // The QP's answer is not applied: its slacks say nothing of what is.
             report.slacks = [0.0; SLACKS];
             let current = match current {
-                Ok(plan) if reverify => saving(x, Some(plan)).plan(),
+                Ok(plan) if checks.reverify => saving(world, &here, Some(plan)).plan(),
                 c => c,
             };
             match current {
@@ -478,6 +562,28 @@ fn verified(
                     report.status = ShieldStatus::Backup;
                     let (u, plan) = v.input(plan, p, world, x);
                     (u, Some(plan))
+                }
+                // Inside the robust margin no manoeuvre keeps it: one that saves the state
+                // from the constraints themselves brings the vehicle back out (the escape
+                // first: it moves away from them).
+                Err(best) if world.margin > 0.0 => {
+                    let bare = World {
+                        margin: 0.0,
+                        ..*world
+                    };
+                    let escape = Some(Plan::start(Manoeuvre::Escape));
+                    match saving(&bare, &here, escape).plan() {
+                        Ok(plan) => {
+                            report.status = ShieldStatus::Backup;
+                            report.manoeuvre = Some(plan.manoeuvre);
+                            (v.input(plan, p, &bare, x).0, None)
+                        }
+                        Err(_) => {
+                            report.status = ShieldStatus::Unavoidable;
+                            report.manoeuvre = Some(best.manoeuvre);
+                            (v.input(best, p, world, x).0, None)
+                        }
+                    }
                 }
                 Err(best) => {
                     report.status = ShieldStatus::Unavoidable;

@@ -28,6 +28,7 @@
 //! the verification ([`Verifier`], `verify`), the [`Shield`] that puts them together (`filter`)
 //! and what it reports ([`ShieldReport`], `report`).
 
+mod estimate;
 mod filter;
 mod problem;
 mod report;
@@ -36,6 +37,7 @@ mod settings;
 mod verify;
 mod world;
 
+pub use estimate::Estimates;
 pub use filter::Shield;
 pub use problem::{RowClass, SLACKS};
 #[cfg(feature = "testing")]

@@ -85,6 +85,12 @@ pub struct ShieldReport {
     pub verify_steps: u32,
     /// The robust shield's disturbance estimate (m/s², N) used at this step (0 otherwise).
     pub estimate: [f64; 3],
+    /// The robust shield's angular acceleration estimate (rad/s², body) used at this step (0
+    /// otherwise).
+    pub angular: [f64; 3],
     /// The robust shield's margin (m) used at this step (0 otherwise).
     pub margin: f64,
+    /// The mass (kg) of the vehicle the robust shield believes in at this step (its estimate, or
+    /// the nominal mass; 0 for the plain shield).
+    pub mass: f64,
 }

@@ -17,7 +17,7 @@ use nalgebra::Vector3;
 
 use super::problem::{RowClass, ShieldQp, SLACKS};
 use super::settings::{Gains, ShieldSettings};
-use super::world::World;
+use super::world::{MotorLag, World};
 #[cfg(any(test, feature = "testing"))]
 use crate::barrier::Barrier;
 use crate::barrier::{lookahead_length, Kinematics};
@@ -73,6 +73,19 @@ fn push_row(
         rows.push(&a, b);
     }
     keep as usize
+}
+
+/// A row `a · ū ≥ b` on the mean input over the period as a row on the command (unchanged
+/// without a lag): `(1 − β) a · u ≥ b − β a · m₀` (see [`MotorLag`]).
+#[inline(always)]
+fn lagged_row(lag: &Option<MotorLag>, a: [f64; INPUT_DIM], b: f64) -> ([f64; INPUT_DIM], f64) {
+    match lag {
+        None => (a, b),
+        Some(l) => {
+            let am: f64 = (0..INPUT_DIM).map(|k| a[k] * l.motors[k]).sum();
+            (a.map(|v| (1.0 - l.beta) * v), b - l.beta * am)
+        }
+    }
 }
 
 /// Largest `p · dt` of an ECBF pole p at control period dt.
@@ -259,10 +272,10 @@ impl RowBuilder {
         &self,
         kin: &Kinematics,
         dt: f64,
-        lo: f64,
-        span: f64,
+        (lo, span): (f64, f64),
         rows: &mut Rows<INPUT_DIM>,
         unreachable_row: &mut Option<usize>,
+        lag: &Option<MotorLag>,
     ) {
         let s = &self.settings;
         let limits = [s.rate_max, s.rate_max, s.yaw_rate_max];
@@ -270,15 +283,10 @@ impl RowBuilder {
             if let Some(wmax) = *limit {
                 let free = kin.rate_body[i] + dt * kin.rate_dot_drift[i];
                 let row = kin.rate_dot_input[i].map(|v| dt * v);
-                push_row(
-                    rows,
-                    unreachable_row,
-                    lo,
-                    span,
-                    row.map(|v| -v),
-                    free - wmax,
-                );
-                push_row(rows, unreachable_row, lo, span, row, -wmax - free);
+                for (a, b) in [(row.map(|v| -v), free - wmax), (row, -wmax - free)] {
+                    let (a, b) = lagged_row(lag, a, b);
+                    push_row(rows, unreachable_row, lo, span, a, b);
+                }
             }
         }
     }
@@ -315,6 +323,7 @@ impl RowBuilder {
         } else {
             kin.forced(&world.model)
         };
+        let lag = MotorLag::of(world);
         let rows = &mut qp.rows;
         let mut unreachable_row = None;
         rows.reserve(world.spheres.len() + 13); // + 6 planes, the tilt limit, 6 rate rows
@@ -363,11 +372,15 @@ impl RowBuilder {
                 let axial = ca * (x * n[0] + y * n[1] + z * n[2]);
                 let t0 = c0 * (x * q0[0] + y * q0[1] + z * q0[2]);
                 let t1 = c1 * (x * q1[0] + y * q1[1] + z * q1[2]);
-                let row = [axial - t0, axial - t1, axial + t0, axial + t1];
+                let (row, bl) = lagged_row(
+                    &lag,
+                    [axial - t0, axial - t1, axial + t0, axial + t1],
+                    -k1 * h - k2 * lf - lf2,
+                );
                 for k in 0..INPUT_DIM {
                     a[k][l] = row[k];
                 }
-                b[l] = -k1 * h - k2 * lf - lf2;
+                b[l] = bl;
             }
             for l in 0..SPHERE_LANES {
                 let row = [a[0][l], a[1][l], a[2][l], a[3][l]];
@@ -389,9 +402,10 @@ impl RowBuilder {
         }
         // A macro rather than a closure: it is inlined into the AVX2 build too.
         macro_rules! push {
-            ($a:expr, $b:expr) => {
-                push_row(rows, &mut unreachable_row, lo, span, $a, $b)
-            };
+            ($a:expr, $b:expr) => {{
+                let (a, b) = lagged_row(&lag, $a, $b);
+                push_row(rows, &mut unreachable_row, lo, span, a, b)
+            }};
         }
 
         // Half-spaces νᵀ s − d ≥ 0: the ground and the ceiling on the position itself, the walls
@@ -450,7 +464,15 @@ impl RowBuilder {
         }
         class_end[RowClass::Tilt as usize] = rows.len();
 
-        self.push_rate_rows(&kin, world.env.dt, lo, span, rows, &mut unreachable_row);
+        let motor_box = (lo, span);
+        self.push_rate_rows(
+            &kin,
+            world.env.dt,
+            motor_box,
+            rows,
+            &mut unreachable_row,
+            &lag,
+        );
         class_end[RowClass::Rate as usize] = rows.len();
         qp.unreachable_row = unreachable_row;
         qp.class_end = class_end;
@@ -473,6 +495,7 @@ impl RowBuilder {
         let kin = Kinematics::new(p, x);
         let mut bmin = f64::INFINITY;
         let mut class_end = [0; SLACKS];
+        let lag = MotorLag::of(world);
         let rows = &mut qp.rows;
         let mut unreachable_row = None;
         self.for_each_barrier(p, world, |plain, used, k, class| {
@@ -482,17 +505,19 @@ impl RowBuilder {
             }
             let e = used.eval(&kin);
             // L_f²h + L_gL_fh u ≥ −k1 h − k2 ḣ
-            push_row(
-                rows,
-                &mut unreachable_row,
-                lo,
-                span,
-                e.lg_lf_h,
-                -k[0] * e.h - k[1] * e.lf_h - e.lf2_h,
-            );
+            let (a, b) = lagged_row(&lag, e.lg_lf_h, -k[0] * e.h - k[1] * e.lf_h - e.lf2_h);
+            push_row(rows, &mut unreachable_row, lo, span, a, b);
             class_end[class as usize..].fill(rows.len());
         });
-        self.push_rate_rows(&kin, world.env.dt, lo, span, rows, &mut unreachable_row);
+        let motor_box = (lo, span);
+        self.push_rate_rows(
+            &kin,
+            world.env.dt,
+            motor_box,
+            rows,
+            &mut unreachable_row,
+            &lag,
+        );
         class_end[RowClass::Rate as usize] = rows.len();
         qp.unreachable_row = unreachable_row;
         qp.class_end = class_end;

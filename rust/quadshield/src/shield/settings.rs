@@ -98,6 +98,10 @@ settings! {
         estimate_gain: f64 = 0.2, range = Range::closed(0.0, 1.0);
         /// Robust shield: largest norm (m/s²) of the disturbance estimate.
         estimate_max: f64 = 5.0, range = Range::Positive;
+        /// Robust shield: the prediction errors also estimate the vehicle's mass (along the thrust axis) and its inertia (the body rates), within 1/1.5 to 1.5 times the nominal values.
+        estimate_vehicle: bool = true;
+        /// Robust shield: every input is verified on the lightest and the heaviest vehicle of the mass interval the declared mass and thrust errors leave around the estimate (the lag and the noise aside, the vertical authority of a light vehicle on the nominal motors is what runs out first).
+        mass_interval: bool = true;
         /// Robust shield: clearance (m) kept from every constraint besides the margins above; None: derived from the declared disturbance.
         robust_margin: Option<f64> = None, range = Range::NonNegative;
         /// Robust shield: under a control delay, filter the state predicted after the inputs in flight.
@@ -136,6 +140,8 @@ impl ShieldSettings {
     pub fn plain() -> Self {
         ShieldSettings {
             estimate_gain: 0.0,
+            estimate_vehicle: false,
+            mass_interval: false,
             robust_margin: Some(0.0),
             delay_compensation: false,
             model_plant: false,

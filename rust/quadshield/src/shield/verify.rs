@@ -26,9 +26,10 @@
 use nalgebra::Vector3;
 
 use crate::controllers::track_acceleration_lagged;
-use crate::model::{self, Input, State};
+use crate::model::{self, Forcing, Input, State};
 use crate::params::QuadParams;
 
+use super::estimate::Estimates;
 use super::settings::ShieldSettings;
 use super::world::World;
 
@@ -114,16 +115,19 @@ impl Plan {
 }
 
 /// What the shield remembers of one vehicle between its steps: the manoeuvre (in flight) known to
-/// save the current state, if any; for the robust shield its disturbance estimate and its
-/// prediction of the state it will see next. Cleared at every reset.
+/// save the current state, if any; for the robust shield its estimates, its prediction of the
+/// state it will see next and its model's motor state. Cleared at every reset.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ShieldMemory {
     /// The plan that saves the vehicle's current state, as verified at the step before.
     pub saved_by: Option<Plan>,
-    /// The disturbance estimate: an acceleration in N (m/s²) the model lacks.
-    pub estimate: [f64; 3],
     /// The state the shield's model predicted for this step (robust shield with an estimate).
     pub predicted: Option<State>,
+    /// The motors' state its model predicts for this step (robust shield, declared motor lag):
+    /// tracked from the inputs it sent.
+    pub motors: Option<Input>,
+    /// The robust shield's estimates of what its model lacks.
+    pub estimates: Estimates,
 }
 
 /// How a rollout of a manoeuvre ended.
@@ -196,6 +200,29 @@ const REST_CLEARANCE: f64 = 1e-3;
 const TAIL_PER_SPEED: f64 = 1.0;
 const TAIL_PER_TILT: f64 = 1.0;
 const TAIL_PER_RATE: f64 = 0.5;
+
+/// `acc` (an asked acceleration, gravity excluded) with its horizontal part grown until the
+/// specific force reaches the least the motors give, `4 kT u_min / m`, when it asks for less
+/// while pointing up: the vertical part is then met by tilting rather than lost to the motors'
+/// floor (within `tilt` of the vertical).
+fn shed_vertical_thrust(
+    p: &QuadParams,
+    acc: &Vector3<f64>,
+    w: &Vector3<f64>,
+    tilt: f64,
+) -> Vector3<f64> {
+    let floor = 4.0 * p.k_thrust * p.motor_min / p.mass;
+    let f = acc + Vector3::new(0.0, 0.0, p.gravity);
+    if f[2] <= 0.0 || f.norm() >= floor {
+        return *acc;
+    }
+    let h = (floor * floor - f[2] * f[2]).sqrt().min(f[2] * tilt.tan());
+    let dir = Vector3::new(f[0], f[1], 0.0)
+        .try_normalize(1e-9)
+        .or_else(|| Vector3::new(-w[0], -w[1], 0.0).try_normalize(1e-9))
+        .unwrap_or(Vector3::x());
+    Vector3::new(h * dir[0], h * dir[1], acc[2])
+}
 
 /// The verification of the shield's inputs (see the module documentation).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -298,9 +325,25 @@ impl Verifier {
         } else {
             acc - Vector3::from(world.model.accel)
         };
+        // The robust shield's vehicle may be light for the nominal motors: when the collective
+        // cannot be as low as asked, tilt to shed the vertical thrust (leaning along the asked
+        // horizontal acceleration, else against the horizontal velocity).
+        let acc = if world.model == Forcing::NONE {
+            acc
+        } else {
+            shed_vertical_thrust(p, &acc, &w, tilt)
+        };
         let lag = world.model.motor_time_constant;
         (
-            track_acceleration_lagged(p, x, &acc, world.env.dt, tilt, lag),
+            track_acceleration_lagged(
+                p,
+                x,
+                &acc,
+                world.env.dt,
+                tilt,
+                lag,
+                &Vector3::from(world.model.angular),
+            ),
             plan,
         )
     }
@@ -360,12 +403,18 @@ impl Verifier {
         let w = rot * model::vel_body(x);
         let speed = w.norm();
         let rate = model::rate_body(x).norm();
-        let n_z = rot[(2, 2)];
-        if speed > REST_SPEED || rate > REST_RATE || n_z <= 0.0 {
-            return false;
-        }
-        let sin_tilt = (1.0 - n_z * n_z).max(0.0).sqrt();
-        if sin_tilt > REST_TILT {
+        // The tilt from the attitude that holds the vehicle still: level, or (under the robust
+        // shield's disturbance estimate) leaning into the acceleration it holds against.
+        let n: Vector3<f64> = rot.column(2).into();
+        let a = world.model.accel;
+        let (cos, sin_tilt) = if a == [0.0; 3] {
+            (n[2], (1.0 - n[2] * n[2]).max(0.0).sqrt())
+        } else {
+            let g = world.env.params.gravity;
+            let hold = Vector3::new(-a[0], -a[1], g - a[2]).normalize();
+            (n.dot(&hold), n.cross(&hold).norm())
+        };
+        if speed > REST_SPEED || rate > REST_RATE || cos <= 0.0 || sin_tilt > REST_TILT {
             return false;
         }
         let need = Self::tail(speed, sin_tilt, rate) + REST_CLEARANCE;
@@ -395,9 +444,9 @@ impl Verifier {
         let max_steps = ((self.horizon / env.dt).ceil() as usize).max(1);
         let mut x = *x0;
         let mut plan = plan;
-        // The motors of the shield's model (when it has a lag) start at the manoeuvre's first
-        // command.
-        let mut motors: Option<Input> = None;
+        // The motors of the shield's model (when it has a lag) start at the world's motor
+        // state, or else at the manoeuvre's first command.
+        let mut motors: Option<Input> = world.motors;
         for k in 0..=max_steps {
             if world.unsafe_state(&x) {
                 return Rollout {
@@ -440,6 +489,18 @@ impl Verifier {
         x: &State,
         prefer: Option<Plan>,
     ) -> Verdict {
+        self.saving_all(&[(p, *x)], world, prefer)
+    }
+
+    /// [`Verifier::saving`] of several vehicles at once, each from its own state: the first
+    /// manoeuvre that saves every one of them (each flying it as its own controller), else the
+    /// one whose first failure stays safe the longest. One start: [`Verifier::saving`].
+    pub fn saving_all(
+        &self,
+        starts: &[(&QuadParams, State)],
+        world: &World<'_>,
+        prefer: Option<Plan>,
+    ) -> Verdict {
         let mut steps = 0;
         let mut best = (Plan::start(Manoeuvre::Brake), 0usize);
         let fresh = Manoeuvre::ALL
@@ -447,14 +508,19 @@ impl Verifier {
             .map(Plan::start)
             .filter(|m| Some(*m) != prefer);
         for plan in prefer.into_iter().chain(fresh) {
-            let r = self.rollout(plan, p, world, x);
-            steps += r.steps;
-            if r.saved {
-                return Verdict::Saved { by: plan, steps };
+            let mut failed = None;
+            for (p, x) in starts {
+                let r = self.rollout(plan, p, world, x);
+                steps += r.steps;
+                if !r.saved {
+                    failed = Some(r.unsafe_at.unwrap_or(usize::MAX));
+                    break;
+                }
             }
-            let lasts = r.unsafe_at.unwrap_or(usize::MAX);
-            if lasts > best.1 {
-                best = (plan, lasts);
+            match failed {
+                None => return Verdict::Saved { by: plan, steps },
+                Some(lasts) if lasts > best.1 => best = (plan, lasts),
+                Some(_) => {}
             }
         }
         Verdict::Unsaved {

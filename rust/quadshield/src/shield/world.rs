@@ -25,6 +25,42 @@ pub struct World<'a> {
     /// Clearance (m) the shield keeps from every constraint besides its own margins (the robust
     /// shield's margin; 0 for the plain shield).
     pub margin: f64,
+    /// The motors' state (input units) in the shield's model when its model has a motor lag
+    /// (the robust shield tracks it from the inputs it sent); None: the motors start each step
+    /// at their command.
+    pub motors: Option<Input>,
+}
+
+/// The motors' lag of a world's model over one control period `dt`: a first-order motor of time
+/// constant τ starting at `m₀` delivers on average `(1 − β) u + β m₀` of its command `u`, with
+/// `β = (τ/dt)(1 − e^{−dt/τ})`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorLag {
+    /// The share of the period's mean input still from the motors' start.
+    pub beta: f64,
+    /// The motors' state at the start of the period.
+    pub motors: Input,
+}
+
+impl MotorLag {
+    /// The lag of the world's model (None when its motors follow their command).
+    pub fn of(world: &World<'_>) -> Option<MotorLag> {
+        let tau = world.model.motor_time_constant;
+        let motors = world.motors?;
+        (tau > 0.0).then(|| {
+            let r = world.env.dt / tau;
+            MotorLag {
+                beta: (1.0 - (-r).exp()) / r,
+                motors,
+            }
+        })
+    }
+
+    /// The mean input over the period under the command `u`.
+    #[inline]
+    pub fn mean(&self, u: &Input) -> Input {
+        std::array::from_fn(|k| (1.0 - self.beta) * u[k] + self.beta * self.motors[k])
+    }
 }
 
 impl<'a> World<'a> {
@@ -80,6 +116,7 @@ impl<'a> World<'a> {
             pending: &[],
             model: Forcing::NONE,
             margin: 0.0,
+            motors: None,
         }
     }
 
@@ -106,11 +143,22 @@ impl<'a> World<'a> {
         }
     }
 
-    /// One control period of the shield's model: the engine's model, plus the world's forcing
-    /// when it has one (the motors taken to follow their command).
+    /// One control period of the shield's model from the world's motor state: the engine's
+    /// model, plus the world's forcing when it has one (the motors start at `u` when the world
+    /// has no motor state). Returns the state and the motors after it.
     #[inline]
-    pub fn model_step(&self, p: &QuadParams, x: &State, u: &Input) -> State {
-        self.model_step_motors(p, x, u, u).0
+    pub fn model_step(&self, p: &QuadParams, x: &State, u: &Input) -> (State, Input) {
+        self.model_step_motors(p, x, self.motors.as_ref().unwrap_or(u), u)
+    }
+
+    /// This world with the motors in state `motors` (kept as None when the world has no motor
+    /// state: its model has no lag).
+    #[inline]
+    pub fn at_motors(self, motors: Input) -> Self {
+        World {
+            motors: self.motors.map(|_| motors),
+            ..self
+        }
     }
 
     /// Checks the spheres and the environment; the error names the offending field.
@@ -137,5 +185,51 @@ impl<'a> World<'a> {
                 .spheres
                 .iter()
                 .any(|s| s.signed_distance(&r) - e.vehicle_radius - m < 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// β is the share of the motors' start in their mean over the period: the mean of the exact
+    /// solution `u + (m₀ − u) e^{−t/τ}`, integrated numerically.
+    #[test]
+    fn the_lag_is_the_motors_mean_over_the_period() {
+        let env = EnvSettings::default();
+        let world = World {
+            model: Forcing {
+                motor_time_constant: 0.03,
+                ..Forcing::NONE
+            },
+            motors: Some([1.0, 2.0, 1.5, 0.5]),
+            ..World::of(&env, &[])
+        };
+        let lag = MotorLag::of(&world).expect("a lag");
+        let u = [2.0, 1.0, 1.5, 2.5];
+        let mean = lag.mean(&u);
+        let n = 20_000;
+        for k in 0..4 {
+            let m0 = world.motors.unwrap()[k];
+            let avg: f64 = (0..n)
+                .map(|i| {
+                    let t = env.dt * (i as f64 + 0.5) / n as f64;
+                    u[k] + (m0 - u[k]) * (-t / 0.03).exp()
+                })
+                .sum::<f64>()
+                / n as f64;
+            assert!(
+                (mean[k] - avg).abs() < 1e-8,
+                "{k}: {} against {avg}",
+                mean[k]
+            );
+        }
+        // No motor state, or no lag: none.
+        assert!(MotorLag::of(&World::of(&env, &[])).is_none());
+        let instant = World {
+            motors: Some([1.0; 4]),
+            ..World::of(&env, &[])
+        };
+        assert!(MotorLag::of(&instant).is_none());
     }
 }
