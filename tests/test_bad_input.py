@@ -477,6 +477,39 @@ def test_core_model_functions_bad_input():
         _core.resolve_params({"motor_min": 3.0, "motor_max": 1.0})
 
 
+def test_core_step_forced_bad_input_names_the_argument():
+    x, u = rest_state(), np.ones(4)
+    for kwargs, name in [
+        ({"drag": (0.1, 0.2)}, "drag"),
+        ({"drag": (-0.1, 0.2, 0.3)}, "drag"),
+        ({"drag": (float("nan"), 0.2, 0.3)}, "drag"),
+        ({"air": (1.0, float("inf"), 0.0)}, "air"),
+        ({"air": np.zeros(4)}, "air"),
+        ({"accel": (0.0, 0.0, float("nan"))}, "accel"),
+        ({"thrust_gain": (1.0, 1.0, 1.0)}, "thrust_gain"),
+        ({"thrust_gain": (1.0, 1.0, float("nan"), 1.0)}, "thrust_gain"),
+        ({"motor_time_constant": -0.01}, "motor_time_constant"),
+        ({"motor_time_constant": float("nan")}, "motor_time_constant"),
+        ({"dt": 0.0}, "dt"),
+        ({"substeps": 0}, "substeps"),
+        ({"params": {"mass": -1.0}}, "mass"),
+    ]:
+        with pytest.raises(ValueError, match=name):
+            _core.step_forced(x, u, u, **kwargs)
+    with pytest.raises(ValueError, match="state"):
+        _core.step_forced(np.zeros(12), u, u)
+    with pytest.raises(ValueError, match="state"):
+        _core.step_forced(np.full(13, np.nan), u, u)
+    with pytest.raises(ValueError, match="motors"):
+        _core.step_forced(x, np.ones(3), u)
+    with pytest.raises(ValueError, match="motors"):
+        _core.step_forced(x, np.array([1.0, np.nan, 1.0, 1.0]), u)
+    with pytest.raises(ValueError, match="input"):
+        _core.step_forced(x, u, np.array([1.0, 1.0, np.inf, 1.0]))
+    with pytest.raises(TypeError):
+        _core.step_forced(x, u, u, 0.1)  # the forcing is keyword-only
+
+
 def test_core_negative_substeps_is_value_error():
     with pytest.raises(ALLOWED, match="substeps"):
         _core.step(rest_state(), np.ones(4), substeps=-1)
@@ -891,6 +924,9 @@ def test_property_core_model_functions(state, inp, dt, substeps, params):
     """The raw model functions: any input is a result or a ValueError/TypeError."""
     for call in (
         lambda: _core.step(state, inp, dt=dt, substeps=substeps, params=params),
+        lambda: _core.step_forced(
+            state, inp, inp, drag=inp, motor_time_constant=dt, dt=dt, substeps=substeps
+        ),
         lambda: _core.derivative(state, inp, params=params),
         lambda: _core.control_affine(state, params=params),
         lambda: _core.resolve_params(params),

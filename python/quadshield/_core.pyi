@@ -36,6 +36,7 @@ __all__ = [
     "settings_type_name",
     "shield_defaults",
     "step",
+    "step_forced",
 ]
 
 STATE_DIM: int
@@ -418,6 +419,32 @@ def step(
     substeps: int = 1,
     params: _ParamsDict | None = None,
 ) -> npt.NDArray[np.float64]: ...
+def step_forced(
+    state: npt.NDArray[np.float64],
+    motors: npt.NDArray[np.float64],
+    input: npt.NDArray[np.float64],
+    *,
+    drag: npt.ArrayLike | None = None,
+    air: npt.ArrayLike | None = None,
+    accel: npt.ArrayLike | None = None,
+    motor_time_constant: float = 0.0,
+    thrust_gain: npt.ArrayLike | None = None,
+    dt: float = 0.05,
+    substeps: int = 1,
+    params: _ParamsDict | None = None,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """One control period of the plant (docs/disturbance.md) → (state (13,), motors (4,)).
+
+    `state` (13,) as for `step`; `motors` (4,) the motors' state and `input` (4,) their command,
+    held over `dt` (input units). `drag` (3,) D, per body axis (1/s; default 0): the acceleration
+    −D (v − Qᵀ air) in B, with `air` (3,) the air velocity in N (m/s; default still air);
+    `accel` (3,) an external acceleration in N (m/s²; default 0). Each motor's state follows its
+    command as ṁ = (u − m)/τ, τ = `motor_time_constant` (s; 0: at once), solved exactly; over
+    each of the `substeps` RK4 sub-steps a motor acts with its exact mean times its
+    `thrust_gain` (4,) (default 1). Returns the state and the motors' state after `dt`.
+    Non-finite entries, wrong lengths, negative drag or τ are a `ValueError` naming the argument.
+    """
+
 def derivative(
     state: npt.NDArray[np.float64],
     input: npt.NDArray[np.float64],

@@ -20,6 +20,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<shield::PyShield>()?;
     m.add_class::<mpc::PyMpc>()?;
     m.add_function(wrap_pyfunction!(model::step, m)?)?;
+    m.add_function(wrap_pyfunction!(model::step_forced, m)?)?;
     m.add_function(wrap_pyfunction!(model::derivative, m)?)?;
     m.add_function(wrap_pyfunction!(model::control_affine, m)?)?;
     m.add_function(wrap_pyfunction!(model::resolve_params, m)?)?;

@@ -1,10 +1,12 @@
-//! Model functions for tests and tools: one step, the derivative and the control-affine split.
+//! Model functions for tests and tools: one step (plain or forced), the derivative and the
+//! control-affine split.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use quadshield::model::Forcing;
 use quadshield::{model, State, INPUT_DIM, STATE_DIM};
 
 use crate::settings::{params as params_of, to_dict};
@@ -21,6 +23,35 @@ fn input_of(u: &PyReadonlyArray1<'_, f64>) -> PyResult<[f64; INPUT_DIM]> {
     s.try_into().map_err(|_| {
         PyValueError::new_err(format!("`input` must have shape (4,), got ({},)", s.len()))
     })
+}
+
+/// The entries of the argument `name`, which must have shape (N,) and finite entries.
+fn finite_vector<const N: usize>(name: &str, s: &[f64]) -> PyResult<[f64; N]> {
+    let v: [f64; N] = s.try_into().map_err(|_| {
+        PyValueError::new_err(format!(
+            "`{name}` must have shape ({N},), got ({},)",
+            s.len()
+        ))
+    })?;
+    if let Some(bad) = v.iter().find(|e| !e.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "`{name}` must be finite, got {bad}"
+        )));
+    }
+    Ok(v)
+}
+
+/// `dt` and `substeps` checked as for every step.
+fn period(dt: f64, substeps: i64) -> PyResult<(f64, usize)> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(PyValueError::new_err(format!("`dt` must be > 0, got {dt}")));
+    }
+    if !(1..=1000).contains(&substeps) {
+        return Err(PyValueError::new_err(format!(
+            "`substeps` must be an integer in 1..=1000, got {substeps}"
+        )));
+    }
+    Ok((dt, substeps as usize))
 }
 
 /// The parameters the engine uses for `params` (defaults filled in, limits derived).
@@ -45,22 +76,69 @@ pub fn step<'py>(
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let p = params_of(params.map(|d| d.as_any()))?;
-    if !(dt.is_finite() && dt > 0.0) {
-        return Err(PyValueError::new_err(format!("`dt` must be > 0, got {dt}")));
+    let (dt, substeps) = period(dt, substeps)?;
+    let y = model::step(&p, &state_of(&state)?, &input_of(&input)?, dt, substeps);
+    Ok(PyArray1::from_slice(py, &y))
+}
+
+/// `(state (13,), motors (4,))` after a forced step.
+type StateAndMotors<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// One forced control period (`model::step_forced`): the plant's drag against the air, an
+/// external acceleration, first-order motors in state `motors` and per-motor thrust gains, with
+/// the command `input` held. Returns the state and the motors' state after `dt`.
+#[pyfunction]
+#[pyo3(signature = (
+    state, motors, input, *, drag=None, air=None, accel=None, motor_time_constant=0.0,
+    thrust_gain=None, dt=0.05, substeps=1, params=None
+))]
+#[allow(clippy::too_many_arguments)] // the keywords of the Python function, one per field
+pub fn step_forced<'py>(
+    py: Python<'py>,
+    state: PyReadonlyArray1<'py, f64>,
+    motors: PyReadonlyArray1<'py, f64>,
+    input: PyReadonlyArray1<'py, f64>,
+    drag: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+    air: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+    accel: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+    motor_time_constant: f64,
+    thrust_gain: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+    dt: f64,
+    substeps: i64,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<StateAndMotors<'py>> {
+    let p = params_of(params.map(|d| d.as_any()))?;
+    let (dt, substeps) = period(dt, substeps)?;
+    let x: State = finite_vector("state", state.as_slice()?)?;
+    let m: [f64; INPUT_DIM] = finite_vector("motors", motors.as_slice()?)?;
+    let u: [f64; INPUT_DIM] = finite_vector("input", input.as_slice()?)?;
+    let mut f = Forcing::NONE;
+    for (name, arg, field) in [
+        ("drag", &drag, &mut f.drag),
+        ("air", &air, &mut f.air),
+        ("accel", &accel, &mut f.accel),
+    ] {
+        if let Some(a) = arg {
+            *field = finite_vector(name, a.as_slice()?)?;
+        }
     }
-    if !(1..=1000).contains(&substeps) {
+    if f.drag.iter().any(|d| *d < 0.0) {
         return Err(PyValueError::new_err(format!(
-            "`substeps` must be an integer in 1..=1000, got {substeps}"
+            "`drag` must be >= 0 on every axis, got {:?}",
+            f.drag
         )));
     }
-    let y = model::step(
-        &p,
-        &state_of(&state)?,
-        &input_of(&input)?,
-        dt,
-        substeps as usize,
-    );
-    Ok(PyArray1::from_slice(py, &y))
+    if let Some(a) = &thrust_gain {
+        f.thrust_gain = finite_vector("thrust_gain", a.as_slice()?)?;
+    }
+    if !(motor_time_constant.is_finite() && motor_time_constant >= 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "`motor_time_constant` must be >= 0, got {motor_time_constant}"
+        )));
+    }
+    f.motor_time_constant = motor_time_constant;
+    let (y, m) = model::step_forced(&p, &x, &m, &u, &f, dt, substeps);
+    Ok((PyArray1::from_slice(py, &y), PyArray1::from_slice(py, &m)))
 }
 
 /// The vector field ẋ = f(x) + g(x) u.
