@@ -1,11 +1,13 @@
 """The engine's model (`quadshield._core`) against the independent NumPy reference of its equations
-(docs/model.md)."""
+(docs/model.md), and its forced step, the plant's drag, external acceleration, motor lag and
+thrust gains (docs/disturbance.md), against the reference's."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import reference_model as ref
+from conftest import rest_state
 
 from quadshield import _core
 
@@ -298,3 +300,179 @@ def test_quaternion_is_renormalised_after_each_step():
     x[3:7] *= 1.7
     y = _core.step(x, np.full(4, 1.2))
     assert abs(np.linalg.norm(y[3:7]) - 1.0) < 1e-14
+
+
+# -- the plant's forced step (docs/disturbance.md) ----------------------------------------------
+
+#: The forcing each case turns on (random values); "all" turns every one on, on another vehicle.
+FORCED_CASES = {
+    "drag": ("drag", "air"),
+    "accel": ("accel",),
+    "motors": ("motor_time_constant",),
+    "gain": ("thrust_gain",),
+    "all": ("drag", "air", "accel", "motor_time_constant", "thrust_gain"),
+}
+#: The case each wrong reference (`ref.FORCED_VARIANTS`) must be caught on.
+VARIANT_CASE = {
+    "drag_sign": "drag",
+    "air_body": "drag",
+    "drag_world": "drag",
+    "accel_body": "accel",
+    "instant_motors": "motors",
+    "motor_held": "motors",
+    "motor_period_mean": "motors",
+    "gain_thrust_only": "gain",
+}
+N_FORCED = 40
+#: Measured: the engine's forced step agrees with the reference to ~1e-15 (relative); the wrong
+#: references are off by 1e-4 or more.
+TOL_FORCED = 1e-9
+
+
+def random_forcing(rng: np.random.Generator, effects) -> ref.Forcing:
+    """Random values of the effects named: anisotropic drag up to 1/s, air up to 5 m/s on each
+    world axis, external accelerations up to 2 m/s², τ in 10..100 ms, thrust gains of ±10 %."""
+    values = {
+        "drag": tuple(rng.uniform(0.05, 1.0, size=3)),
+        "air": tuple(rng.uniform(-5.0, 5.0, size=3)),
+        "accel": tuple(rng.uniform(-2.0, 2.0, size=3)),
+        "motor_time_constant": float(rng.uniform(0.01, 0.1)),
+        "thrust_gain": tuple(rng.uniform(0.9, 1.1, size=4)),
+    }
+    return ref.Forcing(**{k: values[k] for k in effects})
+
+
+def forced_cases(seed: int, case: str, n: int = N_FORCED):
+    """(state, motors' state, command, forcing): motors and command apart, so that the lag acts."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        x = ref.random_state(rng)
+        yield (
+            x,
+            rng.uniform(0.0, 3.0, size=4),
+            rng.uniform(0.0, 3.0, size=4),
+            random_forcing(rng, FORCED_CASES[case]),
+        )
+
+
+def engine_step_forced(x, motors, u, f: ref.Forcing, dt=0.05, substeps=1, params=None):
+    return _core.step_forced(
+        x,
+        motors,
+        u,
+        drag=f.drag,
+        air=f.air,
+        accel=f.accel,
+        motor_time_constant=f.motor_time_constant,
+        thrust_gain=f.thrust_gain,
+        dt=dt,
+        substeps=substeps,
+        params=params,
+    )
+
+
+def forced_error(x, motors, u, f, substeps, params=None, variant="") -> float:
+    """The engine's forced step against the reference's: the largest difference of the states
+    (relative to the state's size, as for the plain step) and of the motors' states."""
+    got, got_m = engine_step_forced(x, motors, u, f, substeps=substeps, params=params)
+    want, want_m = ref.step_forced(
+        x, motors, u, f, substeps=substeps, p=ref.Params.from_dict(params), variant=variant
+    )
+    return max(
+        np.abs(got - want).max() / max(1.0, np.abs(want).max()),
+        np.abs(got_m - want_m).max() / max(1.0, np.abs(want_m).max()),
+    )
+
+
+def test_reference_motors_are_the_exact_solution_and_its_mean():
+    """The reference's motors themselves: m(t) solves ṁ = (u − m)/τ, composes over time, and
+    `motor_mean` is its mean over a sub-step (Gauss–Legendre quadrature)."""
+    rng = np.random.default_rng(30)
+    nodes, weights = np.polynomial.legendre.leggauss(12)
+    for _ in range(20):
+        m0, u = rng.uniform(0.0, 3.0, size=4), rng.uniform(0.0, 3.0, size=4)
+        tau, h, t = rng.uniform(0.005, 0.2), rng.uniform(0.005, 0.05), rng.uniform(0.0, 0.1)
+        e = 1e-6
+        slope = (ref.motor_state(m0, u, tau, t + e) - ref.motor_state(m0, u, tau, t - e)) / (2 * e)
+        np.testing.assert_allclose(slope, (u - ref.motor_state(m0, u, tau, t)) / tau, atol=1e-6)
+        np.testing.assert_allclose(
+            ref.motor_state(ref.motor_state(m0, u, tau, t), u, tau, h),
+            ref.motor_state(m0, u, tau, t + h),
+            atol=1e-14,
+        )
+        quad = sum(
+            wk * ref.motor_state(m0, u, tau, 0.5 * h * (sk + 1.0))
+            for sk, wk in zip(nodes, weights, strict=True)
+        )
+        np.testing.assert_allclose(ref.motor_mean(m0, u, tau, h), 0.5 * quad, atol=1e-13)
+    # Instant motors: the command at once.
+    np.testing.assert_array_equal(ref.motor_mean(np.zeros(4), np.ones(4), 0.0, 0.05), np.ones(4))
+
+
+def test_reference_forced_step_without_forcing_is_the_model():
+    for x, u in random_cases(31, 10):
+        y, m = ref.step_forced(x, u, u, ref.Forcing(), substeps=2)
+        np.testing.assert_allclose(y, ref.step(x, u, substeps=2), atol=1e-14)
+        np.testing.assert_array_equal(m, u)
+
+
+@pytest.mark.parametrize("substeps", [1, 4])
+def test_forced_step_without_forcing_is_the_model(substeps):
+    """`_core.step_forced` with its defaults (still air, instant motors, unit gains) is `step`."""
+    for x, u in random_cases(32, 50):
+        y, m = _core.step_forced(x, u, u, substeps=substeps)
+        np.testing.assert_allclose(y, _core.step(x, u, substeps=substeps), rtol=0, atol=1e-14)
+        np.testing.assert_array_equal(m, u)
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+@pytest.mark.parametrize("case", list(FORCED_CASES))
+def test_forced_step_matches_reference(case, substeps):
+    """Each effect alone on the paper's vehicle, then all of them at once on another one."""
+    params = OTHER if case == "all" else None
+    for x, motors, u, f in forced_cases(40 + substeps, case):
+        err = forced_error(x, motors, u, f, substeps, params)
+        assert err < TOL_FORCED, f"{case}: state {x}, motors {motors}, input {u}, {f}: {err}"
+
+
+@pytest.mark.parametrize("variant", list(ref.FORCED_VARIANTS))
+def test_forced_comparison_catches_wrong_references(variant):
+    """The same comparison fails for every plausible mistake of `ref.FORCED_VARIANTS` (so it
+    would fail for the engine making it), on the case of the effect concerned."""
+    assert set(VARIANT_CASE) == set(ref.FORCED_VARIANTS)
+    case = VARIANT_CASE[variant]
+    for x, motors, u, f in forced_cases(50, case, 10):
+        err = forced_error(x, motors, u, f, 3, variant=variant)
+        assert err > 1e3 * TOL_FORCED, f"{variant} ({ref.FORCED_VARIANTS[variant]}) not caught"
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.01, 0.03, 1.0])
+def test_motors_after_the_step_are_the_exact_solution(tau):
+    """The motors' state returned is u + (m0 − u) e^{−dt/τ} whatever the sub-steps (the command
+    itself for instant motors), and sub-stepping does not change where they go."""
+    rng = np.random.default_rng(33)
+    x = ref.random_state(rng)
+    for _ in range(10):
+        m0, u = rng.uniform(0.0, 3.0, size=4), rng.uniform(0.0, 3.0, size=4)
+        for substeps in (1, 2, 5):
+            _, m = _core.step_forced(x, m0, u, motor_time_constant=tau, dt=0.05, substeps=substeps)
+            np.testing.assert_allclose(m, ref.motor_state(m0, u, tau, 0.05), rtol=1e-14, atol=0)
+        if tau == 0.0:
+            np.testing.assert_array_equal(m, u)
+
+
+def test_drag_carries_the_vehicle_along_with_the_air():
+    """A level vehicle at hover in wind and under an external acceleration reaches the terminal
+    velocity w_air + D⁻¹ a_ext (N; level, so B = N): the drag acts on the velocity relative to the
+    air, not on the ground speed. Independent of the reference: the equations' steady state."""
+    drag, air, accel = (
+        np.array([2.0, 3.0, 2.5]),
+        np.array([3.0, -2.0, 0.5]),
+        np.array([0.4, 0.0, -1.0]),
+    )
+    u = np.full(4, ref.hover_input())
+    x = rest_state(pos=(0.0, 0.0, 2.0))
+    for _ in range(400):  # 20 s: every axis within e^{−40} of its terminal velocity
+        x, _ = _core.step_forced(x, u, u, drag=drag, air=air, accel=accel)
+    np.testing.assert_allclose(x[3:7], (1.0, 0.0, 0.0, 0.0), atol=1e-15)
+    np.testing.assert_allclose(x[7:10], air + accel / drag, atol=1e-12)
