@@ -47,8 +47,10 @@ pub struct Vehicle {
     pub previous_action: Action,
     /// The shield's last correction, applied − own action, in the action mode's terms.
     pub shield_correction: Action,
-    rng: Rng,
-    needs_reset: bool,
+    /// Its stream of starts and obstacles.
+    pub(crate) rng: Rng,
+    /// Its episode ended and awaits an autoreset.
+    pub(crate) needs_reset: bool,
 }
 
 impl Vehicle {
@@ -113,6 +115,7 @@ pub struct Batch {
     settings: EnvSettings,
     autoreset: Autoreset,
     vehicles: Vec<Vehicle>,
+    num_threads: Option<usize>,
     pool: Option<rayon::ThreadPool>,
     shield: Option<Shield>,
 }
@@ -142,7 +145,6 @@ impl Batch {
                 format!("expected an integer in 1..={MAX_ENVS}, got {num_envs}"),
             ));
         }
-        let pool = crate::threads::pool(num_threads)?;
         let vehicles = (0..num_envs)
             .map(|i| Vehicle {
                 state: state_at_rest(settings.start_position),
@@ -160,12 +162,38 @@ impl Batch {
                 needs_reset: true,
             })
             .collect();
+        Batch::assemble(settings, autoreset, None, num_threads, vehicles)
+    }
+
+    /// A batch of these parts, the settings, the shield and the vehicles' parameters checked as
+    /// [`Batch::new`], [`Batch::set_shield`] and [`Batch::set_params`] check them: the one
+    /// constructor, of new batches and of restored snapshots (`crate::snapshot`).
+    pub(crate) fn assemble(
+        settings: EnvSettings,
+        autoreset: Autoreset,
+        shield: Option<ShieldSettings>,
+        num_threads: Option<usize>,
+        vehicles: Vec<Vehicle>,
+    ) -> Result<Self> {
+        settings.validate()?;
+        let pool = crate::threads::pool(num_threads)?;
+        let shield = shield.map(Shield::new).transpose()?;
+        for v in &vehicles {
+            settings.action.check(settings.dt, &v.base_params)?;
+        }
+        if let Some(shield) = &shield {
+            shield.check_env(&settings)?;
+            for v in &vehicles {
+                Shield::check_vehicle(&v.base_params)?;
+            }
+        }
         Ok(Batch {
             settings,
             autoreset,
             vehicles,
+            num_threads,
             pool,
-            shield: None,
+            shield,
         })
     }
 
@@ -206,6 +234,10 @@ impl Batch {
     /// What the batch does with ended episodes.
     pub fn autoreset(&self) -> Autoreset {
         self.autoreset
+    }
+    /// The worker threads it was made with (`None`: rayon's global pool).
+    pub fn num_threads(&self) -> Option<usize> {
+        self.num_threads
     }
     /// The length of one observation.
     pub fn obs_dim(&self) -> usize {
