@@ -181,8 +181,9 @@ pub struct Plant {
     /// The motors' states (input units).
     pub motors: Input,
     /// The inputs in flight, oldest first (the first `delay` entries).
-    queue: [Input; MAX_DELAY],
-    rng: Rng,
+    pub(crate) queue: [Input; MAX_DELAY],
+    /// The stream its effects are drawn from.
+    pub(crate) rng: Rng,
 }
 
 /// The stream of the plant of the vehicle seeded `seed` (distinct from the vehicle's own).

@@ -15,6 +15,7 @@
 //! - `controllers`: the motor mixer and the acceleration tracker the shield's backup flies;
 //! - [`mpc`]: the MPC baseline;
 //! - [`schema`]: how every settings struct is declared once (keys, types, defaults, ranges, docs);
+//! - [`snapshot`]: a batch as plain data and bytes, restored bit for bit (pickling, resuming);
 //! - `simd`: the one AVX2 dispatch; `threads`: the worker pools; `rng`: per-vehicle streams.
 //!
 //! Frames and units: positions in the world frame N (m, z up), velocities and rates in the body
@@ -39,6 +40,7 @@ pub mod schema;
 mod settings;
 pub mod shield;
 mod simd;
+pub mod snapshot;
 #[cfg(feature = "testing")]
 pub mod testing;
 mod threads;
@@ -62,3 +64,4 @@ pub use settings::{Autoreset, EnvSettings, RewardSettings};
 pub use shield::{
     InfeasibleMode, Shield, ShieldReport, ShieldSettings, ShieldSolver, ShieldStatus, World,
 };
+pub use snapshot::{Snapshot, FORMAT_VERSION as SNAPSHOT_FORMAT_VERSION};

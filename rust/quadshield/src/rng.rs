@@ -5,7 +5,7 @@
 /// A small, fast, reproducible generator (xoshiro256++). Not cryptographic.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Rng {
-    s: [u64; 4],
+    pub(crate) s: [u64; 4],
 }
 
 fn splitmix64(state: &mut u64) -> u64 {
