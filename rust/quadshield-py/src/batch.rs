@@ -5,7 +5,7 @@ use numpy::{
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyBytes, PyDict, PyList, PyTuple, PyType};
 
 use quadshield::{Autoreset, Batch, StepReport, INPUT_DIM, STATE_DIM};
 
@@ -64,6 +64,17 @@ impl PyBatch {
     pub fn inner(&self) -> &Batch {
         &self.inner
     }
+
+    /// Wraps an engine batch (its step scratch made afresh: nothing in it outlives a step).
+    fn wrap(inner: Batch) -> Self {
+        let n = inner.len();
+        let final_obs = vec![0.0; n * inner.obs_dim()];
+        PyBatch {
+            inner,
+            reports: vec![StepReport::default(); n],
+            final_obs,
+        }
+    }
 }
 
 #[pymethods]
@@ -86,13 +97,41 @@ impl PyBatch {
                 .set_shield(Some(shield_settings(Some(d.as_any()))?))
                 .map_err(to_py)?;
         }
-        let reports = vec![StepReport::default(); num_envs];
-        let final_obs = vec![0.0; num_envs * inner.obs_dim()];
-        Ok(PyBatch {
-            inner,
-            reports,
-            final_obs,
-        })
+        Ok(PyBatch::wrap(inner))
+    }
+
+    /// Everything the batch's future depends on, as bytes (the engine's snapshot format).
+    fn snapshot<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let inner = &self.inner;
+        let bytes = py.detach(|| inner.to_bytes());
+        PyBytes::new(py, &bytes)
+    }
+
+    /// The batch of bytes from `snapshot()`; a blob of another format version or layout, or a
+    /// damaged one, raises ValueError saying what is wrong.
+    #[classmethod]
+    fn from_snapshot(_cls: &Bound<'_, PyType>, py: Python<'_>, snapshot: &[u8]) -> PyResult<Self> {
+        let inner = py.detach(|| Batch::from_bytes(snapshot)).map_err(to_py)?;
+        Ok(PyBatch::wrap(inner))
+    }
+
+    /// Pickling: `Batch.from_snapshot(snapshot())`.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let restore = py.get_type::<PyBatch>().getattr("from_snapshot")?;
+        let args = PyTuple::new(py, [self.snapshot(py)])?;
+        PyTuple::new(py, [restore, args.into_any()])
+    }
+
+    /// A copy that continues as the batch would (a batch has nothing to share: a shallow copy
+    /// is a full one).
+    fn __copy__(&self) -> PyResult<Self> {
+        Batch::from_snapshot(self.inner.snapshot())
+            .map(PyBatch::wrap)
+            .map_err(to_py)
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
+        self.__copy__()
     }
 
     #[getter]
