@@ -400,7 +400,8 @@ class Batch:
 
         info always has `cost`, `collision`, `ground_contact`, `out_of_bounds`, `diverged`, `off_track`,
         `tracking_error`, `min_distance`, `was_reset`, `applied_input` (N, 4), `applied_action` (N, 4); with SAME_STEP
-        autoreset and an ended episode also `final_obs` (N, obs_dim) and `has_final`.
+        autoreset and an ended episode also `final_obs` (N, obs_dim; zeros in the rows without
+        `has_final`) and `has_final`.
         With a shield, info also has the columns of `SHIELD_INFO_KEYS`.
         """
     def snapshot(self) -> bytes:

@@ -236,6 +236,13 @@ impl PyBatch {
         info.set_item("applied_input", rows(py, r, |x| &x.applied_input)?)?;
         info.set_item("applied_action", rows(py, r, |x| &x.applied_action)?)?;
         if r.iter().any(|x| x.has_final) {
+            // The rows of vehicles without a final observation are zeros (not what an earlier
+            // step left there: the outputs depend on this step alone).
+            for (row, rep) in self.final_obs.chunks_mut(d).zip(r) {
+                if !rep.has_final {
+                    row.fill(0.0);
+                }
+            }
             let fo = PyArray1::from_slice(py, &self.final_obs).reshape([n, d])?;
             info.set_item("final_obs", fo)?;
             info.set_item("has_final", column(py, r, |x| x.has_final))?;
