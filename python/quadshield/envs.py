@@ -362,6 +362,13 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         """Time (s) since each vehicle's episode began, shape (N,)."""
         return self.core.episode_steps * self.core.dt
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # Pickling and copying keep every attribute (the batch through its snapshot); NumPy
+        # brings arrays back writeable, so the all-True mask shared by every info is made
+        # read-only again.
+        self.__dict__.update(state)
+        self._all_true.flags.writeable = False
+
     def render(self) -> np.ndarray | None:
         """With `render_mode="rgb_array"`: one (320, 640, 3) uint8 image of all vehicles (the
         obstacles drawn are vehicle 0's)."""
