@@ -405,9 +405,19 @@ class Batch:
 
         info always has `cost`, `collision`, `ground_contact`, `out_of_bounds`, `diverged`, `off_track`,
         `tracking_error`, `min_distance`, `was_reset`, `applied_input` (N, 4), `applied_action` (N, 4); with SAME_STEP
-        autoreset and an ended episode also `final_obs` (N, obs_dim) and `has_final`.
+        autoreset and an ended episode also `final_obs` (N, obs_dim; zeros in the rows without
+        `has_final`) and `has_final`.
         With a shield, info also has the columns of `SHIELD_INFO_KEYS`.
         """
+    def snapshot(self) -> bytes:
+        """Everything the batch's future depends on, as bytes (`docs/usage.md`, Snapshots)."""
+    @classmethod
+    def from_snapshot(cls, snapshot: bytes) -> Self:
+        """The batch of `snapshot()`'s bytes, continuing bit for bit; ValueError saying what is
+        wrong for a blob of another format version or layout, or a damaged one."""
+    def __reduce__(self) -> tuple[Any, tuple[bytes]]: ...
+    def __copy__(self) -> Self: ...
+    def __deepcopy__(self, memo: Any, /) -> Self: ...
     def obstacles(self, index: int) -> list[_SphereTuple]: ...
     def params(self, index: int) -> dict[str, Any]: ...
     def set_params(self, index: int, params: _ParamsDict) -> None:
