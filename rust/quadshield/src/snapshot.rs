@@ -45,7 +45,7 @@ use crate::rng::Rng;
 use crate::scenario::{Sphere, MAX_OBSTACLES};
 use crate::schema::{Settings, Value};
 use crate::settings::{Autoreset, EnvSettings};
-use crate::shield::{Manoeuvre, Plan, ShieldMemory, ShieldSettings};
+use crate::shield::{Estimates, Manoeuvre, Plan, ShieldMemory, ShieldSettings};
 
 /// The version of the encoding rules (see the [module documentation](self) for when it changes).
 pub const FORMAT_VERSION: u32 = 1;
@@ -184,6 +184,19 @@ impl Field for u64 {
     }
     fn layout(out: &mut String) {
         out.push_str("u64");
+    }
+}
+
+impl Field for u32 {
+    fn put(&self, w: &mut Vec<u8>) {
+        put_u64(w, u64::from(*self));
+    }
+    fn take(r: &mut Reader<'_>) -> Result<Self> {
+        let v = r.u64()?;
+        u32::try_from(v).map_err(|_| refused(format!("a step count of {v} is out of range")))
+    }
+    fn layout(out: &mut String) {
+        out.push_str("u32");
     }
 }
 
@@ -431,8 +444,20 @@ record!(Plant {
 });
 record!(ShieldMemory {
     saved_by,
-    estimate,
     predicted,
+    motors,
+    estimates,
+});
+record!(Estimates {
+    accel,
+    angular,
+    angular_steps,
+    mass,
+    mass_steps,
+    inertia_ratio,
+    inertia_steps,
+    thrust_accel,
+    torque_accel,
 });
 record!(Plan {
     manoeuvre,

@@ -56,10 +56,10 @@ pub struct Estimates {
     /// Informative steps of each inertia ratio.
     pub inertia_steps: [u32; 3],
     /// The predicted thrust acceleration (m/s², believed vehicle) of the step in flight.
-    thrust_accel: f64,
+    pub(crate) thrust_accel: f64,
     /// The predicted angular acceleration from the torque (rad/s², body, nominal inertia) of
     /// the step in flight.
-    torque_accel: [f64; 3],
+    pub(crate) torque_accel: [f64; 3],
 }
 
 impl Estimates {
