@@ -19,6 +19,12 @@ The defaults (:data:`TRAIN_SETTINGS`, :data:`PPO_DEFAULTS`) are the measured bes
 from __future__ import annotations
 
 import json
+import os
+import pickle
+import random
+import shutil
+import signal
+import sys
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -45,11 +51,15 @@ __all__ = [
     "SAC_DEFAULTS",
     "TIMESTEPS",
     "TRAIN_SETTINGS",
+    "CHECKPOINT",
     "SafetyCounter",
     "TrainedPolicy",
+    "TrainingInterrupted",
+    "default_checkpoint_every",
     "evaluate",
     "load_policy",
     "meets_targets",
+    "resume",
     "train",
 ]
 
@@ -424,6 +434,52 @@ def _sac_with_applied_actions(sac: Any = None) -> Any:
     return AppliedActionSAC
 
 
+class TrainingInterrupted(Exception):
+    """Raised by :func:`train` and :func:`resume` when SIGINT or SIGTERM stopped learning: the
+    checkpoint it wrote (``checkpoint``) resumes the run (:func:`resume`)."""
+
+    def __init__(self, signum: int, out: Path, timesteps: int, budget: int):
+        self.signum, self.out, self.timesteps, self.budget = signum, out, timesteps, budget
+        self.checkpoint = out / CHECKPOINT
+        name = signal.Signals(signum).name
+        super().__init__(
+            f"interrupted by {name} at {timesteps} of {budget} steps; checkpoint in "
+            f"{self.checkpoint}; continue with `quadshield train --resume {out}`"
+        )
+
+    @property
+    def exit_code(self) -> int:
+        """The shell's code for a process ended by the signal: 130 (SIGINT), 143 (SIGTERM)."""
+        return 128 + self.signum
+
+
+#: The folder of the checkpoint inside a run's output folder.
+CHECKPOINT = "checkpoint"
+#: The arguments of :func:`train` a checkpoint records and :func:`resume` replays.
+_RUN_ARGS = (
+    "algo",
+    "shield",
+    "env_id",
+    "timesteps",
+    "num_envs",
+    "seed",
+    "buffer_action",
+    "hyperparameters",
+    "eval_every",
+    "eval_vehicles",
+    "defaults",
+    "torch_threads",
+    "backend",
+    "env_settings",
+)
+
+
+def default_checkpoint_every(timesteps: int) -> int:
+    """The default interval between checkpoints: a tenth of the budget (600 000 steps for the
+    default 6 M), so an interruption loses at most a tenth of the run."""
+    return max(timesteps // 10, 1)
+
+
 def train(
     out: str | Path,
     algo: str = "ppo",
@@ -440,6 +496,8 @@ def train(
     defaults: bool = True,
     torch_threads: int | None = 1,
     backend: str = "sb3",
+    checkpoint_every: int | None = None,
+    handle_signals: bool = True,
     **env_settings: Any,
 ) -> dict[str, Any]:
     """Trains and saves one agent; returns the summary written to ``training_safety.json``.
@@ -452,29 +510,126 @@ def train(
     training (``curve.json``); the final evaluation is always made (``evaluation.json``).
     ``backend``: ``"sb3"`` (PyTorch) or ``"sbx"`` (JAX).
     ``torch_threads``: PyTorch's intra-op threads for this process (1: the small networks run as
-    fast on one and leave the other cores to the engine; None: PyTorch's choice)."""
+    fast on one and leave the other cores to the engine; None: PyTorch's choice).
+
+    ``checkpoint_every``: env steps between checkpoints into ``out/checkpoint/`` (None:
+    :func:`default_checkpoint_every`, a tenth of the budget; 0: only the final one), written at
+    the first rollout boundary past each multiple; :func:`resume` continues from the latest.
+    ``handle_signals`` (main thread only): SIGINT and SIGTERM during learning write a checkpoint
+    at the next rollout boundary and raise :class:`TrainingInterrupted`."""
+    args = {
+        "algo": algo,
+        "shield": shield,
+        "env_id": env_id,
+        "timesteps": timesteps,
+        "num_envs": num_envs,
+        "seed": seed,
+        "buffer_action": buffer_action,
+        "hyperparameters": dict(hyperparameters or {}),
+        "eval_every": eval_every,
+        "eval_vehicles": eval_vehicles,
+        "defaults": defaults,
+        "torch_threads": torch_threads,
+        "backend": backend,
+        "env_settings": dict(env_settings),
+    }
+    return _run(Path(out), args, progress_bar, checkpoint_every, handle_signals, None)
+
+
+def resume(
+    out: str | Path,
+    progress_bar: bool = False,
+    checkpoint_every: int | None = None,
+    handle_signals: bool = True,
+    **expected: Any,
+) -> dict[str, Any]:
+    """Continues the run whose checkpoint is in ``out/checkpoint/`` to its original budget and
+    writes the same files as an uninterrupted :func:`train`; returns the same summary.
+
+    The run's arguments are those the checkpoint records; ``expected`` (any argument of
+    :func:`train`, ``env_settings`` as a dict) must agree with them, or ``ValueError`` names the
+    conflict. ``checkpoint_every`` None keeps the run's interval."""
+    out = Path(out)
+    folder = _checkpoint_folder(out)
+    if folder is None:
+        raise ValueError(
+            f"--resume {out}: no checkpoint to resume (expected {out / CHECKPOINT}/ with "
+            "state.pkl, written by `quadshield train` every --checkpoint-every steps)"
+        )
+    meta = json.loads((folder / "meta.json").read_text())
+    args = meta["train_args"]
+    for key, value in expected.items():
+        if key not in args:
+            raise TypeError(f"resume() got an unexpected keyword argument {key!r}")
+        if _normal(value) != _normal(args[key]):
+            raise ValueError(
+                f"--resume {out}: `{key}` conflicts with the run being resumed "
+                f"(it was trained with {args[key]!r}, not {value!r})"
+            )
+    if checkpoint_every is None:
+        checkpoint_every = meta["checkpoint_every"]
+    return _run(out, args, progress_bar, checkpoint_every, handle_signals, folder)
+
+
+def _normal(v: Any) -> Any:
+    """A value as JSON reads it back (tuples as lists), for comparing with recorded ones."""
+    return json.loads(json.dumps(v, default=_jsonable))
+
+
+def _checkpoint_folder(out: Path) -> Path | None:
+    """The latest complete checkpoint of `out`: ``checkpoint/``, or the previous one kept while a
+    new one replaced it (a crash between the two renames)."""
+    for name in (CHECKPOINT, _OLD):
+        if (out / name / "state.pkl").is_file():
+            return out / name
+    return None
+
+
+_OLD = ".checkpoint.old"
+
+
+def _run(
+    out: Path,
+    args: dict[str, Any],
+    progress_bar: bool,
+    checkpoint_every: int | None,
+    handle_signals: bool,
+    restore_from: Path | None,
+) -> dict[str, Any]:
     import torch
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    algo, shield, timesteps, num_envs = (
+        args[k] for k in ("algo", "shield", "timesteps", "num_envs")
+    )
+    seed, buffer_action, eval_every = args["seed"], args["buffer_action"], args["eval_every"]
+    eval_vehicles = args["eval_vehicles"]
     if algo not in ALGOS:
         raise ValueError(f"`algo` must be one of {ALGOS}, got {algo!r}")
     for name, value, least in (("timesteps", timesteps, 1), ("eval_every", eval_every, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
             raise ValueError(f"`{name}` must be an integer >= {least}, got {value!r}")
+    if checkpoint_every is None:
+        checkpoint_every = default_checkpoint_every(timesteps)
+    if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int):
+        raise ValueError(f"`checkpoint_every` must be an integer >= 0, got {checkpoint_every!r}")
+    if checkpoint_every < 0:
+        raise ValueError(f"`checkpoint_every` must be an integer >= 0, got {checkpoint_every!r}")
     if buffer_action not in ("own", "applied"):
         raise ValueError(f"`buffer_action` must be 'own' or 'applied', got {buffer_action!r}")
     if buffer_action == "applied" and algo != "sac":
         raise ValueError("`buffer_action='applied'` needs an off-policy algorithm: algo='sac'")
+    backend = args["backend"]
     classes = algorithms(backend)
-    if torch_threads is not None:
-        torch.set_num_threads(torch_threads)
-    env_id = _ENV_IDS.get(env_id, env_id)
-    out = Path(out)
+    if args["torch_threads"] is not None:
+        torch.set_num_threads(args["torch_threads"])
+    env_id = _ENV_IDS.get(args["env_id"], args["env_id"])
     out.mkdir(parents=True, exist_ok=True)
-    kwargs = {**(TRAIN_SETTINGS if defaults else {}), **env_settings}
+    kwargs = {**(TRAIN_SETTINGS if args["defaults"] else {}), **args["env_settings"]}
     base = SB3VecEnv(env_id, num_envs=num_envs, shield=shield, **kwargs)
     base.seed(seed)
-    hp = {**(PPO_DEFAULTS if algo == "ppo" else SAC_DEFAULTS), **(hyperparameters or {})}
+    given_hp = args["hyperparameters"]
+    hp = {**(PPO_DEFAULTS if algo == "ppo" else SAC_DEFAULTS), **given_hp}
     venv = VecNormalize(VecMonitor(base), norm_obs=True, norm_reward=True, gamma=hp["gamma"])
     common = {"seed": seed, "verbose": 0, "device": "cpu", "tensorboard_log": str(out / "tb")}
     cls = classes[algo]
@@ -482,11 +637,11 @@ def train(
         hp["batch_size"] = min(hp["batch_size"], hp["n_steps"] * num_envs)
     elif buffer_action == "applied":
         cls = _sac_with_applied_actions(cls)
-    model = cls("MlpPolicy", venv, **common, **_schedules(hp))
+    settings = base.core.settings
     meta = {
         "env_id": env_id,
         "env_kwargs": kwargs,
-        "env_settings": base.core.settings,
+        "env_settings": settings,
         "shield": shield,
         "algo": algo,
         "backend": backend,
@@ -495,7 +650,19 @@ def train(
         "timesteps": timesteps,
         "num_envs": num_envs,
         "seed": seed,
+        "resumes": 0,
     }
+    state: dict[str, Any] | None = None
+    if restore_from is None:
+        model = cls("MlpPolicy", venv, **common, **_schedules(hp))
+    else:
+        venv, state = _read_env_state(restore_from)
+        base = venv.venv.venv
+        model = cls.load(restore_from / "model.zip", env=None, device="cpu")
+        model.set_env(venv, force_reset=False)
+        if state["replay_buffer"]:
+            model.load_replay_buffer(restore_from / "replay_buffer.pkl")
+        meta["resumes"] = state["resumes"] + 1
 
     def snapshot() -> TrainedPolicy:
         rms = venv.obs_rms
@@ -505,7 +672,35 @@ def train(
     counter = SafetyCounter()
     t0 = time.perf_counter()
     curve = _Curve(eval_every, lambda: evaluate(snapshot(), num_envs=eval_vehicles), counter, t0)
-    model.learn(total_timesteps=timesteps, callback=[counter, curve], progress_bar=progress_bar)
+    ckpt_meta = {
+        **meta,
+        "env_settings": settings,
+        "train_args": args,
+        "checkpoint_every": checkpoint_every,
+    }
+    saver = _Checkpointer(out, checkpoint_every, counter, curve, ckpt_meta, meta)
+    if state is not None:
+        counter.totals = dict(state["safety"])
+        curve.points = list(state["curve_points"])
+        curve.seconds = state["curve_seconds"]
+        curve._next = state["curve_next"]
+        t0 = curve.t0 = time.perf_counter() - state["elapsed_s"]
+        saver.next = state["checkpoint_next"]
+        _set_rng(model, state["rng"])
+    saver.t0 = t0
+    remaining = timesteps - int(model.num_timesteps)
+    if remaining > 0:
+        with _StopOnSignals(saver, enabled=handle_signals):
+            model.learn(
+                total_timesteps=remaining,
+                callback=[counter, curve, saver],
+                progress_bar=progress_bar,
+                reset_num_timesteps=restore_from is None,
+            )
+        if saver.stopped_by is not None:
+            raise TrainingInterrupted(saver.stopped_by, out, saver.written_at, timesteps)
+        # The final checkpoint: learning ends after an update, a rollout boundary.
+        saver.write(model)
     seconds = time.perf_counter() - t0 - curve.seconds
     # The agent and what it was trained with are saved before the final evaluation.
     model.save(out / "model.zip")
@@ -520,6 +715,7 @@ def train(
     flown = int(model.num_timesteps)  # whole rollouts: at least the budget
     meta.update(
         timesteps_flown=flown,
+        checkpoint_every=checkpoint_every,
         seconds_training=seconds,
         seconds_curve_evaluations=curve.seconds,
         env_steps_per_second=flown / seconds,
@@ -535,6 +731,185 @@ def train(
     report = {"evaluation": final, "targets": meets_targets(final)}
     (out / "evaluation.json").write_text(json.dumps(report, indent=2))
     return {**meta, "training_safety": safety, **report}
+
+
+class _Checkpointer(BaseCallback):
+    """Writes a checkpoint at the first rollout boundary (the start of a rollout: after the
+    previous update, before any step of the next) past every multiple of `every` steps, and at
+    the one after a stop was requested (then ends learning at the next step)."""
+
+    def __init__(
+        self,
+        out: Path,
+        every: int,
+        counter: SafetyCounter,
+        curve: _Curve,
+        meta: dict[str, Any],
+        run_meta: dict[str, Any],
+    ):
+        super().__init__()
+        self.out, self.every, self.counter, self.curve = out, every, counter, curve
+        self.meta, self.run_meta = meta, run_meta
+        self.next = every
+        self.t0 = 0.0
+        #: The signal a stop was requested by (set by the handler), and the one that stopped.
+        self.requested: int | None = None
+        self.stopped_by: int | None = None
+        #: The env steps of the latest checkpoint written.
+        self.written_at = 0
+
+    def _on_rollout_start(self) -> None:
+        n = self.model.num_timesteps
+        if n == 0 or self.stopped_by is not None:
+            return
+        due = self.every > 0 and n >= self.next
+        if due:
+            self.next = (n // self.every + 1) * self.every
+        if due or self.requested is not None:
+            self.write(self.model)
+        if self.requested is not None:
+            self.stopped_by = self.requested
+
+    def _on_step(self) -> bool:
+        return self.stopped_by is None
+
+    def write(self, model: Any) -> None:
+        """The checkpoint, written into a fresh folder then renamed into place."""
+        tmp = self.out / f".checkpoint.tmp-{os.getpid()}"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        model.save(tmp / "model.zip")
+        replay = getattr(model, "replay_buffer", None) is not None
+        if replay:
+            model.save_replay_buffer(tmp / "replay_buffer.pkl")
+        venv = model.get_env()
+        monitor = venv.venv
+        env_state = {
+            "env": monitor.venv,  # the SB3VecEnv: pickles bit for bit
+            "monitor": {
+                k: getattr(monitor, k)
+                for k in ("episode_returns", "episode_lengths", "episode_count", "t_start")
+            },
+            "normalize": venv,  # VecNormalize pickles without its env and its returns
+            "returns": venv.returns,
+        }
+        with open(tmp / "env.pkl", "wb") as f:
+            pickle.dump(env_state, f, protocol=pickle.HIGHEST_PROTOCOL)
+        rms = venv.obs_rms
+        np.savez(
+            tmp / "normalization.npz",
+            mean=rms.mean,
+            var=rms.var,
+            epsilon=venv.epsilon,
+            clip=venv.clip_obs,
+        )
+        state = {
+            "timesteps": int(model.num_timesteps),
+            "safety": dict(self.counter.totals),
+            "curve_points": list(self.curve.points),
+            "curve_seconds": self.curve.seconds,
+            "curve_next": self.curve._next,
+            "elapsed_s": time.perf_counter() - self.t0,
+            "checkpoint_next": self.next,
+            "replay_buffer": replay,
+            "resumes": self.run_meta.get("resumes", 0),
+            "rng": _get_rng(model),
+        }
+        with open(tmp / "state.pkl", "wb") as f:
+            pickle.dump(state, f, protocol=pickle.HIGHEST_PROTOCOL)
+        meta = {**self.meta, "timesteps_done": state["timesteps"]}
+        (tmp / "meta.json").write_text(json.dumps(meta, indent=2, default=_jsonable))
+        final, old = self.out / CHECKPOINT, self.out / _OLD
+        shutil.rmtree(old, ignore_errors=True)
+        if final.exists():
+            final.rename(old)
+        tmp.rename(final)
+        shutil.rmtree(old, ignore_errors=True)
+        self.written_at = state["timesteps"]
+
+
+def _read_env_state(folder: Path) -> tuple[Any, dict[str, Any]]:
+    """The VecNormalize(VecMonitor(SB3VecEnv)) stack of a checkpoint, every part as it was, and
+    the checkpoint's state."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    with open(folder / "env.pkl", "rb") as f:
+        env_state = pickle.load(f)
+    with open(folder / "state.pkl", "rb") as f:
+        state = pickle.load(f)
+    monitor = VecMonitor(env_state["env"])
+    for k, v in env_state["monitor"].items():
+        setattr(monitor, k, v)
+    venv = env_state["normalize"]
+    venv.set_venv(monitor)
+    venv.returns = env_state["returns"]
+    return venv, state
+
+
+def _get_rng(model: Any) -> dict[str, Any]:
+    """Every random stream learning draws from: Python's, NumPy's global one (minibatches),
+    PyTorch's (the policy's samples) and the action space's (SAC's warm-up actions)."""
+    import torch
+
+    return {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),  # noqa: NPY002 (SB3 draws from the global one)
+        "torch": torch.get_rng_state(),
+        "action_space": model.action_space.np_random.bit_generator.state,
+    }
+
+
+def _set_rng(model: Any, rng: Mapping[str, Any]) -> None:
+    import torch
+
+    random.setstate(rng["python"])
+    np.random.set_state(rng["numpy"])  # noqa: NPY002
+    torch.set_rng_state(rng["torch"])
+    model.action_space.np_random.bit_generator.state = rng["action_space"]
+
+
+class _StopOnSignals:
+    """While learning: SIGINT and SIGTERM ask the checkpointer to stop at the next rollout
+    boundary (a second signal stops at once, as the previous handler would); the previous
+    handlers are restored after. Off the main thread (where Python takes no handler) or when
+    disabled it does nothing."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self, saver: _Checkpointer, enabled: bool = True):
+        import threading
+
+        self.saver = saver
+        self.enabled = enabled and threading.current_thread() is threading.main_thread()
+        self.previous: dict[int, Any] = {}
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.saver.requested is not None:
+            self._restore()
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise SystemExit(128 + signum)
+        self.saver.requested = signum
+        print(
+            f"quadshield train: {signal.Signals(signum).name} received; writing a checkpoint at "
+            "the next rollout boundary (send it again to stop at once)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    def _restore(self) -> None:
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+        self.previous = {}
+
+    def __enter__(self) -> _StopOnSignals:
+        if self.enabled:
+            for signum in self.SIGNALS:
+                self.previous[signum] = signal.signal(signum, self._handler)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._restore()
 
 
 def _jsonable(v: Any) -> Any:
