@@ -207,3 +207,148 @@ def test_evaluation_goes_on_when_vehicles_end_at_different_steps():
 class _Zero:
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         return np.zeros((len(obs), 4), np.float32), None
+
+
+# Checkpoints and resuming: 4 vehicles, 32-step rollouts (128 env steps each), 1024 steps.
+_RUN = {
+    "timesteps": 1024,
+    "num_envs": 4,
+    "eval_vehicles": 2,
+    "seed": 5,
+    "eval_every": 512,
+    "hyperparameters": {"n_steps": 32},
+}
+
+
+def _interrupt_at(monkeypatch, steps: int, signum: int = 2) -> None:
+    """Delivers `signum` to this process from inside learning once `steps` env steps are done."""
+    import os
+
+    class Interrupting(train.SafetyCounter):
+        def _on_step(self) -> bool:
+            if self.num_timesteps == steps:
+                os.kill(os.getpid(), signum)
+            return super()._on_step()
+
+    monkeypatch.setattr(train, "SafetyCounter", Interrupting)
+
+
+def _params(folder: Path) -> dict[str, np.ndarray]:
+    model = train.load_policy(folder).model
+    return {k: v.numpy() for k, v in model.policy.state_dict().items()}
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory) -> Path:
+    """An uninterrupted run, checkpointed every 256 steps."""
+    out = tmp_path_factory.mktemp("straight")
+    train.train(out, checkpoint_every=256, **_RUN)
+    return out
+
+
+def test_a_run_checkpoints_and_its_last_checkpoint_is_the_end(straight: Path):
+    ck = straight / train.CHECKPOINT
+    for name in ("model.zip", "env.pkl", "state.pkl", "normalization.npz", "meta.json"):
+        assert (ck / name).is_file(), name
+    meta = json.loads((ck / "meta.json").read_text())
+    assert meta["timesteps_done"] == 1024 and meta["checkpoint_every"] == 256
+    assert meta["train_args"]["hyperparameters"] == {"n_steps": 32}
+    # No temporary folder left behind; the final statistics are the run's.
+    assert sorted(p.name for p in straight.iterdir() if p.name.startswith(".")) == []
+    for key in ("mean", "var"):
+        np.testing.assert_array_equal(
+            np.load(ck / "normalization.npz")[key], np.load(straight / "normalization.npz")[key]
+        )
+    # The default interval: a tenth of the budget.
+    assert train.default_checkpoint_every(6_000_000) == 600_000
+
+
+def test_sigint_checkpoints_and_the_resumed_run_equals_the_uninterrupted_one(
+    straight: Path, tmp_path: Path, monkeypatch
+):
+    """SIGINT mid-rollout: a checkpoint at the next rollout boundary (384 steps), then
+    TrainingInterrupted (exit code 130) with the previous handler back; resumed, the run ends
+    with the same budget and bit for bit the same parameters, safety counts, curve and
+    evaluation as the uninterrupted run of the same seed."""
+    import signal
+
+    before = signal.getsignal(signal.SIGINT)
+    _interrupt_at(monkeypatch, 300)
+    with pytest.raises(train.TrainingInterrupted, match="SIGINT at 384 of 1024") as e:
+        train.train(tmp_path, **_RUN)
+    assert e.value.exit_code == 130 and signal.getsignal(signal.SIGINT) is before
+    assert not (tmp_path / "model.zip").exists()  # not finished: only the checkpoint
+    assert train.checkpoint_meta(tmp_path)["timesteps_done"] == 384
+    monkeypatch.undo()
+    summary = train.resume(tmp_path)
+    assert summary["timesteps_flown"] == 1024 and summary["resumes"] == 1
+    a, b = _params(straight), _params(tmp_path)
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    for name in ("training_safety.json", "evaluation.json"):
+        assert (tmp_path / name).read_text() == (straight / name).read_text(), name
+
+    def curve(folder):
+        points = json.loads((folder / "curve.json").read_text())
+        return [{k: v for k, v in p.items() if k != "wall_s"} for p in points]
+
+    assert curve(tmp_path) == curve(straight) and len(curve(straight)) == 2
+    for key in ("mean", "var"):
+        np.testing.assert_array_equal(
+            np.load(tmp_path / "normalization.npz")[key],
+            np.load(straight / "normalization.npz")[key],
+        )
+
+
+def test_sac_resumes_bit_for_bit_with_its_replay_buffer(tmp_path: Path, monkeypatch):
+    """SAC (warm-up actions drawn from the action space, then updates every step): interrupted
+    past its warm-up by SIGTERM (exit code 143), resumed, equal to the uninterrupted run."""
+    import signal
+
+    run = {**_RUN, "algo": "sac", "timesteps": 240, "eval_every": 0}
+    run["hyperparameters"] = {"learning_starts": 80, "buffer_size": 1000}
+    train.train(tmp_path / "a", **run)
+    _interrupt_at(monkeypatch, 120, signal.SIGTERM)
+    with pytest.raises(train.TrainingInterrupted, match="SIGTERM at 120 of 240") as e:
+        train.train(tmp_path / "b", **run)
+    assert e.value.exit_code == 143
+    assert (tmp_path / "b" / train.CHECKPOINT / "replay_buffer.pkl").is_file()
+    monkeypatch.undo()
+    train.resume(tmp_path / "b")
+    a, b = _params(tmp_path / "a"), _params(tmp_path / "b")
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    for name in ("training_safety.json", "evaluation.json"):
+        assert (tmp_path / "a" / name).read_text() == (tmp_path / "b" / name).read_text()
+
+
+def test_cli_resume_continues_and_refuses_conflicts(tmp_path: Path, monkeypatch, capsys):
+    """`quadshield train` interrupted by SIGINT exits with 130 naming the checkpoint;
+    `--resume` refuses a folder without a checkpoint and conflicting options, and continues with
+    the run's own settings to its budget."""
+    from quadshield.cli import main
+
+    out = tmp_path / "run"
+    # Two rollouts of 4 × 128 steps; the signal in the first, the checkpoint at 512 steps.
+    args = ["train", "--out", str(out), "--timesteps", "1024", "--num-envs", "4", "--seed", "2"]
+    args += ["--set", "tracking_scale=0.8", "--no-progress"]
+    _interrupt_at(monkeypatch, 300)
+    assert main(args) == 130
+    assert "SIGINT at 512 of 1024 steps" in capsys.readouterr().err
+    monkeypatch.undo()
+    with pytest.raises(SystemExit, match="no checkpoint to resume"):
+        main(["train", "--resume", str(tmp_path / "empty")])
+    with pytest.raises(SystemExit, match=r"--algo sac conflicts .*trained with ppo"):
+        main(["train", "--resume", str(out), "--algo", "sac"])
+    with pytest.raises(SystemExit, match=r"--set tracking_scale 0.5 conflicts"):
+        main(["train", "--resume", str(out), "--set", "tracking_scale=0.5"])
+    with pytest.raises(SystemExit, match="--out"):
+        main(["train", "--resume", str(out), "--out", str(tmp_path / "elsewhere")])
+    # Options that agree are accepted.
+    assert main(["train", "--resume", str(out), "--seed", "2", "--no-progress"]) == 0
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["timesteps_flown"] == 1024 and meta["env_kwargs"]["tracking_scale"] == 0.8
+    assert meta["resumes"] == 1
+    safety = json.loads((out / "training_safety.json").read_text())
+    assert safety["vehicle_steps"] == 1024

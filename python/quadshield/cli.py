@@ -6,6 +6,7 @@ quadshield bench throughput         environment steps per second against a NumPy
 quadshield bench shield             the shield's cost, dense vs Clarabel, throughput, 1M-step safety run
 quadshield bench mpc                the MPC's time per step against OSQP, batched throughput
 quadshield train --out DIR          SB3 PPO or SAC behind the shield (or not), the safety cost, the evaluation
+quadshield train --resume DIR       continue an interrupted training run from its checkpoint
 
 Each command checks its optional dependencies first and names the extra to install.
 """
@@ -136,6 +137,21 @@ def _setting(text: str) -> tuple[str, object]:
         return key, value
 
 
+#: `quadshield train`'s options that the run records, their defaults and the argument of
+#: `train.train` each gives: on --resume each one given must agree with the run.
+_TRAIN_OPTIONS = {
+    "algo": ("ppo", "algo"),
+    "backend": ("sb3", "backend"),
+    "shield": ("on", "shield"),
+    "env": ("paper", "env_id"),
+    "timesteps": (None, "timesteps"),
+    "num_envs": (None, "num_envs"),
+    "seed": (0, "seed"),
+    "buffer_action": ("own", "buffer_action"),
+    "eval_every": (0, "eval_every"),
+}
+
+
 def _train(args: argparse.Namespace) -> int:
     require("quadshield train", "sb3")
     from quadshield import train
@@ -150,28 +166,80 @@ def _train(args: argparse.Namespace) -> int:
         )
     if args.intervention_weight is not None:
         settings["intervention_weight"] = args.intervention_weight
-    summary = train.train(
-        Path(args.out),
-        algo=args.algo,
-        backend=args.backend,
-        shield=args.shield == "on",
-        env_id=args.env,
-        **{
-            k: v
-            for k, v in (("timesteps", args.timesteps), ("num_envs", args.num_envs))
-            if v is not None
-        },
-        seed=args.seed,
-        buffer_action=args.buffer_action,
-        eval_every=args.eval_every,
-        progress_bar=not args.no_progress,
-        defaults=not args.no_defaults,
-        **settings,
-    )
+    try:
+        if args.resume is not None:
+            summary = _resume(args, settings)
+        else:
+            given = {}
+            for option, (default, name) in _TRAIN_OPTIONS.items():
+                value = getattr(args, option)
+                value = default if value is None else value
+                if value is not None:
+                    given[name] = value == "on" if option == "shield" else value
+            summary = train.train(
+                Path(args.out or "runs/ppo"),
+                **given,
+                progress_bar=not args.no_progress,
+                defaults=not args.no_defaults,
+                checkpoint_every=args.checkpoint_every,
+                **settings,
+            )
+    except train.TrainingInterrupted as e:
+        print(f"quadshield train: {e}", file=sys.stderr)
+        return e.exit_code
     print(
         json.dumps({k: summary[k] for k in ("training_safety", "evaluation", "targets")}, indent=2)
     )
     return 0
+
+
+def _resume(args: argparse.Namespace, settings: dict[str, object]) -> dict:
+    """`quadshield train --resume DIR`: the run's own arguments, any given option checked
+    against them (SystemExit naming the conflict)."""
+    from quadshield import train
+
+    folder = Path(args.resume)
+    if args.out is not None and Path(args.out).resolve() != folder.resolve():
+        raise SystemExit(
+            f"quadshield train: --resume {folder} continues in {folder}; --out {args.out} "
+            "conflicts (leave --out out)"
+        )
+    meta = train.checkpoint_meta(folder)
+    if meta is None:
+        raise SystemExit(
+            f"quadshield train: --resume {folder}: no checkpoint to resume (expected "
+            f"{folder / train.CHECKPOINT}/ with state.pkl, written by `quadshield train` every "
+            "--checkpoint-every steps)"
+        )
+    run = meta["train_args"]
+    given: dict[str, tuple[object, object]] = {}  # option: (given, recorded)
+    for option, (_, name) in _TRAIN_OPTIONS.items():
+        value = getattr(args, option)
+        if value is not None:
+            value = value == "on" if option == "shield" else value
+            was = run[name]
+            if option == "shield":
+                value, was = ("on" if value else "off"), ("on" if was else "off")
+            if option == "env":
+                value, was = train._ENV_IDS.get(value, value), train._ENV_IDS.get(was, was)
+            given[f"--{option.replace('_', '-')}"] = (value, was)
+    if args.no_defaults:
+        given["--no-defaults"] = (
+            "given",
+            "--no-defaults" if not run["defaults"] else "the defaults",
+        )
+    recorded = meta["env_kwargs"]
+    for key, value in settings.items():
+        given[f"--set {key}"] = (json.dumps(value), json.dumps(recorded.get(key)))
+    for option, (value, was) in given.items():
+        if value != was:
+            raise SystemExit(
+                f"quadshield train: --resume {folder}: {option} {value} conflicts with the run "
+                f"being resumed (trained with {was}); leave it out to keep the run's own"
+            )
+    return train.resume(
+        folder, progress_bar=not args.no_progress, checkpoint_every=args.checkpoint_every
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -230,28 +298,53 @@ def build_parser() -> argparse.ArgumentParser:
         description="Trains on the env with the measured defaults of docs/training.md "
         "(collective thrust and body rates, a reference preview, ...), then evaluates the agent "
         "on the circle alone and on the paper scenario. Writes model.zip, normalization.npz, "
-        "meta.json, training_safety.json, curve.json and evaluation.json into --out.",
+        "meta.json, training_safety.json, curve.json and evaluation.json into --out, and a "
+        "checkpoint into --out/checkpoint/ every --checkpoint-every steps and at the end. "
+        "SIGINT or SIGTERM writes a checkpoint at the next rollout boundary and exits with 130 "
+        "or 143; `quadshield train --resume DIR` continues the run to its original budget.",
     )
-    t.add_argument("--out", default="runs/ppo", help="output folder")
-    t.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
+    # The run's options default to None (their defaults are _TRAIN_OPTIONS'), so that --resume
+    # tells the ones given from the ones left out.
+    t.add_argument("--out", default=None, help="output folder (default: runs/ppo)")
+    t.add_argument("--algo", choices=["ppo", "sac"], default=None, help="default: ppo")
     t.add_argument(
         "--backend",
         choices=["sb3", "sbx"],
-        default="sb3",
-        help="stable-baselines3 (PyTorch) or sbx (JAX; pip install 'quadshield[sbx]')",
+        default=None,
+        help="stable-baselines3 (PyTorch, the default) or sbx (JAX; pip install 'quadshield[sbx]')",
     )
-    t.add_argument("--shield", choices=["off", "on"], default="on")
-    t.add_argument("--env", default="paper", help="env id or scenario (paper, obstacle_field)")
+    t.add_argument("--shield", choices=["off", "on"], default=None, help="default: on")
+    t.add_argument(
+        "--env", default=None, help="env id or scenario (paper, the default; obstacle_field)"
+    )
     t.add_argument("--timesteps", type=int, default=None, help="budget (default: train.TIMESTEPS)")
     t.add_argument("--num-envs", type=int, default=None, help="vehicles (default: train.NUM_ENVS)")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seed", type=int, default=None, help="default: 0")
     t.add_argument(
         "--buffer-action",
         choices=["own", "applied"],
-        default="own",
-        help="what the agent learns from: its own action, or (SAC) the one the shield applied",
+        default=None,
+        help="what the agent learns from: its own action (the default), or (SAC) the one the "
+        "shield applied",
     )
-    t.add_argument("--eval-every", type=int, default=0, help="steps between curve evaluations")
+    t.add_argument(
+        "--eval-every", type=int, default=None, help="steps between curve evaluations (0: none)"
+    )
+    t.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=None,
+        metavar="N",
+        help="env steps between checkpoints into OUT/checkpoint/ (default: a tenth of the "
+        "budget; 0: only at the end); on --resume, default: the run's own",
+    )
+    t.add_argument(
+        "--resume",
+        default=None,
+        metavar="DIR",
+        help="continue the run in DIR from its checkpoint to its original budget, with its own "
+        "settings (an option given must agree with them)",
+    )
     t.add_argument(
         "--set",
         type=_setting,

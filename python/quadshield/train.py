@@ -55,6 +55,7 @@ __all__ = [
     "SafetyCounter",
     "TrainedPolicy",
     "TrainingInterrupted",
+    "checkpoint_meta",
     "default_checkpoint_every",
     "evaluate",
     "load_policy",
@@ -561,7 +562,10 @@ def resume(
     for key, value in expected.items():
         if key not in args:
             raise TypeError(f"resume() got an unexpected keyword argument {key!r}")
-        if _normal(value) != _normal(args[key]):
+        was = args[key]
+        if key == "env_id":
+            value, was = _ENV_IDS.get(value, value), _ENV_IDS.get(was, was)
+        if _normal(value) != _normal(was):
             raise ValueError(
                 f"--resume {out}: `{key}` conflicts with the run being resumed "
                 f"(it was trained with {args[key]!r}, not {value!r})"
@@ -569,6 +573,13 @@ def resume(
     if checkpoint_every is None:
         checkpoint_every = meta["checkpoint_every"]
     return _run(out, args, progress_bar, checkpoint_every, handle_signals, folder)
+
+
+def checkpoint_meta(out: str | Path) -> dict[str, Any] | None:
+    """What the latest checkpoint of the run in `out` records (the run's ``meta.json`` keys, its
+    ``train_args``, ``checkpoint_every`` and ``timesteps_done``), or None without one."""
+    folder = _checkpoint_folder(Path(out))
+    return None if folder is None else json.loads((folder / "meta.json").read_text())
 
 
 def _normal(v: Any) -> Any:
@@ -697,10 +708,14 @@ def _run(
                 progress_bar=progress_bar,
                 reset_num_timesteps=restore_from is None,
             )
+        # The final checkpoint: learning ends after an update, a rollout boundary.
+        if saver.stopped_by is None:
+            saver.write(model)
+            # A signal during the last rollout: the run is learnt but stops before its
+            # evaluation, as asked; resuming writes the outputs.
+            saver.stopped_by = saver.requested
         if saver.stopped_by is not None:
             raise TrainingInterrupted(saver.stopped_by, out, saver.written_at, timesteps)
-        # The final checkpoint: learning ends after an update, a rollout boundary.
-        saver.write(model)
     seconds = time.perf_counter() - t0 - curve.seconds
     # The agent and what it was trained with are saved before the final evaluation.
     model.save(out / "model.zip")
