@@ -352,3 +352,41 @@ def test_cli_resume_continues_and_refuses_conflicts(tmp_path: Path, monkeypatch,
     assert meta["resumes"] == 1
     safety = json.loads((out / "training_safety.json").read_text())
     assert safety["vehicle_steps"] == 1024
+
+
+def test_sigterm_to_a_running_command_leaves_a_checkpoint_that_resumes(tmp_path: Path):
+    """A real `quadshield train` process sent SIGTERM once its first checkpoint exists exits
+    with 143 after writing a checkpoint at a rollout boundary; the checkpoint is a usable
+    policy (load_policy reads it as a run's folder) and its env stack loads and steps."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    argv = ["train", "--out", str(out), "--timesteps", "40960", "--num-envs", "4"]
+    argv += ["--checkpoint-every", "512", "--no-progress"]
+    code = f"import sys; from quadshield.cli import main; sys.exit(main({argv!r}))"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / train.CHECKPOINT / "state.pkl").is_file():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143, err[-2000:]
+    assert "interrupted by SIGTERM" in err and "--resume" in err
+    done = train.checkpoint_meta(out)["timesteps_done"]
+    assert 512 <= done < 40960 and done % 512 == 0
+    assert not (out / "model.zip").exists()
+    policy = train.load_policy(out / train.CHECKPOINT)
+    venv, state = train._read_env_state(out / train.CHECKPOINT)
+    assert state["timesteps"] == done and venv.num_envs == 4
+    actions, _ = policy.model.predict(venv.normalize_obs(venv.venv.venv.reset()))
+    assert actions.shape == (4, 4)
+    venv.step(actions)
