@@ -390,3 +390,16 @@ def test_sigterm_to_a_running_command_leaves_a_checkpoint_that_resumes(tmp_path:
     actions, _ = policy.model.predict(venv.normalize_obs(venv.venv.venv.reset()))
     assert actions.shape == (4, 4)
     venv.step(actions)
+
+
+def test_a_signal_in_the_last_rollout_stops_before_the_evaluation(tmp_path: Path, monkeypatch):
+    """The budget is one rollout: learning ends with it, the final checkpoint is written and the
+    run stops as asked; resuming learns nothing more and writes the outputs."""
+    run = {**_RUN, "timesteps": 128, "eval_every": 0}
+    _interrupt_at(monkeypatch, 64)
+    with pytest.raises(train.TrainingInterrupted, match="SIGINT at 128 of 128"):
+        train.train(tmp_path, **run)
+    assert not (tmp_path / "evaluation.json").exists()
+    monkeypatch.undo()
+    summary = train.resume(tmp_path)
+    assert summary["timesteps_flown"] == 128 and (tmp_path / "evaluation.json").is_file()

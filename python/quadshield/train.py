@@ -10,7 +10,15 @@ Writes into the output folder:
   (unsafe steps, collisions, ground contacts, shield interventions and unavoidable states);
 - ``tb/``: TensorBoard logs;
 - ``curve.json``: the evaluations made during training (tracking RMSE, corrected share, unsafe
-  steps, against training steps and wall time), and ``evaluation.json``: the final one.
+  steps, against training steps and wall time), and ``evaluation.json``: the final one;
+- ``checkpoint/``: the latest checkpoint, written every ``checkpoint_every`` env steps (default a
+  tenth of the budget) at a rollout boundary and at the end: the model (and SAC's replay
+  buffer), the pickled env stack, the observation statistics, the safety and curve progress,
+  every random stream and the run's arguments. :func:`resume` continues from it to the original
+  budget and writes the same files; with the SB3 backend on the CPU and one PyTorch thread the
+  result is bit for bit that of the uninterrupted run. SIGINT or SIGTERM during learning writes
+  a checkpoint at the next rollout boundary and raises :class:`TrainingInterrupted`
+  (``docs/training.md``, "Checkpoints and resuming").
 
 The defaults (:data:`TRAIN_SETTINGS`, :data:`PPO_DEFAULTS`) are the measured best set of
 ``docs/training.md``.
