@@ -280,7 +280,11 @@ def test_sigint_checkpoints_and_the_resumed_run_equals_the_uninterrupted_one(
     assert not (tmp_path / "model.zip").exists()  # not finished: only the checkpoint
     assert train.checkpoint_meta(tmp_path)["timesteps_done"] == 384
     monkeypatch.undo()
-    summary = train.resume(tmp_path)
+    with pytest.raises(ValueError, match="`algo` conflicts with the run being resumed"):
+        train.resume(tmp_path, algo="sac")
+    with pytest.raises(ValueError, match="no checkpoint to resume"):
+        train.resume(tmp_path / "nothing")
+    summary = train.resume(tmp_path, seed=5, env_id="paper")  # agreeing arguments pass
     assert summary["timesteps_flown"] == 1024 and summary["resumes"] == 1
     a, b = _params(straight), _params(tmp_path)
     assert a.keys() == b.keys()
