@@ -305,6 +305,36 @@ def test_sigint_checkpoints_and_the_resumed_run_equals_the_uninterrupted_one(
         )
 
 
+def test_a_crashed_run_resumes_from_its_last_periodic_checkpoint(
+    straight: Path, tmp_path: Path, monkeypatch
+):
+    """No signal: the process dies (here an exception at step 450) after the periodic
+    checkpoint at 256 steps, with a half-written checkpoint and the crash between the two renames
+    (only `.checkpoint.old/` left); resumed from it, the run equals the uninterrupted one."""
+
+    class Crash(train.SafetyCounter):
+        def _on_step(self) -> bool:
+            if self.num_timesteps == 448:
+                raise RuntimeError("crash")
+            return super()._on_step()
+
+    monkeypatch.setattr(train, "SafetyCounter", Crash)
+    with pytest.raises(RuntimeError, match="crash"):
+        train.train(tmp_path, checkpoint_every=256, **_RUN)
+    monkeypatch.undo()
+    (tmp_path / train.CHECKPOINT).rename(tmp_path / ".checkpoint.old")
+    (tmp_path / ".checkpoint.tmp-1").mkdir()
+    assert train.checkpoint_meta(tmp_path)["timesteps_done"] == 256
+    train.resume(tmp_path)
+    a, b = _params(straight), _params(tmp_path)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert (tmp_path / "training_safety.json").read_text() == (
+        straight / "training_safety.json"
+    ).read_text()
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
+
 def test_sac_resumes_bit_for_bit_with_its_replay_buffer(tmp_path: Path, monkeypatch):
     """SAC (warm-up actions drawn from the action space, then updates every step): interrupted
     past its warm-up by SIGTERM (exit code 143), resumed, equal to the uninterrupted run."""

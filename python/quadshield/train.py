@@ -644,6 +644,8 @@ def _run(
         torch.set_num_threads(args["torch_threads"])
     env_id = _ENV_IDS.get(args["env_id"], args["env_id"])
     out.mkdir(parents=True, exist_ok=True)
+    for stale in out.glob(".checkpoint.tmp-*"):  # a checkpoint a crash left half-written
+        shutil.rmtree(stale, ignore_errors=True)
     kwargs = {**(TRAIN_SETTINGS if args["defaults"] else {}), **args["env_settings"]}
     base = SB3VecEnv(env_id, num_envs=num_envs, shield=shield, **kwargs)
     base.seed(seed)
