@@ -388,7 +388,7 @@ def test_cli_resume_continues_and_refuses_conflicts(tmp_path: Path, monkeypatch,
     assert safety["vehicle_steps"] == 1024
 
 
-def test_sigterm_to_a_running_command_leaves_a_checkpoint_that_resumes(tmp_path: Path):
+def test_sigterm_to_a_running_command_leaves_a_usable_checkpoint(tmp_path: Path):
     """A real `quadshield train` process sent SIGTERM once its first checkpoint exists exits
     with 143 after writing a checkpoint at a rollout boundary; the checkpoint is a usable
     policy (load_policy reads it as a run's folder) and its env stack loads and steps."""
