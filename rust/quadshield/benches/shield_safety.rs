@@ -15,8 +15,9 @@
 //! - `disturbed`: under `disturbance="realistic"`, the robust shield, the plain one and none, with
 //!   the MPC, PD tracking and random actions, in fields of 1–8 spheres and on the paper scenario
 //!   (`docs/disturbance.md`). `disturbed-quick`: the shielded runs on 1/8 of the vehicles.
-//! - `effects`: each effect of the realistic preset alone, behind each shield (`QS_EFFECTS` and
-//!   `QS_SHIELDS`, comma-separated name parts, run only some).
+//! - `effects`: each effect of the realistic preset alone, behind each shield (`QS_EFFECTS`,
+//!   comma-separated parts of the effects' names, runs only some; `QS_SHIELDS` likewise the
+//!   shields of every disturbed mode).
 //! - `envelope`: the shields by wind speed and by delay.
 //! - `ablation`: the robust shield's elements defeated one at a time, under the realistic preset.
 //! - `margins`: the robust margin swept, under the realistic preset.
@@ -357,22 +358,29 @@ fn disturbed_runs(d: DisturbanceSettings, shields: &[(&str, Option<ShieldSetting
     }
 }
 
-/// The shields of the disturbed runs: the robust one (the default), the plain one, none.
-fn disturbed_shields() -> [(&'static str, Option<ShieldSettings>); 3] {
+/// Whether `name` contains one of the comma-separated parts in the environment variable `var`
+/// (all names when it is not set): `QS_EFFECTS` and `QS_SHIELDS` run parts of the benches.
+fn only(var: &str, name: &str) -> bool {
+    std::env::var(var).map_or(true, |v| v.split(',').any(|part| name.contains(part)))
+}
+
+/// The shields of the disturbed runs: the robust one (the default), the plain one, none (those
+/// named in `QS_SHIELDS` when it is set).
+fn disturbed_shields() -> Vec<(&'static str, Option<ShieldSettings>)> {
     [
         ("robust", Some(ShieldSettings::default())),
         ("plain", Some(ShieldSettings::plain())),
         ("none", None),
     ]
+    .into_iter()
+    .filter(|(n, _)| only("QS_SHIELDS", n))
+    .collect()
 }
 
 /// Each effect of the realistic preset alone: PD tracking and random actions in fields, behind
 /// the robust shield, the plain one and none. `QS_EFFECTS=name,...` runs only the effects whose
 /// names contain one of the given parts (and `QS_SHIELDS` only those shields).
 fn effects() {
-    let only = |var: &str, name: &str| {
-        std::env::var(var).map_or(true, |v| v.split(',').any(|part| name.contains(part)))
-    };
     let r = DisturbanceSettings::realistic();
     let none = DisturbanceSettings::default();
     let cases: Vec<(&str, DisturbanceSettings)> = vec![
@@ -463,10 +471,7 @@ fn effects() {
             disturbance: d,
             ..testing::field(1, 8)
         };
-        for (sname, shield) in disturbed_shields()
-            .into_iter()
-            .filter(|(n, _)| only("QS_SHIELDS", n))
-        {
+        for (sname, shield) in disturbed_shields() {
             for (pname, policy, n, k) in [
                 ("random", Policy::Random, 512, 250),
                 ("pd", Policy::Pd(16.0, 8.0), 256, 500),
@@ -506,7 +511,7 @@ fn envelope() {
             disturbance: d,
             ..testing::field(1, 8)
         };
-        for (sname, shield) in &disturbed_shields()[..2] {
+        for (sname, shield) in disturbed_shields().iter().filter(|(_, s)| s.is_some()) {
             let mut unsafe_events = [0u64; 2];
             let mut steps = 0;
             for (k, policy, n, len) in [
@@ -645,10 +650,10 @@ fn main() {
     }
     if want("disturbed-quick") {
         // The shielded runs only, on 1/8 of the vehicles.
-        disturbed_runs(
-            DisturbanceSettings::realistic(),
-            &disturbed_shields()[..2],
-            0.125,
-        );
+        let shielded: Vec<_> = disturbed_shields()
+            .into_iter()
+            .filter(|(_, s)| s.is_some())
+            .collect();
+        disturbed_runs(DisturbanceSettings::realistic(), &shielded, 0.125);
     }
 }

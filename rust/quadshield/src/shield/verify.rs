@@ -26,7 +26,7 @@
 use nalgebra::Vector3;
 
 use crate::controllers::track_acceleration_lagged;
-use crate::model::{self, Forcing, Input, State};
+use crate::model::{self, Input, State};
 use crate::params::QuadParams;
 
 use super::estimate::Estimates;
@@ -201,29 +201,6 @@ const TAIL_PER_SPEED: f64 = 1.0;
 const TAIL_PER_TILT: f64 = 1.0;
 const TAIL_PER_RATE: f64 = 0.5;
 
-/// `acc` (an asked acceleration, gravity excluded) with its horizontal part grown until the
-/// specific force reaches the least the motors give, `4 kT u_min / m`, when it asks for less
-/// while pointing up: the vertical part is then met by tilting rather than lost to the motors'
-/// floor (within `tilt` of the vertical).
-fn shed_vertical_thrust(
-    p: &QuadParams,
-    acc: &Vector3<f64>,
-    w: &Vector3<f64>,
-    tilt: f64,
-) -> Vector3<f64> {
-    let floor = 4.0 * p.k_thrust * p.motor_min / p.mass;
-    let f = acc + Vector3::new(0.0, 0.0, p.gravity);
-    if f[2] <= 0.0 || f.norm() >= floor {
-        return *acc;
-    }
-    let h = (floor * floor - f[2] * f[2]).sqrt().min(f[2] * tilt.tan());
-    let dir = Vector3::new(f[0], f[1], 0.0)
-        .try_normalize(1e-9)
-        .or_else(|| Vector3::new(-w[0], -w[1], 0.0).try_normalize(1e-9))
-        .unwrap_or(Vector3::x());
-    Vector3::new(h * dir[0], h * dir[1], acc[2])
-}
-
 /// The verification of the shield's inputs (see the module documentation).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Verifier {
@@ -324,14 +301,6 @@ impl Verifier {
             acc
         } else {
             acc - Vector3::from(world.model.accel)
-        };
-        // The robust shield's vehicle may be light for the nominal motors: when the collective
-        // cannot be as low as asked, tilt to shed the vertical thrust (leaning along the asked
-        // horizontal acceleration, else against the horizontal velocity).
-        let acc = if world.model == Forcing::NONE {
-            acc
-        } else {
-            shed_vertical_thrust(p, &acc, &w, tilt)
         };
         let lag = world.model.motor_time_constant;
         (
