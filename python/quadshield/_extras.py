@@ -4,8 +4,9 @@
 some commands need: ``plots`` (matplotlib: the paper's figures, the bench's PNGs), ``sb3``
 (stable-baselines3 and TensorBoard: ``quadshield train``, ``sb3:`` policies, ``quadshield.sb3``)
 ``bench`` (OSQP and SciPy: ``quadshield bench mpc``) and ``sbx`` (sbx, SB3's JAX port: ``quadshield
-train --backend sbx``). ``quadshield[all]`` has every one but ``sbx`` (JAX is a large download
-that the default backend does not need).
+train --backend sbx``), ``ray`` (Ray Tune and RLlib: ``quadshield sweep``, ``quadshield train
+--backend rllib``). ``quadshield[all]`` has every one but ``sbx`` (JAX is a large download
+that the default backend does not need), nor ``ray`` (whose RLlib pins an older Gymnasium).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "sb3": ("stable_baselines3", "tensorboard", "tqdm", "rich"),
     "bench": ("osqp", "scipy"),
     "sbx": ("sbx",),
+    "ray": ("ray", "torch"),
 }
 
 

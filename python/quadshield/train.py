@@ -57,6 +57,8 @@ ALGOS = ("ppo", "sac")
 #: Where the algorithms come from: stable-baselines3 (PyTorch) or sbx (its JAX port, same API;
 #: ``pip install sbx-rl``). The measurement that chose the default is in docs/training.md.
 BACKENDS = ("sb3", "sbx")
+#: ``quadshield train --backend rllib``: RLlib PPO with EnvRunners (quadshield.rllib).
+RLLIB = "rllib"
 #: The default budget (env steps, all vehicles together) and number of vehicles.
 TIMESTEPS = 6_000_000
 NUM_ENVS = 32
@@ -218,6 +220,11 @@ def load_policy(path: str | Path) -> TrainedPolicy:
     """The agent `quadshield train` wrote into the folder `path`."""
     folder = Path(path)
     meta = json.loads((folder / "meta.json").read_text())
+    if meta.get("backend") == "rllib":
+        # RLlib's actor, exported to NumPy by quadshield.rllib (no Ray needed to fly it).
+        from quadshield.rllib import load_mlp
+
+        return TrainedPolicy(load_mlp(folder / "policy.npz"), meta, None)
     algo = algorithms(meta.get("backend", "sb3"))[meta["algo"]]
     model = algo.load(folder / "model.zip", device="cpu")
     stats_file = folder / "normalization.npz"
