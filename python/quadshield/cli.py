@@ -6,6 +6,7 @@ quadshield bench throughput         environment steps per second against a NumPy
 quadshield bench shield             the shield's cost, dense vs Clarabel, throughput, 1M-step safety run
 quadshield bench mpc                the MPC's time per step against OSQP, batched throughput
 quadshield train --out DIR          SB3 PPO or SAC behind the shield (or not), the safety cost, the evaluation
+quadshield sweep --out DIR          a grid of training runs × seeds as Ray Tune trials, mean and 95 % CI
 
 Each command checks its optional dependencies first and names the extra to install.
 """
@@ -150,6 +151,27 @@ def _train(args: argparse.Namespace) -> int:
         )
     if args.intervention_weight is not None:
         settings["intervention_weight"] = args.intervention_weight
+    if args.backend == "rllib":
+        from quadshield.rllib import train_rllib
+
+        if args.algo != "ppo":
+            print("quadshield train --backend rllib: only --algo ppo", file=sys.stderr)
+            return 2
+        opt = (("timesteps", args.timesteps), ("num_envs", args.num_envs))
+        summary = train_rllib(
+            args.env,
+            shield=args.shield == "on",
+            seed=args.seed,
+            out=Path(args.out),
+            **{"timesteps": train.TIMESTEPS, **{k: v for k, v in opt if v is not None}},
+            num_env_runners=args.env_runners,
+            eval_every=args.eval_every,
+            defaults=not args.no_defaults,
+            progress=not args.no_progress,
+            **settings,
+        )
+        print(json.dumps({k: summary[k] for k in ("training_safety", "targets")}, indent=2))
+        return 0
     summary = train.train(
         Path(args.out),
         algo=args.algo,
@@ -171,6 +193,50 @@ def _train(args: argparse.Namespace) -> int:
     print(
         json.dumps({k: summary[k] for k in ("training_safety", "evaluation", "targets")}, indent=2)
     )
+    return 0
+
+
+def _grid(text: str) -> dict:
+    """`--grid`: a JSON object of lists (or a file holding one)."""
+    if not text.lstrip().startswith("{") and Path(text).exists():
+        text = Path(text).read_text()
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise argparse.ArgumentTypeError(f"--grid: not valid JSON ({e})") from e
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError("--grid: expected a JSON object of lists")
+    return value
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    require("quadshield sweep", "ray")
+    require("quadshield sweep", "plots")
+    from quadshield import sweep
+
+    result = sweep.run_sweep(
+        Path(args.out),
+        grid=args.grid,
+        seeds=args.seeds,
+        timesteps=args.timesteps,
+        num_envs=args.num_envs,
+        address=args.address,
+        resume=args.resume,
+        num_cpus=args.num_cpus,
+        cpus_per_trial=args.cpus_per_trial,
+        max_concurrent=args.max_concurrent,
+        curve_points=args.curve_points,
+        eval_vehicles=args.eval_vehicles,
+        eval_steps=args.eval_steps,
+    )
+    print(result["table"])
+    if not result["complete"]:
+        print(
+            f"quadshield sweep: {len(result['rows'])} trials finished, not all; continue with "
+            f"quadshield sweep --out {args.out} --resume",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
@@ -236,9 +302,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
     t.add_argument(
         "--backend",
-        choices=["sb3", "sbx"],
+        choices=["sb3", "sbx", "rllib"],
         default="sb3",
-        help="stable-baselines3 (PyTorch) or sbx (JAX; pip install 'quadshield[sbx]')",
+        help="stable-baselines3 (PyTorch), sbx (JAX; pip install 'quadshield[sbx]') or RLlib "
+        "PPO with EnvRunners (pip install 'quadshield[ray]')",
+    )
+    t.add_argument(
+        "--env-runners", type=int, default=1, help="rllib: EnvRunner processes (0: in this one)"
     )
     t.add_argument("--shield", choices=["off", "on"], default="on")
     t.add_argument("--env", default="paper", help="env id or scenario (paper, obstacle_field)")
@@ -272,6 +342,36 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=_train)
+
+    w = sub.add_parser(
+        "sweep",
+        help="a grid of training runs as Ray Tune trials, statistics over seeds",
+        description="Trains and evaluates every point of the grid × seeds as a Ray Tune trial "
+        "(local Ray, or --address for a cluster), then writes summary.md / summary.json (mean "
+        "and 95 %% CI over seeds) and curves.png into --out. --resume continues an interrupted "
+        "sweep without redoing its finished trials (docs/scaling.md).",
+    )
+    w.add_argument("--out", required=True, help="output folder")
+    w.add_argument(
+        "--grid",
+        type=_grid,
+        default=None,
+        help='JSON object of lists, e.g. \'{"algo": ["ppo", "sac"], "shield": [false, true], '
+        '"action_mode": ["ctbr", "motors"]}\' (keys: algo, backend, shield, env_id, timesteps, '
+        "num_envs or any env setting); default PPO, shield off and on",
+    )
+    w.add_argument("--seeds", type=int, default=3, help="seeds per grid point (0..K-1)")
+    w.add_argument("--timesteps", type=int, default=200_000, help="budget per trial")
+    w.add_argument("--num-envs", type=int, default=32, help="vehicles per trial")
+    w.add_argument("--address", default=None, help="Ray cluster to join (default: local Ray)")
+    w.add_argument("--resume", action="store_true", help="continue the sweep in --out")
+    w.add_argument("--num-cpus", type=int, default=None, help="local Ray: CPUs (default all)")
+    w.add_argument("--cpus-per-trial", type=float, default=1.0)
+    w.add_argument("--max-concurrent", type=int, default=0, help="trials at once (0: by CPUs)")
+    w.add_argument("--curve-points", type=int, default=5, help="evaluations during training")
+    w.add_argument("--eval-vehicles", type=int, default=16, help="bench vehicles per trial")
+    w.add_argument("--eval-steps", type=int, default=1000, help="bench steps per trial")
+    w.set_defaults(func=_sweep)
     return parser
 
 
