@@ -298,10 +298,10 @@ def plot_curves(
         grid = np.unique(np.concatenate([[t for t, _ in c] for c in curves]))
         ys = np.array([np.interp(grid, *np.array(c).T) for c in curves])
         mean = ys.mean(axis=0)
-        ax.plot(grid, mean, label=f"{label} ({len(curves)} seeds)")
+        (line,) = ax.plot(grid, mean, label=f"{label} ({len(curves)} seeds)")
         if len(curves) >= 2:
             half = t_quantile(len(curves) - 1) * ys.std(axis=0, ddof=1) / math.sqrt(len(curves))
-            ax.fill_between(grid, mean - half, mean + half, alpha=0.2)
+            ax.fill_between(grid, mean - half, mean + half, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("training steps (all vehicles)")
     ax.set_ylabel(metric)
     ax.legend(fontsize=7)
