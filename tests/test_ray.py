@@ -192,3 +192,13 @@ def test_rllib_policy_runs_in_the_bench(local_ray, tmp_path):
     ) == 0  # fmt: skip
     rows = json.loads((bench / "bench.json").read_text())["rows"]
     assert rows[0]["policy"] == f"sb3:{out}" and rows[0]["vehicle_steps"] == 40
+
+
+def test_sweep_trains_rllib_trials(local_ray, tmp_path):
+    out = tmp_path / "sweep"
+    result = sweep.run_sweep(out, grid={"backend": ["rllib"], "shield": [True]}, seeds=1, **TINY)
+    assert result["complete"] and len(result["rows"]) == 1
+    row = result["rows"][0]
+    meta = json.loads((out / "trials" / row["trial"] / "run" / "meta.json").read_text())
+    assert meta["backend"] == "rllib" and meta["num_env_runners"] == 0
+    assert row["bench_intervention_rate"] > 0
