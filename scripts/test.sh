@@ -9,12 +9,14 @@ cargo test --workspace --release --exclude quadshield-py
 # The Ray tests in their own venv: Ray 2.60's RLlib pins gymnasium==1.2.2 while .venv tests the
 # latest. Only the `ray` extra's requirements are installed there (installing the project would
 # compile the Rust extension again); the extension is the one setup.sh's editable install built
-# into python/quadshield/, found through PYTHONPATH. QUADSHIELD_NO_RAY=1 skips this step.
+# into python/quadshield/, found through PYTHONPATH. The Gymnasium-facing tests run there too, so
+# both Gymnasium versions are tested. QUADSHIELD_NO_RAY=1 skips this step.
 if [ "${QUADSHIELD_NO_RAY:-0}" != 1 ]; then
   if [ ! -x .venv-ray/bin/python ]; then
     "${PYTHON:-python3}" -m venv .venv-ray
   fi
   mapfile -t ray_reqs < <(.venv/bin/python scripts/extra_requirements.py ray)
   .venv-ray/bin/python -m pip install -q "${ray_reqs[@]}" "pytest>=8"
-  PYTHONPATH=python .venv-ray/bin/python -m pytest tests/test_ray.py -p no:cacheprovider
+  PYTHONPATH=python .venv-ray/bin/python -m pytest -p no:cacheprovider tests/test_ray.py \
+    tests/test_env.py tests/test_actions.py tests/test_snapshot.py tests/test_sb3.py
 fi
