@@ -50,7 +50,8 @@ def _sweep_cmd(out: Path, *extra: str) -> list[str]:
     ]  # fmt: skip
 
 
-def test_sweep_interrupted_then_resumed_redoes_no_finished_trial(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
+def test_sweep_interrupted_then_resumed_redoes_no_finished_trial(tmp_path, sig):
     # Runs before any test starts a Ray here: the sweep's process starts its own.
     out = tmp_path / "sweep"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -62,7 +63,7 @@ def test_sweep_interrupted_then_resumed_redoes_no_finished_trial(tmp_path):
         while not _finished(out) and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
         assert _finished(out), proc.communicate(timeout=60)[0].decode()[-3000:]
-        proc.send_signal(signal.SIGINT)  # Ctrl-C: Tune stops and saves its state
+        proc.send_signal(sig)  # Ctrl-C (Tune stops and saves its state) or a kill
         log = proc.communicate(timeout=120)[0].decode()
     finally:
         if proc.poll() is None:
