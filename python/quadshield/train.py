@@ -57,8 +57,6 @@ ALGOS = ("ppo", "sac")
 #: Where the algorithms come from: stable-baselines3 (PyTorch) or sbx (its JAX port, same API;
 #: ``pip install sbx-rl``). The measurement that chose the default is in docs/training.md.
 BACKENDS = ("sb3", "sbx")
-#: ``quadshield train --backend rllib``: RLlib PPO with EnvRunners (quadshield.rllib).
-RLLIB = "rllib"
 #: The default budget (env steps, all vehicles together) and number of vehicles.
 TIMESTEPS = 6_000_000
 NUM_ENVS = 32
