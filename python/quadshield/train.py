@@ -237,6 +237,11 @@ def load_policy(path: str | Path) -> TrainedPolicy:
     """The agent `quadshield train` wrote into the folder `path`."""
     folder = Path(path)
     meta = json.loads((folder / "meta.json").read_text())
+    if meta.get("backend") == "rllib":
+        # RLlib's actor, exported to NumPy by quadshield.rllib (no Ray needed to fly it).
+        from quadshield.rllib import load_mlp
+
+        return TrainedPolicy(load_mlp(folder / "policy.npz"), meta, None)
     algo = algorithms(meta.get("backend", "sb3"))[meta["algo"]]
     model = algo.load(folder / "model.zip", device="cpu")
     stats_file = folder / "normalization.npz"
