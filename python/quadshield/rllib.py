@@ -26,6 +26,7 @@ import numpy as np
 from quadshield._extras import require
 from quadshield.envs import QuadVectorEnv
 from quadshield.registration import SCENARIOS
+from quadshield.safety import add_step, new_totals
 
 __all__ = [
     "PPO_RLLIB_DEFAULTS",
@@ -53,17 +54,6 @@ PPO_RLLIB_DEFAULTS: dict[str, Any] = {
     "fcnet_hiddens": [64, 64],
 }
 
-_COUNTED = (
-    "vehicle_steps",
-    "unsafe_steps",
-    "collision_steps",
-    "ground_contact_steps",
-    "out_of_bounds_ends",
-    "off_track_ends",
-    "shield_interventions",
-    "shield_unavoidable",
-)
-
 
 class _CountingVectorEnv(QuadVectorEnv):
     """The vector env, counting what :class:`quadshield.train.SafetyCounter` counts over every
@@ -71,20 +61,11 @@ class _CountingVectorEnv(QuadVectorEnv):
 
     def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **kwargs)
-        self.safety_totals = dict.fromkeys(_COUNTED, 0)
+        self.safety_totals = new_totals()
 
     def step(self, actions: Any):
         out = super().step(actions)
-        cols, t = out[4], self.safety_totals
-        t["vehicle_steps"] += len(cols["cost"])
-        t["unsafe_steps"] += int(np.count_nonzero(cols["cost"]))
-        t["collision_steps"] += int(np.count_nonzero(cols["collision"]))
-        t["ground_contact_steps"] += int(np.count_nonzero(cols["ground_contact"]))
-        t["out_of_bounds_ends"] += int(np.count_nonzero(cols["out_of_bounds"]))
-        t["off_track_ends"] += int(np.count_nonzero(cols["off_track"]))
-        if "shield_intervened" in cols:
-            t["shield_interventions"] += int(np.count_nonzero(cols["shield_intervened"]))
-            t["shield_unavoidable"] += int(np.count_nonzero(cols["shield_status"] == 6))
+        add_step(self.safety_totals, out[4])
         return out
 
 
@@ -302,7 +283,7 @@ def train_rllib(
             parts = algo.env_runner_group.foreach_env_runner(
                 lambda r: dict(r.env.unwrapped.safety_totals) if r.env is not None else None
             )
-            summed = dict.fromkeys(_COUNTED, 0)
+            summed = new_totals()
             for p in parts:
                 for k, v in (p or {}).items():
                     summed[k] += v

@@ -43,6 +43,7 @@ import numpy as np
 
 from quadshield._extras import require
 from quadshield.registration import CIRCLE_TRACK, SCENARIOS
+from quadshield.safety import add_step, new_totals
 
 require("quadshield.train", "sb3", ("stable_baselines3",))
 
@@ -134,29 +135,10 @@ class SafetyCounter(BaseCallback):
 
     def __init__(self) -> None:
         super().__init__()
-        self.totals = {
-            "vehicle_steps": 0,
-            "unsafe_steps": 0,
-            "collision_steps": 0,
-            "ground_contact_steps": 0,
-            "out_of_bounds_ends": 0,
-            "off_track_ends": 0,
-            "shield_interventions": 0,
-            "shield_unavoidable": 0,
-        }
+        self.totals = new_totals()
 
     def _on_step(self) -> bool:
-        cols = self.training_env.unwrapped.last_columns
-        t = self.totals
-        t["vehicle_steps"] += len(cols["cost"])
-        t["unsafe_steps"] += int(np.count_nonzero(cols["cost"]))
-        t["collision_steps"] += int(np.count_nonzero(cols["collision"]))
-        t["ground_contact_steps"] += int(np.count_nonzero(cols["ground_contact"]))
-        t["out_of_bounds_ends"] += int(np.count_nonzero(cols["out_of_bounds"]))
-        t["off_track_ends"] += int(np.count_nonzero(cols["off_track"]))
-        if "shield_intervened" in cols:
-            t["shield_interventions"] += int(np.count_nonzero(cols["shield_intervened"]))
-            t["shield_unavoidable"] += int(np.count_nonzero(cols["shield_status"] == 6))
+        add_step(self.totals, self.training_env.unwrapped.last_columns)
         return True
 
     def summary(self) -> dict[str, Any]:
