@@ -168,9 +168,13 @@ def _trial(config: dict[str, Any], sweep_dir: str, opts: dict[str, Any]) -> None
                 raise ValueError("the rllib backend trains PPO only")
             train_rllib(env_id, out=run, num_env_runners=0, checkpoint=False, **common, **settings)
         else:
-            from quadshield.train import train
+            from quadshield.train import checkpoint_meta, resume, train
 
-            train(run, algo=algo, env_id=env_id, backend=backend, **common, **settings)
+            if checkpoint_meta(run) is not None:
+                # An earlier attempt was interrupted mid-training: on from its checkpoint.
+                resume(run, handle_signals=False)
+            else:
+                train(run, algo=algo, env_id=env_id, backend=backend, **common, **settings)
         # The trained agent is the trial's checkpoint: a restart evaluates it without training.
         tune.report({"phase": "trained"}, checkpoint=tune.Checkpoint.from_directory(str(run)))
     seconds = time.perf_counter() - t0
