@@ -16,10 +16,12 @@
 //! The mass and the inertia are constant over an episode: each is the running mean of its
 //! steps' evidence (gain `1/(n + 1)` at its n-th informative step, down to a tenth of
 //! `estimate_gain`), within [`RANGE`] times the nominal value either way. All three start from
-//! the nominal vehicle and zero at every reset.
+//! the nominal vehicle and zero at every reset. While the mass estimate is young the shield
+//! verifies on both ends of an interval around it ([`Estimates::mass_interval`]).
 
 use nalgebra::Vector3;
 
+use crate::disturbance::DisturbanceSettings;
 use crate::model::{self, Input, State, INPUT_DIM};
 use crate::params::QuadParams;
 
@@ -31,6 +33,9 @@ const MIN_THRUST: f64 = 0.3;
 /// An inertia is estimated only from steps whose angular acceleration from the torque is above
 /// this (rad/s²): below it the thrust noise's torque swamps the evidence.
 const MIN_ANGULAR_ACCELERATION: f64 = 20.0;
+
+/// Below this half-width (a share of the nominal mass) the mass interval is taken as known.
+const MASS_SPREAD_MIN: f64 = 0.01;
 
 /// The largest angular acceleration estimate (rad/s²) per axis.
 const MAX_ANGULAR: f64 = 50.0;
@@ -78,6 +83,40 @@ impl Estimates {
             }
         }
         p
+    }
+
+    /// The lightest and the heaviest vehicle of the mass interval around the believed vehicle
+    /// `p` (the nominal one `nominal`) under the declared disturbance `d` at control period
+    /// `dt`: as wide as the declared mass and thrust errors before the first informative step
+    /// (or always, unless `learning`), then three standard errors of the estimate (one step's
+    /// error from the declared thrust and velocity noise, shrinking as `1/√n`), within the
+    /// declared range. None when narrower than 1 % of the nominal mass.
+    pub fn mass_interval(
+        &self,
+        nominal: &QuadParams,
+        p: &QuadParams,
+        d: &DisturbanceSettings,
+        dt: f64,
+        learning: bool,
+    ) -> Option<[QuadParams; 2]> {
+        let declared = d.mass_error + d.thrust_error;
+        let sigma_v = d.noise_velocity / (dt * nominal.gravity);
+        let sigma_1 = ((0.5 * d.thrust_noise).powi(2) + 2.0 * sigma_v * sigma_v).sqrt();
+        let n = self.mass_steps;
+        let half = if learning && n > 0 {
+            declared.min(3.0 * sigma_1 / f64::from(n).sqrt())
+        } else {
+            declared
+        } * nominal.mass;
+        if half <= MASS_SPREAD_MIN * nominal.mass {
+            return None;
+        }
+        let (lo, hi) = (
+            nominal.mass * (1.0 - declared),
+            nominal.mass * (1.0 + declared),
+        );
+        let with = |mass: f64| QuadParams { mass, ..*p };
+        Some([with((p.mass - half).max(lo)), with((p.mass + half).min(hi))])
     }
 
     /// Records what the prediction of the step in flight expects: the mean input `mean` over

@@ -18,10 +18,6 @@ use super::settings::{InfeasibleMode, ShieldSettings};
 use super::verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
 use super::world::{MotorLag, World};
 
-/// Below this half-width (a share of the nominal mass) the mass interval is taken as known: the
-/// verification saves the believed vehicle alone.
-const MASS_SPREAD_MIN: f64 = 0.01;
-
 /// The shield: validated settings with their derived constants. Cheap to copy.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shield {
@@ -338,39 +334,17 @@ impl Shield {
                 at = at.at_motors(m);
             }
         }
-        // The vehicles the verification must save: the ends of an interval of masses around
-        // the believed one, as wide as the declared mass and thrust errors before the first
-        // informative step, then three standard errors of the estimate (one step's error
-        // `σ₁` from the declared thrust and velocity noise, shrinking as `1/√n`), within the
-        // declared range.
-        let declared = dist.mass_error + dist.thrust_error;
-        let sigma_v = dist.noise_velocity / (world.env.dt * p.gravity);
-        let sigma_1 = ((0.5 * dist.thrust_noise).powi(2) + 2.0 * sigma_v * sigma_v).sqrt();
-        let steps = memory.estimates.mass_steps;
-        let nominal_mass = nominal.mass;
-        let half = if vehicle && s.estimate_gain > 0.0 && steps > 0 {
-            declared.min(3.0 * sigma_1 / f64::from(steps).sqrt())
-        } else {
-            declared
-        } * nominal_mass;
-        let ends;
-        let vehicles = if s.verify && s.mass_interval && half > MASS_SPREAD_MIN * nominal_mass {
-            let range = declared;
-            let (lo, hi) = (nominal_mass * (1.0 - range), nominal_mass * (1.0 + range));
-            ends = [
-                QuadParams {
-                    mass: (p.mass - half).max(lo),
-                    ..*p
-                },
-                QuadParams {
-                    mass: (p.mass + half).min(hi),
-                    ..*p
-                },
-            ];
-            &ends[..]
-        } else {
-            std::slice::from_ref(p)
-        };
+        // The vehicles the verification must save: the ends of the mass interval, or the
+        // believed vehicle.
+        let learning = vehicle && s.estimate_gain > 0.0;
+        let ends = (s.verify && s.mass_interval)
+            .then(|| {
+                memory
+                    .estimates
+                    .mass_interval(nominal, p, dist, world.env.dt, learning)
+            })
+            .flatten();
+        let vehicles = ends.as_ref().map_or(std::slice::from_ref(p), |e| &e[..]);
         let checks = Robustness {
             reverify: s.reverify,
             vehicles,
