@@ -41,16 +41,21 @@ def _write_json(folder: str | None, name: str, data: object) -> None:
         (out / name).write_text(json.dumps(data, indent=1))
 
 
+def _json_object(text: str, option: str, what: str) -> dict:
+    """The JSON object `text` given to `option` (`what` it should be), or an argparse error."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise argparse.ArgumentTypeError(f"{option}: not valid JSON ({e})") from e
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"{option}: expected {what}")
+    return value
+
+
 def _disturbance(text: str) -> str | dict:
     """`--disturbance`: a preset name or a JSON dict of disturbance settings."""
     if text.lstrip().startswith("{"):
-        try:
-            value = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise argparse.ArgumentTypeError(f"--disturbance: not valid JSON ({e})") from e
-        if not isinstance(value, dict):
-            raise argparse.ArgumentTypeError("--disturbance: expected a JSON object")
-        return value
+        return _json_object(text, "--disturbance", "a JSON object")
     return text
 
 
@@ -275,13 +280,7 @@ def _grid(text: str) -> dict:
     """`--grid`: a JSON object of lists (or a file holding one)."""
     if not text.lstrip().startswith("{") and Path(text).exists():
         text = Path(text).read_text()
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise argparse.ArgumentTypeError(f"--grid: not valid JSON ({e})") from e
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("--grid: expected a JSON object of lists")
-    return value
+    return _json_object(text, "--grid", "a JSON object of lists")
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -128,6 +128,12 @@ EVAL_SCENARIOS: dict[str, dict[str, Any]] = {
 _ENV_IDS = {scenario: env_id for env_id, scenario in SCENARIOS.items()}
 
 
+def _save_normalization(venv: Any, path: Path) -> None:
+    """The observation statistics of an SB3 VecNormalize (what :func:`load_policy` applies)."""
+    rms = venv.obs_rms
+    np.savez(path, mean=rms.mean, var=rms.var, epsilon=venv.epsilon, clip=venv.clip_obs)
+
+
 class SafetyCounter(BaseCallback):
     """Counts, over every training step and vehicle, the unsafe steps (the `cost`), collisions,
     ground contacts, the shield's interventions and unavoidable states, read in bulk from the
@@ -716,14 +722,7 @@ def _run(
     seconds = time.perf_counter() - t0 - curve.seconds
     # The agent and what it was trained with are saved before the final evaluation.
     model.save(out / "model.zip")
-    rms = venv.obs_rms
-    np.savez(
-        out / "normalization.npz",
-        mean=rms.mean,
-        var=rms.var,
-        epsilon=venv.epsilon,
-        clip=venv.clip_obs,
-    )
+    _save_normalization(venv, out / "normalization.npz")
     flown = int(model.num_timesteps)  # whole rollouts: at least the budget
     meta.update(
         timesteps_flown=flown,
@@ -807,14 +806,7 @@ class _Checkpointer(BaseCallback):
         }
         with open(tmp / "env.pkl", "wb") as f:
             pickle.dump(env_state, f, protocol=pickle.HIGHEST_PROTOCOL)
-        rms = venv.obs_rms
-        np.savez(
-            tmp / "normalization.npz",
-            mean=rms.mean,
-            var=rms.var,
-            epsilon=venv.epsilon,
-            clip=venv.clip_obs,
-        )
+        _save_normalization(venv, tmp / "normalization.npz")
         state = {
             "timesteps": int(model.num_timesteps),
             "safety": dict(self.counter.totals),

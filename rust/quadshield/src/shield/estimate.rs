@@ -22,7 +22,7 @@
 use nalgebra::Vector3;
 
 use crate::disturbance::DisturbanceSettings;
-use crate::model::{self, Input, State, INPUT_DIM};
+use crate::model::{self, Input, State};
 use crate::params::QuadParams;
 
 /// The mass and inertia estimates stay within this factor of the nominal values (either way).
@@ -131,7 +131,6 @@ impl Estimates {
             lx * kt * (mean[2] - mean[0]) / j[1],
             km * (mean[0] - mean[1] + mean[2] - mean[3]) / j[2],
         ];
-        debug_assert_eq!(INPUT_DIM, 4);
     }
 
     /// Folds the error of the prediction `pred` at the observed state `x` (period `dt`) into the
