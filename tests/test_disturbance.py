@@ -101,6 +101,12 @@ def test_the_true_and_observed_barriers_are_reported():
     # The shield saw the noisy state: its barrier differs from the true one.
     assert np.any(info["barrier_true"] != info["barrier_min"])
     assert np.all(info["shield_margin"] > 0)  # derived from the declared noise
+    # The push is derived from the thrust noise: none declared, none pushed; 6 σ_T g with it.
+    assert not info["shield_push"].any()
+    _, _, infos = _fly(8, 3, shield={}, disturbance={"thrust_noise": 0.05})
+    np.testing.assert_allclose(infos[-1]["shield_push"], 6 * 0.05 * 9.81)
+    _, _, infos = _fly(8, 3, shield={"robust_push": 1.5}, disturbance={"thrust_noise": 0.05})
+    np.testing.assert_allclose(infos[-1]["shield_push"], 1.5)
     # Privileged, it sees the truth.
     _, _, infos = _fly(64, 10, shield={}, disturbance={"noise_position": 0.05}, privileged=True)
     np.testing.assert_array_equal(infos[-1]["barrier_true"], infos[-1]["barrier_min"])

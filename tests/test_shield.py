@@ -197,7 +197,13 @@ def test_info_columns_with_and_without_shield():
             three = c in ("shield_estimate", "shield_angular")
             assert info[c].shape == ((8, 3) if three else (8,))
         # Without disturbance the robust elements are idle and the true barrier is the one seen.
-        for c in ("shield_estimate", "shield_angular", "shield_margin", "shield_mass"):
+        for c in (
+            "shield_estimate",
+            "shield_angular",
+            "shield_margin",
+            "shield_mass",
+            "shield_push",
+        ):
             assert not info[c].any(), c
         np.testing.assert_array_equal(info["barrier_true"], info["barrier_min"])
         assert info["shield_intervened"].dtype == np.bool_

@@ -294,6 +294,10 @@ class _ShieldDict(TypedDict, total=False):
     """Robust shield: every input is verified on the lightest and the heaviest vehicle of the mass interval the declared mass and thrust errors leave around the estimate (the lag and the noise aside, the vertical authority of a light vehicle on the nominal motors is what runs out first)."""
     robust_margin: float | None
     """Robust shield: clearance (m) kept from every constraint besides the margins above; None: derived from the declared disturbance."""
+    robust_push: float | None
+    """Robust shield: an acceleration (m/s²) toward the nearest constraint that the verification's rollouts add over their first `robust_push_time` seconds (what its model cannot predict: the attitude that the motors' thrust noise knocks about); None: derived from the declared disturbance."""
+    robust_push_time: float
+    """Robust shield: how long (s) the push lasts from the start of each rollout."""
     delay_compensation: bool
     """Robust shield: under a control delay, filter the state predicted after the inputs in flight."""
     model_plant: bool

@@ -25,7 +25,7 @@ const SLACK_KEYS: [&str; SLACKS] = [
 ];
 
 /// Every info key [`shield_info`] writes (`_core.SHIELD_INFO_KEYS`).
-pub const INFO_KEYS: [&str; 14] = [
+pub const INFO_KEYS: [&str; 15] = [
     "shield_intervened",
     "shield_correction",
     SLACK_KEYS[0],
@@ -40,6 +40,7 @@ pub const INFO_KEYS: [&str; 14] = [
     "shield_angular",
     "shield_mass",
     "shield_margin",
+    "shield_push",
 ];
 
 /// `{code: name}` of the shield's statuses (`_core.STATUS_NAMES`).
@@ -85,6 +86,7 @@ pub fn shield_info<T>(
     )?;
     info.set_item("barrier_min", col(&|r| r.barrier_min))?;
     info.set_item("shield_margin", col(&|r| r.margin))?;
+    info.set_item("shield_push", col(&|r| r.push))?;
     info.set_item("shield_mass", col(&|r| r.mass))?;
     let est: Vec<f64> = items.iter().flat_map(|t| report(t).estimate).collect();
     info.set_item(

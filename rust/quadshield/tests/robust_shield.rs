@@ -1,43 +1,62 @@
 //! The robust shield under the realistic preset (`docs/disturbance.md`): over more than 100 000
-//! vehicle-steps of random actions and PD tracking in fields of 1–8 spheres, it keeps at most a
-//! fifth of the unsafe events (collisions, ground contacts, exits from the arena) of the plain
-//! shield in the same runs, and the plain shield shows them (so the robust elements matter).
+//! vehicle-steps of random actions and PD tracking in fields of 1–8 spheres and of PD tracking
+//! through the paper's sphere, it has at most a hundredth of the plain shield's contacts
+//! (collisions and ground contacts; measured 1 against 387) and at most a fifth of its unsafe
+//! events (contacts and exits from the arena; 5 against 711) in the same runs, and the plain
+//! shield shows them (so the robust elements matter). Not zero: the larger runs of
+//! `docs/disturbance.md` have about one contact per 1.5 M vehicle-steps, these runs one in 160 000.
 
-use quadshield::testing::{self, Policy, Tally};
+use quadshield::testing::{self, Policy};
 use quadshield::*;
 
-fn unsafe_events(t: &Tally) -> u64 {
-    t.collisions + t.ground + t.oob
-}
-
 #[test]
-fn the_robust_shield_keeps_a_fifth_of_the_plain_shields_unsafe_events() {
+fn the_robust_shield_keeps_a_hundredth_of_the_plain_shields_contacts() {
+    let realistic = DisturbanceSettings::realistic();
     let field = EnvSettings {
-        disturbance: DisturbanceSettings::realistic(),
+        disturbance: realistic,
         ..testing::field(1, 8)
     };
+    let paper = EnvSettings {
+        disturbance: realistic,
+        ..EnvSettings::default()
+    };
+    // Per shield: contacts (collisions + ground), all unsafe events, vehicle-steps.
+    let mut contacts = [0u64; 2];
     let mut totals = [0u64; 2];
     let mut steps = [0u64; 2];
     for (k, shield) in [ShieldSettings::default(), ShieldSettings::plain()]
         .into_iter()
         .enumerate()
     {
-        for (policy, n, len) in [
-            (Policy::Random, 256, 250),
-            (Policy::Pd(16.0, 8.0), 128, 500),
+        for (s, policy, n, len) in [
+            (&field, Policy::Random, 256, 250),
+            (&field, Policy::Pd(16.0, 8.0), 128, 500),
+            (&paper, Policy::Pd(16.0, 8.0), 32, 1000),
         ] {
             let seeds: Vec<u64> = (0..n as u64).map(|i| 7_000 + i).collect();
-            let t = testing::run(&field, Some(shield), &seeds, len, policy, 11);
-            totals[k] += unsafe_events(&t);
+            let t = testing::run(s, Some(shield), &seeds, len, policy, 11);
+            contacts[k] += t.collisions + t.ground;
+            totals[k] += t.collisions + t.ground + t.oob;
             steps[k] += t.steps;
         }
     }
     let [robust, plain] = totals;
-    println!("robust {robust} / plain {plain} unsafe events in {steps:?} vehicle-steps");
+    println!(
+        "robust {robust} ({} contacts) / plain {plain} ({} contacts) unsafe events in {steps:?} \
+         vehicle-steps",
+        contacts[0], contacts[1]
+    );
     assert!(steps[0] >= 100_000 && steps[1] >= 100_000, "{steps:?}");
     assert!(
-        plain >= 50,
-        "the plain shield should show unsafe events: {plain}"
+        plain >= 50 && contacts[1] >= 100,
+        "the plain shield should show unsafe events and contacts: {plain}, {}",
+        contacts[1]
+    );
+    assert!(
+        100 * contacts[0] <= contacts[1],
+        "robust contacts {} against plain {}",
+        contacts[0],
+        contacts[1]
     );
     assert!(5 * robust <= plain, "robust {robust} against plain {plain}");
 }

@@ -18,6 +18,13 @@ use super::settings::{InfeasibleMode, ShieldSettings};
 use super::verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
 use super::world::{MotorLag, World};
 
+/// The derived push of the robust shield's rollouts, per unit of thrust-noise share of g: each
+/// motor's thrust noise is a torque noise that knocks the attitude about, and the tilt it
+/// leaves, about this many standard deviations of the collective's noise as an acceleration,
+/// is what the model cannot predict (chosen by the sweep in `docs/disturbance.md`: 2.9 m/s² for
+/// the realistic preset's 5 %).
+pub const PUSH_PER_THRUST_NOISE: f64 = 6.0;
+
 /// The shield: validated settings with their derived constants. Cheap to copy.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shield {
@@ -131,6 +138,14 @@ impl Shield {
             let a = 2.0 * drag * d.gust_std + (d.thrust_error + d.thrust_noise) * 9.81;
             3.0 * d.noise_position + 3.0 * d.noise_velocity / k + a / (k * k)
         })
+    }
+
+    /// The push (m/s²) of the robust shield's rollouts under the declared disturbance `d`: the
+    /// setting, or derived, [`PUSH_PER_THRUST_NOISE`] times the thrust noise's share of g.
+    pub fn robust_push(&self, d: &DisturbanceSettings) -> f64 {
+        self.settings()
+            .robust_push
+            .unwrap_or(PUSH_PER_THRUST_NOISE * d.thrust_noise * 9.81)
     }
 
     /// The settings.
@@ -322,6 +337,8 @@ impl Shield {
             model,
             margin: self.robust_margin(dist),
             motors,
+            push: self.robust_push(dist),
+            push_time: s.robust_push_time,
             ..*world
         };
         // Under a delay the input chosen now reaches the motors after those in flight: filter
@@ -363,6 +380,7 @@ impl Shield {
         report.angular = memory.estimates.angular;
         report.mass = p.mass;
         report.margin = robust.margin;
+        report.push = robust.push;
         (u, report)
     }
 
@@ -537,25 +555,44 @@ fn verified(
                     let (u, plan) = v.input(plan, p, world, x);
                     (u, Some(plan))
                 }
-                // Inside the robust margin no manoeuvre keeps it: one that saves the state
-                // from the constraints themselves brings the vehicle back out (the escape
-                // first: it moves away from them).
-                Err(best) if world.margin > 0.0 => {
-                    let bare = World {
-                        margin: 0.0,
+                // Where no manoeuvre saves the state under the robust shield's push, or keeps
+                // its margin, one that saves it from less flies: without the push, then from
+                // the constraints themselves (the escape first: it moves away from them).
+                Err(best) if world.margin > 0.0 || world.push > 0.0 => {
+                    let unpushed = World {
+                        push: 0.0,
                         ..*world
                     };
+                    let bare = World {
+                        margin: 0.0,
+                        ..unpushed
+                    };
                     let escape = Some(Plan::start(Manoeuvre::Escape));
-                    match saving(&bare, &here, escape).plan() {
-                        Ok(plan) => {
+                    let mut last = best;
+                    let mut found = None;
+                    let lesser = [
+                        (world.push > 0.0).then_some(unpushed),
+                        (world.margin > 0.0).then_some(bare),
+                    ];
+                    for w in lesser.into_iter().flatten() {
+                        match saving(&w, &here, escape) {
+                            Verdict::Saved { by, .. } => {
+                                found = Some((by, w));
+                                break;
+                            }
+                            Verdict::Unsaved { best, .. } => last = best,
+                        }
+                    }
+                    match found {
+                        Some((plan, w)) => {
                             report.status = ShieldStatus::Backup;
                             report.manoeuvre = Some(plan.manoeuvre);
-                            (v.input(plan, p, &bare, x).0, None)
+                            (v.input(plan, p, &w, x).0, None)
                         }
-                        Err(_) => {
+                        None => {
                             report.status = ShieldStatus::Unavoidable;
-                            report.manoeuvre = Some(best.manoeuvre);
-                            (v.input(best, p, world, x).0, None)
+                            report.manoeuvre = Some(last.manoeuvre);
+                            (v.input(last, p, &bare, x).0, None)
                         }
                     }
                 }

@@ -90,6 +90,8 @@ pub struct ShieldReport {
     pub angular: [f64; 3],
     /// The robust shield's margin (m) used at this step (0 otherwise).
     pub margin: f64,
+    /// The robust shield's push (m/s²) used at this step (0 otherwise).
+    pub push: f64,
     /// The mass (kg) of the vehicle the robust shield believes in at this step (its estimate, or
     /// the nominal mass; 0 for the plain shield).
     pub mass: f64,

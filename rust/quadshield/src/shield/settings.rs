@@ -104,6 +104,10 @@ settings! {
         mass_interval: bool = true;
         /// Robust shield: clearance (m) kept from every constraint besides the margins above; None: derived from the declared disturbance.
         robust_margin: Option<f64> = None, range = Range::NonNegative;
+        /// Robust shield: an acceleration (m/s²) toward the nearest constraint that the verification's rollouts add over their first `robust_push_time` seconds (what its model cannot predict: the attitude that the motors' thrust noise knocks about); None: derived from the declared disturbance.
+        robust_push: Option<f64> = None, range = Range::NonNegative;
+        /// Robust shield: how long (s) the push lasts from the start of each rollout.
+        robust_push_time: f64 = 1.0, range = Range::NonNegative;
         /// Robust shield: under a control delay, filter the state predicted after the inputs in flight.
         delay_compensation: bool = true;
         /// Robust shield: its model includes the declared rotor drag (against still air) and motor time constant, and its manoeuvres' attitude loop is slowed for the motors' lag.
@@ -135,7 +139,7 @@ impl ShieldSettings {
     }
 
     /// The project's shield without its robust elements (no disturbance estimate, no robust
-    /// margin, no delay compensation, no drag or motor lag in its model, no re-verification): under
+    /// margin or push, no delay compensation, no drag or motor lag in its model, no re-verification): under
     /// disturbance, the shield as it was designed for the exact model.
     pub fn plain() -> Self {
         ShieldSettings {
@@ -143,6 +147,7 @@ impl ShieldSettings {
             estimate_vehicle: false,
             mass_interval: false,
             robust_margin: Some(0.0),
+            robust_push: Some(0.0),
             delay_compensation: false,
             model_plant: false,
             reverify: false,

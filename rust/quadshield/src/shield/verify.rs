@@ -436,7 +436,24 @@ impl Verifier {
             }
             let (u, next) = self.input(plan, p, world, &x);
             plan = next;
-            let (y, m) = world.model_step_motors(p, &x, motors.as_ref().unwrap_or(&u), &u);
+            let pushed;
+            let step_world = if world.push > 0.0 && (k as f64) * env.dt < world.push_time {
+                let mut nearest = (f64::INFINITY, Vector3::zeros());
+                Self::clearances(world, &model::position(&x), |d, away| {
+                    if d < nearest.0 {
+                        nearest = (d, away);
+                    }
+                });
+                let mut model = world.model;
+                for (a, t) in model.accel.iter_mut().zip(nearest.1.iter()) {
+                    *a -= world.push * t;
+                }
+                pushed = World { model, ..*world };
+                &pushed
+            } else {
+                world
+            };
+            let (y, m) = step_world.model_step_motors(p, &x, motors.as_ref().unwrap_or(&u), &u);
             x = y;
             motors = Some(m);
         }

@@ -29,6 +29,12 @@ pub struct World<'a> {
     /// (the robust shield tracks it from the inputs it sent); None: the motors start each step
     /// at their command.
     pub motors: Option<Input>,
+    /// The robust shield's push: an acceleration (m/s²) toward the nearest constraint that its
+    /// rollouts add over their first `push_time` seconds (what its model cannot predict: the
+    /// attitude the thrust noise knocks about); 0 for none.
+    pub push: f64,
+    /// How long (s) the push lasts from the start of each rollout.
+    pub push_time: f64,
 }
 
 /// The motors' lag of a world's model over one control period `dt`: a first-order motor of time
@@ -117,6 +123,8 @@ impl<'a> World<'a> {
             model: Forcing::NONE,
             margin: 0.0,
             motors: None,
+            push: 0.0,
+            push_time: 0.0,
         }
     }
 
