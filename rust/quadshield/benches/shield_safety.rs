@@ -1,8 +1,8 @@
 //! What the shield keeps safe (manual harness):
 //! `cargo bench -p quadshield --bench shield_safety [-- MODE...]`.
 //!
-//! Modes (default `long`; `disturbed`, `disturbed-quick`, `effects`, `envelope`, `ablation` and
-//! `margins` fly the plant effects of `disturbance`, see `docs/disturbance.md`):
+//! Modes (default `long`; `disturbed`, `disturbed-quick`, `effects`, `envelope`, `ablation`,
+//! `margins` and `pushes` fly the plant effects of `disturbance`, see `docs/disturbance.md`):
 //! - `long`: at least 1 000 000 shielded vehicle-steps of a random policy in obstacle fields of 1
 //!   to 8 spheres, with the collision and ground-contact counts (and the unshielded counts).
 //! - `exp`: the ablation behind the shield's design (`docs/shield.md`): shield variants ×
@@ -14,13 +14,15 @@
 //!   envelope by approach speed. `adversarial-quick`: the same on fewer vehicles.
 //! - `disturbed`: under `disturbance="realistic"`, the robust shield, the plain one and none, with
 //!   the MPC, PD tracking and random actions, in fields of 1–8 spheres and on the paper scenario
-//!   (`docs/disturbance.md`). `disturbed-quick`: the shielded runs on 1/8 of the vehicles.
+//!   (`docs/disturbance.md`); `QS_SEED=k` flies other vehicles (seeds `i + 100 000 k`, 1 unless
+//!   set). `disturbed-quick`: the shielded runs on 1/8 of the vehicles.
 //! - `effects`: each effect of the realistic preset alone, behind each shield (`QS_EFFECTS`,
 //!   comma-separated parts of the effects' names, runs only some; `QS_SHIELDS` likewise the
 //!   shields of every disturbed mode).
 //! - `envelope`: the shields by wind speed and by delay.
 //! - `ablation`: the robust shield's elements defeated one at a time, under the realistic preset.
 //! - `margins`: the robust margin swept, under the realistic preset.
+//! - `pushes`: the robust push (its acceleration and its duration) swept, likewise.
 
 use std::time::Instant;
 
@@ -332,12 +334,14 @@ fn disturbed_cases(
 /// Flies every case of [`disturbed_cases`] behind each shield; prints one line per case and the
 /// totals per shield.
 fn disturbed_runs(d: DisturbanceSettings, shields: &[(&str, Option<ShieldSettings>)], scale: f64) {
+    // `QS_SEED` flies other vehicles than the documented run (a held-out check of it).
+    let seed = std::env::var("QS_SEED").map_or(1, |v| v.parse().expect("QS_SEED: an integer"));
     for (name, shield) in shields {
         let (mut steps, mut unsafe_events) = (0u64, 0u64);
         let t0 = Instant::now();
         for (case, s, policy, n, k) in disturbed_cases(d, scale) {
             let t1 = Instant::now();
-            let t = run(&s, *shield, n, k, policy, 1);
+            let t = run(&s, *shield, n, k, policy, seed);
             let wall = t1.elapsed().as_secs_f64();
             t.line(&format!("{name}:{case}"));
             println!(
@@ -365,15 +369,23 @@ fn only(var: &str, name: &str) -> bool {
 }
 
 /// The shields of the disturbed runs: the robust one (the default), the plain one, none (those
-/// named in `QS_SHIELDS` when it is set).
+/// named in `QS_SHIELDS` when it is set; `push-off`, the robust one without its push, only
+/// when named).
 fn disturbed_shields() -> Vec<(&'static str, Option<ShieldSettings>)> {
+    let push_off = ShieldSettings {
+        robust_push: Some(0.0),
+        ..ShieldSettings::default()
+    };
     [
         ("robust", Some(ShieldSettings::default())),
         ("plain", Some(ShieldSettings::plain())),
         ("none", None),
+        ("push-off", Some(push_off)),
     ]
     .into_iter()
-    .filter(|(n, _)| only("QS_SHIELDS", n))
+    .filter(|(n, _)| {
+        only("QS_SHIELDS", n) && (*n != "push-off" || std::env::var("QS_SHIELDS").is_ok())
+    })
     .collect()
 }
 
@@ -626,6 +638,13 @@ fn main() {
                 },
             ),
             (
+                "no push",
+                ShieldSettings {
+                    robust_push: Some(0.0),
+                    ..d
+                },
+            ),
+            (
                 "no re-verification",
                 ShieldSettings {
                     reverify: false,
@@ -646,6 +665,23 @@ fn main() {
             ("0.3 m", m(0.3)),
             ("0.8 m", m(0.8)),
             ("1.0 m", m(1.0)),
+        ]);
+    }
+    if want("pushes") {
+        let d = ShieldSettings::default();
+        let m = |v: f64, t: f64| ShieldSettings {
+            robust_push: Some(v),
+            robust_push_time: t,
+            ..d
+        };
+        ablation(&[
+            ("derived (2.94 m/s², 1 s)", d),
+            ("none", m(0.0, 1.0)),
+            ("1 m/s², 1 s", m(1.0, 1.0)),
+            ("2 m/s², 1 s", m(2.0, 1.0)),
+            ("4 m/s², 1 s", m(4.0, 1.0)),
+            ("2.94 m/s², 0.5 s", m(2.94, 0.5)),
+            ("2.94 m/s², 2 s", m(2.94, 2.0)),
         ]);
     }
     if want("disturbed-quick") {
