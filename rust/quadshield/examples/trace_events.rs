@@ -16,7 +16,7 @@
 //! every step; `QS_SUMMARY=1` prints one line per event (kind, height, mass ratio); `QS_PRIV=1`
 //! makes the controllers privileged; `QS_MARGIN`, `QS_PUSH`, `QS_PUSH_T` set the shield's
 //! `robust_margin`, `robust_push`, `robust_push_time`.
-use quadshield::testing::{pd_tracking_actions, Policy, Ready};
+use quadshield::testing::{Pilot, Policy, Ready};
 use quadshield::*;
 use std::collections::VecDeque;
 
@@ -53,30 +53,11 @@ fn main() {
     let n = seeds.len();
     let mut r = Ready::new(&s, &seeds, Autoreset::NextStep, None, Some(shield()));
     let mut acts = vec![0.0f32; n * INPUT_DIM];
-    let mut rng = Rng::new(k + 77);
-    let mut mpc = matches!(policy, Policy::Mpc)
-        .then(|| quadshield::mpc::Mpc::new(quadshield::mpc::MpcSettings::preview(), None).unwrap());
-    let mut mpc_out = vec![quadshield::mpc::MpcOutput::default(); n];
+    let mut pilot = Pilot::new(policy, n, k + 77);
     let mut hist: Vec<VecDeque<String>> = vec![VecDeque::new(); n];
     let (mut events, mut contacts, mut out) = (0, 0, 0);
     for k in 0..steps {
-        match policy {
-            Policy::Random => acts
-                .iter_mut()
-                .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
-            Policy::Pd(kp, kd) => pd_tracking_actions(&r.b, kp, kd, &mut acts),
-            Policy::Mpc => {
-                let m = mpc.as_mut().expect("made for Policy::Mpc");
-                m.compute(&r.b, &mut mpc_out).unwrap();
-                for ((o, v), a) in mpc_out
-                    .iter()
-                    .zip(r.b.vehicles())
-                    .zip(acts.chunks_mut(INPUT_DIM))
-                {
-                    a.copy_from_slice(&o.action(&v.base_params));
-                }
-            }
-        }
+        pilot.actions(&r.b, &mut acts);
         r.step(&acts);
         for (i, (rep, v)) in r.reports.iter().zip(r.b.vehicles()).enumerate() {
             if rep.was_reset {

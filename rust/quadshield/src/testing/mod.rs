@@ -230,6 +230,49 @@ impl Tally {
     }
 }
 
+/// A [`Policy`] flying a batch: its action stream and, for the MPC, the controller.
+pub struct Pilot {
+    policy: Policy,
+    rng: Rng,
+    mpc: Option<crate::mpc::Mpc>,
+    mpc_out: Vec<crate::mpc::MpcOutput>,
+}
+
+impl Pilot {
+    /// `policy` for `n` vehicles, random actions drawn from `Rng::new(action_seed)`.
+    pub fn new(policy: Policy, n: usize, action_seed: u64) -> Self {
+        Pilot {
+            policy,
+            rng: Rng::new(action_seed),
+            mpc: matches!(policy, Policy::Mpc)
+                .then(|| crate::mpc::Mpc::new(crate::mpc::MpcSettings::preview(), None).unwrap()),
+            mpc_out: vec![crate::mpc::MpcOutput::default(); n],
+        }
+    }
+
+    /// The next normalised actions of every vehicle of `b` (N × 4) into `acts`.
+    pub fn actions(&mut self, b: &Batch, acts: &mut [f32]) {
+        match self.policy {
+            Policy::Random => acts
+                .iter_mut()
+                .for_each(|a| *a = self.rng.range(-1.0, 1.0) as f32),
+            Policy::Pd(kp, kd) => pd_tracking_actions(b, kp, kd, acts),
+            Policy::Mpc => {
+                let m = self.mpc.as_mut().expect("made for Policy::Mpc");
+                m.compute(b, &mut self.mpc_out).unwrap();
+                for ((o, v), a) in self
+                    .mpc_out
+                    .iter()
+                    .zip(b.vehicles())
+                    .zip(acts.chunks_mut(INPUT_DIM))
+                {
+                    a.copy_from_slice(&o.action(&v.base_params));
+                }
+            }
+        }
+    }
+}
+
 /// Flies `seeds.len()` vehicles of `settings` (vehicle i reset with `seeds[i]`, NEXT_STEP
 /// autoreset) for `steps` steps under `policy` (random actions drawn from `Rng::new(action_seed)`)
 /// with or without a shield, and counts.
@@ -243,33 +286,14 @@ pub fn run(
 ) -> Tally {
     let mut r = Ready::new(settings, seeds, Autoreset::NextStep, None, shield);
     let mut acts = vec![0.0f32; seeds.len() * INPUT_DIM];
-    let mut rng = Rng::new(action_seed);
-    let mut mpc = matches!(policy, Policy::Mpc)
-        .then(|| crate::mpc::Mpc::new(crate::mpc::MpcSettings::preview(), None).unwrap());
-    let mut mpc_out = vec![crate::mpc::MpcOutput::default(); seeds.len()];
+    let mut pilot = Pilot::new(policy, seeds.len(), action_seed);
     let mut t = Tally {
         min_distance: f64::INFINITY,
         min_barrier: f64::INFINITY,
         ..Default::default()
     };
     for _ in 0..steps {
-        match policy {
-            Policy::Random => acts
-                .iter_mut()
-                .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
-            Policy::Pd(kp, kd) => pd_tracking_actions(&r.b, kp, kd, &mut acts),
-            Policy::Mpc => {
-                let m = mpc.as_mut().expect("made for Policy::Mpc");
-                m.compute(&r.b, &mut mpc_out).unwrap();
-                for ((o, v), a) in mpc_out
-                    .iter()
-                    .zip(r.b.vehicles())
-                    .zip(acts.chunks_mut(INPUT_DIM))
-                {
-                    a.copy_from_slice(&o.action(&v.base_params));
-                }
-            }
-        }
+        pilot.actions(&r.b, &mut acts);
         r.step(&acts);
         for (rep, v) in r.reports.iter().zip(r.b.vehicles()) {
             if rep.was_reset {
