@@ -12,8 +12,9 @@
 //! shield's status and manoeuvre, the true and observed barriers, the believed and true masses,
 //! the acceleration estimate, the applied inputs (shares of the upper limit) and the air's velocity
 //! (wind and gusts). Environment: `QS_BENCH_SEED=k` traces the bench's run under `QS_SEED=k`;
-//! `QS_SEED=s` flies the one vehicle of seed `s` and prints
-//! every step; `QS_SUMMARY=1` prints one line per event (kind, height, mass ratio); `QS_PRIV=1`
+//! `QS_VEHICLE=s` flies the one vehicle of seed `s` and prints
+//! every step (PD and MPC replay it exactly; random actions come from another draw of the
+//! stream); `QS_SUMMARY=1` prints one line per event (kind, height, mass ratio); `QS_PRIV=1`
 //! makes the controllers privileged; `QS_MARGIN`, `QS_PUSH`, `QS_PUSH_T` set the shield's
 //! `robust_margin`, `robust_push`, `robust_push_time`.
 use quadshield::testing::{Pilot, Policy, Ready};
@@ -46,8 +47,8 @@ fn main() {
     // The bench's seeds (`i + 100 000 k`) and action stream (`Rng::new(k + 77)`), k = 1 or
     // `QS_BENCH_SEED`.
     let k: u64 = std::env::var("QS_BENCH_SEED").map_or(1, |v| v.parse().expect("an integer"));
-    let seeds: Vec<u64> = match std::env::var("QS_SEED") {
-        Ok(v) => vec![v.parse().expect("QS_SEED: an integer")],
+    let seeds: Vec<u64> = match std::env::var("QS_VEHICLE") {
+        Ok(v) => vec![v.parse().expect("QS_VEHICLE: an integer")],
         Err(_) => (0..n as u64).map(|i| i + 100_000 * k).collect(),
     };
     let n = seeds.len();

@@ -337,7 +337,12 @@ impl Shield {
             model,
             margin: self.robust_margin(dist),
             motors,
-            push: self.robust_push(dist),
+            // (A push that lasts no time is none.)
+            push: if s.robust_push_time > 0.0 {
+                self.robust_push(dist)
+            } else {
+                0.0
+            },
             push_time: s.robust_push_time,
             ..*world
         };
@@ -503,8 +508,10 @@ struct Robustness<'a> {
 /// (status `Unavoidable`). Updates the vehicle's memory. The robust shield's checks: with
 /// `reverify` a remembered manoeuvre is checked again at `x` before it flies; every state is
 /// to be saved on each of `vehicles` (the ends of the mass interval while the estimate is young);
-/// inside the robust margin, where no manoeuvre keeps it, one that saves the state from the
-/// constraints themselves flies.
+/// where no manoeuvre saves `x` under the world's push and margin, the first that saves it
+/// without the push flies, then one that saves it from the constraints themselves (status
+/// `Backup`); when none does, the one that stays safe the longest against the constraints
+/// themselves (status `Unavoidable`).
 #[allow(clippy::too_many_arguments)]
 fn verified(
     v: &Verifier,

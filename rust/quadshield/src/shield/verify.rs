@@ -515,3 +515,46 @@ impl Verifier {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::settings::EnvSettings;
+    use crate::shield::ShieldSettings;
+
+    /// The nearest start (m from the wall, 5 cm steps) from which a vehicle flying at 1.5 m/s
+    /// straight at a wall is saved, in `world`.
+    fn nearest_saved(v: &Verifier, p: &QuadParams, world: &World<'_>) -> f64 {
+        let w = world.env.arena_half_width;
+        (4..80)
+            .map(|k| 0.05 * k as f64)
+            .find(|d| {
+                let mut x = model::state_at_rest([w - d, 0.0, 2.0]);
+                x[7] = 1.5;
+                matches!(v.saving(p, world, &x, None), Verdict::Saved { .. })
+            })
+            .expect("saved from 4 m")
+    }
+
+    /// The push acts toward the nearest constraint: a vehicle flying at a wall needs more room
+    /// to be saved under it, and a longer push more still.
+    #[test]
+    fn the_push_asks_for_room_toward_the_nearest_constraint() {
+        let env = EnvSettings::default();
+        let p = env.params;
+        let v = Verifier::new(&ShieldSettings::default());
+        let plain = World::of(&env, &[]);
+        let mut pushed = [plain; 3];
+        for (w, t) in pushed.iter_mut().zip([0.5, 1.0, 0.0]) {
+            w.push = 3.0;
+            w.push_time = t;
+        }
+        let d0 = nearest_saved(&v, &p, &plain);
+        let d1 = nearest_saved(&v, &p, &pushed[0]);
+        let d2 = nearest_saved(&v, &p, &pushed[1]);
+        println!("nearest saved: {d0:.2} m, pushed 0.5 s {d1:.2} m, 1 s {d2:.2} m");
+        assert!(d1 >= d0 + 0.1 && d2 >= d1 + 0.1, "{d0} {d1} {d2}");
+        // No time, no push.
+        assert_eq!(nearest_saved(&v, &p, &pushed[2]), d0);
+    }
+}
