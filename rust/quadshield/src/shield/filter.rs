@@ -141,10 +141,14 @@ impl Shield {
     }
 
     /// The push (m/s²) of the robust shield's rollouts under the declared disturbance `d`: the
-    /// setting, or derived, [`PUSH_PER_THRUST_NOISE`] times the thrust noise's share of g.
+    /// setting, or derived, [`PUSH_PER_THRUST_NOISE`] times the thrust noise's share of g; none
+    /// when it lasts no time.
     pub fn robust_push(&self, d: &DisturbanceSettings) -> f64 {
-        self.settings()
-            .robust_push
+        let s = self.settings();
+        if s.robust_push_time <= 0.0 {
+            return 0.0;
+        }
+        s.robust_push
             .unwrap_or(PUSH_PER_THRUST_NOISE * d.thrust_noise * 9.81)
     }
 
@@ -337,12 +341,7 @@ impl Shield {
             model,
             margin: self.robust_margin(dist),
             motors,
-            // (A push that lasts no time is none.)
-            push: if s.robust_push_time > 0.0 {
-                self.robust_push(dist)
-            } else {
-                0.0
-            },
+            push: self.robust_push(dist),
             push_time: s.robust_push_time,
             ..*world
         };
