@@ -119,6 +119,28 @@ def test_unshielded_mpc_passes_through_the_sphere(mode):
     assert to_centre < 0.5
 
 
+def test_the_detour_moves_only_the_targets_near_an_obstacle():
+    # The paper's sphere (0.5 m at (0, 1, 2)) on the circle: at the start (1, 0, 2), 1.41 m from
+    # its centre, a detour of 0.3 m leaves the horizon's targets (and so the inputs) as they are;
+    # one of 1 m moves them (the start's target is inside 1.5 m), and so does any detour where
+    # the circle runs through the sphere (12.5 s: its centre's point; the targets enter the QP's
+    # equality rows). Its QP is still the one an independent Clarabel solves.
+    batch = _core.Batch(1, "paper", {"terminate_on_collision": False}, "disabled")
+    batch.reset(seeds=np.array([0], dtype=np.uint64))
+    x = batch.states[0].copy()
+    plain = _core.Mpc({})
+    assert np.array_equal(_core.Mpc({"detour": 0.3}).compute(batch)[0], plain.compute(batch)[0])
+    assert not np.array_equal(_core.Mpc({"detour": 1.0}).compute(batch)[0], plain.compute(batch)[0])
+    x[0:3] = [0.0, 1.0 - 0.9, 2.0]
+    batch.reset(seeds=np.array([0], dtype=np.uint64), states=x[None, :])
+    qp_plain = plain.export_qp(batch, 0, time=12.5)
+    qp_detour = _core.Mpc({"detour": 0.3}).export_qp(batch, 0, time=12.5)
+    assert not np.array_equal(qp_plain["b"], qp_detour["b"])
+    assert not np.array_equal(qp_plain["input"], qp_detour["input"])
+    z_ref, _ = solve_independently(qp_detour)
+    np.testing.assert_allclose(qp_detour["z"], z_ref, rtol=0, atol=1e-6)
+
+
 def test_batch_equals_single_solves_bit_for_bit():
     n = 64
     rng = np.random.default_rng(5)
@@ -159,6 +181,7 @@ def test_bad_settings_raise_value_error_naming_the_key():
         ("max_iter", 0),
         ("tolerance", 1.0),
         ("mode", "fast"),
+        ("detour", -0.5),
     ]:
         with pytest.raises(ValueError, match=f"`{key}"):
             _core.Mpc({key: value})
@@ -170,6 +193,7 @@ def test_bad_settings_raise_value_error_naming_the_key():
         ("terminal", [1.0]),
         ("mode", 3),
         ("unconstrained_first", "yes"),
+        ("detour", "far"),
     ]:
         with pytest.raises(TypeError, match=f"`{key}"):
             _core.Mpc({key: value})

@@ -28,7 +28,13 @@ def _paper(args: argparse.Namespace) -> int:
     require("quadshield paper", "plots")
     from quadshield import paper
 
-    paper.run(Path(args.out), steps=args.steps, mode=args.mpc_mode, disturbance=args.disturbance)
+    paper.run(
+        Path(args.out),
+        steps=args.steps,
+        mode=args.mpc_mode,
+        disturbance=args.disturbance,
+        detour=args.detour,
+    )
     print(f"figures and tables written to {args.out}")
     return 0
 
@@ -329,6 +335,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=_disturbance,
         default="none",
         help="plant effects: a preset (none, realistic) or a JSON dict (docs/disturbance.md)",
+    )
+    p.add_argument(
+        "--detour",
+        type=float,
+        default=None,
+        help="the MPC's detour clearance (m) around the sphere, in both runs (docs/mpc.md); "
+        "default: none",
     )
     p.set_defaults(func=_paper)
 

@@ -191,10 +191,14 @@ def run(
     steps: int = 1000,
     mode: str = "preview",
     disturbance: str | dict[str, Any] = "none",
+    detour: float | None = None,
 ) -> list[dict[str, Any]]:
+    """Flies the MPC without and behind the shield and writes the figures and the table to
+    `out`; `detour` (m) is the MPC's `detour` setting in both runs (None: off)."""
     out.mkdir(parents=True, exist_ok=True)
-    nominal = fly(False, mode=mode, steps=steps, disturbance=disturbance)
-    safe = fly(True, mode=mode, steps=steps, disturbance=disturbance)
+    mpc = {} if detour is None else {"detour": detour}
+    nominal = fly(False, mode=mode, steps=steps, disturbance=disturbance, **mpc)
+    safe = fly(True, mode=mode, steps=steps, disturbance=disturbance, **mpc)
     figure(nominal, out / "fig1_nominal.png", "Nominal MPC (no shield)", elev=25, azim=-60)
     figure(safe, out / "fig2_safe.png", "MPC with the ECBF shield", elev=25, azim=-60)
     figure(safe, out / "fig3_safe_side.png", "MPC with the ECBF shield, side", elev=5, azim=0)

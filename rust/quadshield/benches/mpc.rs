@@ -12,7 +12,7 @@
 use std::time::Instant;
 
 use quadshield::{
-    Autoreset, Batch, CircleReference, EnvSettings, Mpc, MpcController, MpcMode, MpcOutput,
+    Autoreset, Avoid, Batch, CircleReference, EnvSettings, Mpc, MpcController, MpcMode, MpcOutput,
     MpcSettings, Obstacles, QuadParams, StepReport, STATE_DIM,
 };
 
@@ -59,7 +59,9 @@ fn single(settings: MpcSettings, steps: usize) -> (f64, f64, f64) {
         let v = &b.vehicles()[0];
         let t = v.steps as f64 * s.dt;
         let t0 = Instant::now();
-        let o = c.solve(&v.state, &v.params, t, &s.reference).unwrap();
+        let o = c
+            .solve(&v.state, &v.params, t, &s.reference, &Avoid::NONE)
+            .unwrap();
         times.push(t0.elapsed().as_secs_f64());
         iters += o.iterations as u64;
         ran += u64::from(o.used_clarabel);
@@ -121,7 +123,7 @@ fn far_off(settings: MpcSettings, count: usize) -> (f64, u64, f64) {
         }
         let t = 25.0 * (rnd() + 1.0);
         let t0 = Instant::now();
-        let o = c.solve(&x, &p, t, &r).unwrap();
+        let o = c.solve(&x, &p, t, &r, &Avoid::NONE).unwrap();
         times.push(t0.elapsed().as_secs_f64());
         iters += o.iterations as u64;
     }

@@ -53,8 +53,8 @@ pub use disturbance::{DisturbanceSettings, Plant};
 pub use error::{Error, Result};
 pub use model::{Input, State, INPUT_DIM, STATE_DIM};
 pub use mpc::{
-    Mpc, MpcController, MpcMode, MpcOutput, MpcSettings, MpcStats, MpcStatus, QpExport, SparseCsc,
-    TerminalCost,
+    Avoid, Mpc, MpcController, MpcMode, MpcOutput, MpcSettings, MpcStats, MpcStatus, QpExport,
+    SparseCsc, TerminalCost,
 };
 pub use params::QuadParams;
 pub use rng::Rng;

@@ -1,8 +1,8 @@
 //! Closed-loop and determinism tests of the MPC.
 
 use quadshield::{
-    Autoreset, Batch, DisturbanceSettings, EnvSettings, Mpc, MpcController, MpcOutput, MpcSettings,
-    MpcStatus, Obstacles, StepReport, INPUT_DIM, STATE_DIM,
+    Autoreset, Avoid, Batch, DisturbanceSettings, EnvSettings, Mpc, MpcController, MpcOutput,
+    MpcSettings, MpcStatus, Obstacles, StepReport, INPUT_DIM, STATE_DIM,
 };
 
 fn batch(n: usize, obstacles: Obstacles, dr: f64) -> Batch {
@@ -175,7 +175,9 @@ fn batch_matches_single_solves_for_any_thread_count() {
         let masses: Vec<f64> = b.vehicles().iter().map(|v| v.params.mass).collect();
         assert!(masses.windows(2).any(|w| w[0] != w[1]));
         for (i, v) in b.vehicles().iter().enumerate() {
-            let o = c.solve(&v.state, &v.params, 0.0, &s.reference).unwrap();
+            let o = c
+                .solve(&v.state, &v.params, 0.0, &s.reference, &Avoid::NONE)
+                .unwrap();
             assert_eq!(o, one[0][i], "vehicle {i}");
         }
     }

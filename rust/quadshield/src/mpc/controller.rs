@@ -12,7 +12,7 @@ use super::problem::{fill_vectors, Plant, SparseCsc, Weights};
 use super::riccati;
 use super::settings::MpcSettings;
 use super::solver::QpSolver;
-use super::targets::targets;
+use super::targets::{targets, Avoid};
 use crate::error::Result;
 use crate::model::{Input, State, INPUT_DIM};
 use crate::params::QuadParams;
@@ -219,6 +219,7 @@ pub(crate) fn solve_one(
     t: f64,
     dt: f64,
     reference: &CircleReference,
+    avoid: &Avoid<'_>,
     force_clarabel: bool,
 ) -> MpcOutput {
     let p = &plant.params;
@@ -231,7 +232,7 @@ pub(crate) fn solve_one(
         };
     }
     let e0 = error_state(x);
-    let tg = targets(settings.mode, w.horizon, p, t, dt, reference);
+    let tg = targets(settings.mode, w.horizon, p, t, dt, reference, avoid);
     if settings.unconstrained_first && !force_clarabel {
         let QpSolver { lq_u, lq_x, .. } = solver;
         riccati::solve(
@@ -316,13 +317,16 @@ impl MpcController {
         self.stats
     }
 
-    /// The inputs for a vehicle with parameters `params` in state `x` at episode time `t` (s).
+    /// The inputs for a vehicle with parameters `params` in state `x` at episode time `t` (s);
+    /// with the `detour` setting its targets go round the obstacles of `avoid`
+    /// ([`Avoid::NONE`]: none).
     pub fn solve(
         &mut self,
         x: &State,
         params: &QuadParams,
         t: f64,
         reference: &CircleReference,
+        avoid: &Avoid<'_>,
     ) -> Result<MpcOutput> {
         let plant = self.cache.get(&self.weights, params)?;
         let out = solve_one(
@@ -334,6 +338,7 @@ impl MpcController {
             t,
             self.cache.dt,
             reference,
+            avoid,
             false,
         );
         self.stats.record(&out);
@@ -347,8 +352,9 @@ impl MpcController {
         params: &QuadParams,
         t: f64,
         reference: &CircleReference,
+        avoid: &Avoid<'_>,
     ) -> Result<QpExport> {
-        let output = self.solve(x, params, t, reference)?;
+        let output = self.solve(x, params, t, reference, avoid)?;
         let plant = self.cache.get(&self.weights, params)?;
         // The full solution always comes from Clarabel (the same QP, so the same optimum).
         let full = solve_one(
@@ -360,6 +366,7 @@ impl MpcController {
             t,
             self.cache.dt,
             reference,
+            avoid,
             true,
         );
         let n_h = self.weights.horizon;
@@ -486,8 +493,8 @@ mod tests {
                         x[a] = r[a] + rng.range(-0.02, 0.02);
                     }
                 }
-                let fast = c.solve(&x, &p, t, &reference).unwrap();
-                let full = c.export_qp(&x, &p, t, &reference).unwrap();
+                let fast = c.solve(&x, &p, t, &reference, &Avoid::NONE).unwrap();
+                let full = c.export_qp(&x, &p, t, &reference, &Avoid::NONE).unwrap();
                 assert_eq!(full.output, fast);
                 assert!(
                     full.output.status.is_solved(),
@@ -538,8 +545,12 @@ mod tests {
             let t = rng.range(0.0, 50.0);
             let params = if k % 3 == 0 { other } else { nominal };
             let mut fresh = MpcController::new(settings.clone(), &nominal, 0.05).unwrap();
-            let a = fresh.solve(&x, &params, t, &reference).unwrap();
-            let b = used.solve(&x, &params, t, &reference).unwrap();
+            let a = fresh
+                .solve(&x, &params, t, &reference, &Avoid::NONE)
+                .unwrap();
+            let b = used
+                .solve(&x, &params, t, &reference, &Avoid::NONE)
+                .unwrap();
             assert!(a.used_clarabel);
             assert_eq!(a.input.map(f64::to_bits), b.input.map(f64::to_bits));
             assert_eq!(a, b);
@@ -552,7 +563,9 @@ mod tests {
         let mut c = MpcController::new(MpcSettings::default(), &p, 0.05).unwrap();
         let mut x = state_at_rest([0.0, 0.0, 1.0]);
         x[8] = f64::NAN;
-        let o = c.solve(&x, &p, 0.0, &CircleReference::default()).unwrap();
+        let o = c
+            .solve(&x, &p, 0.0, &CircleReference::default(), &Avoid::NONE)
+            .unwrap();
         assert_eq!(o.status, MpcStatus::InvalidState);
         assert_eq!(o.input, [p.hover_input(); 4]);
         assert_eq!(c.stats().not_solved, 1);

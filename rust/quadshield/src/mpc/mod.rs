@@ -39,11 +39,12 @@ use std::sync::{Arc, Mutex};
 use rayon::prelude::*;
 
 use crate::action::ActionMode;
-use crate::batch::Batch;
+use crate::batch::{Batch, Vehicle};
 use crate::error::{Error, Result};
 use crate::model::State;
 use crate::params::QuadParams;
 use crate::schema::Settings;
+use crate::settings::EnvSettings;
 
 use controller::{solve_one, PlantCache};
 pub use controller::{MpcController, MpcOutput, MpcStats, MpcStatus, QpExport};
@@ -51,6 +52,19 @@ pub use problem::SparseCsc;
 use problem::{Plant, Weights};
 pub use settings::{MpcMode, MpcSettings, TerminalCost};
 use solver::QpSolver;
+pub use targets::Avoid;
+
+/// What the targets of vehicle `v` detour around: its obstacles grown by the environment's
+/// vehicle radius and the `detour` clearance, or nothing when the setting is off.
+fn avoid<'a>(settings: &MpcSettings, env: &EnvSettings, v: &'a Vehicle) -> Avoid<'a> {
+    match settings.detour {
+        Some(c) => Avoid {
+            spheres: &v.obstacles,
+            grow: env.vehicle_radius + c,
+        },
+        None => Avoid::NONE,
+    }
+}
 
 /// One solver slot of the pool (created on first use, always from the canonical data).
 type Slot = Mutex<Option<QpSolver>>;
@@ -179,6 +193,7 @@ impl Mpc {
                 v.steps as f64 * dt,
                 dt,
                 reference,
+                &avoid(settings, s, v),
                 false,
             );
             Ok(())
@@ -224,6 +239,6 @@ impl Mpc {
         let x = state.copied().unwrap_or(*known);
         let t = time.unwrap_or(v.steps as f64 * s.dt);
         let mut c = MpcController::new(self.settings.clone(), &s.params, s.dt)?;
-        c.export_qp(&x, p, t, &s.reference)
+        c.export_qp(&x, p, t, &s.reference, &avoid(&self.settings, s, v))
     }
 }

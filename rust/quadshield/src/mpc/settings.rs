@@ -94,6 +94,8 @@ settings! {
         tolerance: f64 = 1e-10, range = Range::open_closed(0.0, 1e-3);
         /// Try the unconstrained optimum (Riccati, µs) first; it is exact when no limit binds.
         unconstrained_first: bool = true;
+        /// Clearance (m) of the detour: stage targets closer than this to an obstacle (its radius and the vehicle's grown by it) are moved out to that distance, across the reference's path, on the side of the obstacle's centre away from the target (where the path runs through the centre: away from the path's centre of curvature, else up); None: the targets ignore the obstacles.
+        detour: Option<f64> = None, range = Range::NonNegative;
     }
 }
 
@@ -114,6 +116,7 @@ impl MpcSettings {
             max_iter: 100,
             tolerance: 1e-10,
             unconstrained_first: true,
+            detour: None,
         }
     }
 
