@@ -297,7 +297,9 @@ class _ShieldDict(TypedDict, total=False):
     robust_push: float | None
     """Robust shield: an acceleration (m/s²) toward the nearest constraint that the verification's rollouts add over their first `robust_push_time` seconds (what its model cannot predict: the attitude that the motors' thrust noise knocks about); None: derived from the declared disturbance."""
     robust_push_time: float
-    """Robust shield: how long (s) the push lasts from the start of each rollout."""
+    """Robust shield: how long (s) the push lasts from the start of each rollout, when the rollout starts at `robust_push_speed` or faster."""
+    robust_push_speed: float
+    """Robust shield: 0 (the default): the push lasts its whole time from any start; a speed (m/s): the push lasts its whole time from starts at this speed or faster, in proportion to the speed from slower ones, and not at all from rest (less room asked of slow vehicles, so more of them pass obstacles, at a measured cost in contacts: `docs/disturbance.md`)."""
     delay_compensation: bool
     """Robust shield: under a control delay, filter the state predicted after the inputs in flight."""
     model_plant: bool
@@ -326,6 +328,8 @@ class _MpcDict(TypedDict, total=False):
     """Clarabel's gap and feasibility tolerance (1e-8 leaves errors up to 4e-5, 1e-10 < 3e-7)."""
     unconstrained_first: bool
     """Try the unconstrained optimum (Riccati, µs) first; it is exact when no limit binds."""
+    detour: float | None
+    """Clearance (m) of the detour: stage targets closer than this to an obstacle (its radius and the vehicle's grown by it) are moved out to that distance, across the reference's path, on the side of the obstacle's centre away from the target (where the path runs through the centre: away from the path's centre of curvature, else up); None: the targets ignore the obstacles."""
 
 # END GENERATED: settings dicts
 

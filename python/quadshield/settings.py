@@ -268,7 +268,9 @@ if TYPE_CHECKING:
         robust_push: float | None = None
         """Robust shield: an acceleration (m/s²) toward the nearest constraint that the verification's rollouts add over their first `robust_push_time` seconds (what its model cannot predict: the attitude that the motors' thrust noise knocks about); None: derived from the declared disturbance."""
         robust_push_time: float = 1.0
-        """Robust shield: how long (s) the push lasts from the start of each rollout."""
+        """Robust shield: how long (s) the push lasts from the start of each rollout, when the rollout starts at `robust_push_speed` or faster."""
+        robust_push_speed: float = 0.0
+        """Robust shield: 0 (the default): the push lasts its whole time from any start; a speed (m/s): the push lasts its whole time from starts at this speed or faster, in proportion to the speed from slower ones, and not at all from rest (less room asked of slow vehicles, so more of them pass obstacles, at a measured cost in contacts: `docs/disturbance.md`)."""
         delay_compensation: bool = True
         """Robust shield: under a control delay, filter the state predicted after the inputs in flight."""
         model_plant: bool = True

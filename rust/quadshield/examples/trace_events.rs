@@ -15,8 +15,9 @@
 //! `QS_VEHICLE=s` flies the one vehicle of seed `s` and prints
 //! every step (PD and MPC replay it exactly; random actions come from another draw of the
 //! stream); `QS_SUMMARY=1` prints one line per event (kind, height, mass ratio); `QS_PRIV=1`
-//! makes the controllers privileged; `QS_MARGIN`, `QS_PUSH`, `QS_PUSH_T` set the shield's
-//! `robust_margin`, `robust_push`, `robust_push_time`.
+//! makes the controllers privileged; `QS_MARGIN`, `QS_PUSH`, `QS_PUSH_T`, `QS_PUSH_V`, `QS_BRAKE` set
+//! the shield's `robust_margin`, `robust_push`, `robust_push_time`, `robust_push_speed`,
+//! `backup_brake_rate`.
 use quadshield::testing::{Pilot, Policy, Ready};
 use quadshield::*;
 use std::collections::VecDeque;
@@ -156,8 +157,8 @@ fn trace_line(k: usize, rep: &StepReport, v: &Vehicle) -> String {
     )
 }
 
-/// The default shield, `QS_MARGIN`, `QS_PUSH` and `QS_PUSH_T` overriding its robust margin and
-/// push.
+/// The default shield, `QS_MARGIN`, `QS_PUSH`, `QS_PUSH_T`, `QS_PUSH_V` and `QS_BRAKE` overriding
+/// its robust margin, push and backup brake rate.
 fn shield() -> ShieldSettings {
     let f = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     let d = ShieldSettings::default();
@@ -165,6 +166,8 @@ fn shield() -> ShieldSettings {
         robust_margin: f("QS_MARGIN").or(d.robust_margin),
         robust_push: f("QS_PUSH").or(d.robust_push),
         robust_push_time: f("QS_PUSH_T").unwrap_or(d.robust_push_time),
+        robust_push_speed: f("QS_PUSH_V").unwrap_or(d.robust_push_speed),
+        backup_brake_rate: f("QS_BRAKE").unwrap_or(d.backup_brake_rate),
         ..d
     }
 }

@@ -343,6 +343,7 @@ impl Shield {
             motors,
             push: self.robust_push(dist),
             push_time: s.robust_push_time,
+            push_speed: s.robust_push_speed,
             ..*world
         };
         // Under a delay the input chosen now reaches the motors after those in flight: filter

@@ -106,8 +106,10 @@ settings! {
         robust_margin: Option<f64> = None, range = Range::NonNegative;
         /// Robust shield: an acceleration (m/s²) toward the nearest constraint that the verification's rollouts add over their first `robust_push_time` seconds (what its model cannot predict: the attitude that the motors' thrust noise knocks about); None: derived from the declared disturbance.
         robust_push: Option<f64> = None, range = Range::NonNegative;
-        /// Robust shield: how long (s) the push lasts from the start of each rollout.
+        /// Robust shield: how long (s) the push lasts from the start of each rollout, when the rollout starts at `robust_push_speed` or faster.
         robust_push_time: f64 = 1.0, range = Range::NonNegative;
+        /// Robust shield: 0 (the default): the push lasts its whole time from any start; a speed (m/s): the push lasts its whole time from starts at this speed or faster, in proportion to the speed from slower ones, and not at all from rest (less room asked of slow vehicles, so more of them pass obstacles, at a measured cost in contacts: `docs/disturbance.md`).
+        robust_push_speed: f64 = 0.0, range = Range::NonNegative;
         /// Robust shield: under a control delay, filter the state predicted after the inputs in flight.
         delay_compensation: bool = true;
         /// Robust shield: its model includes the declared rotor drag (against still air) and motor time constant, and its manoeuvres' attitude loop is slowed for the motors' lag.

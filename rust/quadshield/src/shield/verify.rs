@@ -416,6 +416,7 @@ impl Verifier {
         // The motors of the shield's model (when it has a lag) start at the world's motor
         // state, or else at the manoeuvre's first command.
         let mut motors: Option<Input> = world.motors;
+        let push_time = world.push_duration(x0);
         for k in 0..=max_steps {
             if world.unsafe_state(&x) {
                 return Rollout {
@@ -437,7 +438,7 @@ impl Verifier {
             let (u, next) = self.input(plan, p, world, &x);
             plan = next;
             let pushed;
-            let step_world = if world.push > 0.0 && (k as f64) * env.dt < world.push_time {
+            let step_world = if world.push > 0.0 && (k as f64) * env.dt < push_time {
                 let mut nearest = (f64::INFINITY, Vector3::zeros());
                 Self::clearances(world, &model::position(&x), |d, away| {
                     if d < nearest.0 {
@@ -525,12 +526,17 @@ mod tests {
     /// The nearest start (m from the wall, 5 cm steps) from which a vehicle flying at 1.5 m/s
     /// straight at a wall is saved, in `world`.
     fn nearest_saved(v: &Verifier, p: &QuadParams, world: &World<'_>) -> f64 {
+        nearest_saved_at(v, p, world, 1.5)
+    }
+
+    /// [`nearest_saved`] of a vehicle flying at `speed` (m/s).
+    fn nearest_saved_at(v: &Verifier, p: &QuadParams, world: &World<'_>, speed: f64) -> f64 {
         let w = world.env.arena_half_width;
-        (4..80)
+        (1..80)
             .map(|k| 0.05 * k as f64)
             .find(|d| {
                 let mut x = model::state_at_rest([w - d, 0.0, 2.0]);
-                x[7] = 1.5;
+                x[7] = speed;
                 matches!(v.saving(p, world, &x, None), Verdict::Saved { .. })
             })
             .expect("saved from 4 m")
@@ -556,5 +562,39 @@ mod tests {
         assert!(d1 >= d0 + 0.1 && d2 >= d1 + 0.1, "{d0} {d1} {d2}");
         // No time, no push.
         assert_eq!(nearest_saved(&v, &p, &pushed[2]), d0);
+    }
+
+    /// The push lasts its whole time from starts at `push_speed` or faster, in proportion to the
+    /// speed below it, not at all at rest: a slow vehicle needs less room than under a push of
+    /// the whole time, more than without one; a fast one the same room either way.
+    #[test]
+    fn the_push_of_a_slow_start_is_short() {
+        let env = EnvSettings::default();
+        let p = env.params;
+        let v = Verifier::new(&ShieldSettings::default());
+        let unpushed = World::of(&env, &[]);
+        let whole = World {
+            push: 3.0,
+            push_time: 1.0,
+            ..unpushed
+        };
+        let scaled = World {
+            push_speed: 1.0,
+            ..whole
+        };
+        let at = |speed: f64| {
+            let mut x = model::state_at_rest([0.0, 0.0, 2.0]);
+            x[7] = speed;
+            x
+        };
+        assert_eq!(scaled.push_duration(&at(0.0)), 0.0);
+        assert!((scaled.push_duration(&at(0.4)) - 0.4).abs() < 1e-12);
+        assert_eq!(scaled.push_duration(&at(2.0)), 1.0);
+        assert_eq!(whole.push_duration(&at(0.0)), 1.0);
+        let d = |w: &World<'_>, speed| nearest_saved_at(&v, &p, w, speed);
+        let slow = [d(&unpushed, 0.4), d(&scaled, 0.4), d(&whole, 0.4)];
+        println!("nearest saved at 0.4 m/s (unpushed, scaled, whole): {slow:?}");
+        assert!(slow[0] < slow[1] && slow[1] < slow[2], "{slow:?}");
+        assert_eq!(d(&scaled, 1.5), d(&whole, 1.5));
     }
 }

@@ -33,8 +33,11 @@ pub struct World<'a> {
     /// rollouts add over their first `push_time` seconds (what its model cannot predict: the
     /// attitude the thrust noise knocks about); 0 for none.
     pub push: f64,
-    /// How long (s) the push lasts from the start of each rollout.
+    /// How long (s) the push lasts from the start of each rollout (at `push_speed` and above).
     pub push_time: f64,
+    /// The start speed (m/s) at and above which the push lasts `push_time`; below it, the push
+    /// lasts in proportion to the speed (0: always `push_time`).
+    pub push_speed: f64,
 }
 
 /// The motors' lag of a world's model over one control period `dt`: a first-order motor of time
@@ -125,7 +128,19 @@ impl<'a> World<'a> {
             motors: None,
             push: 0.0,
             push_time: 0.0,
+            push_speed: 0.0,
         }
+    }
+
+    /// How long (s) the push lasts in a rollout from `x0`: `push_time`, in proportion to the
+    /// start's speed below `push_speed` (a vehicle at rest is not pushed).
+    #[inline]
+    pub fn push_duration(&self, x0: &State) -> f64 {
+        if self.push_speed <= 0.0 {
+            return self.push_time;
+        }
+        let speed = (model::rotation(x0) * model::vel_body(x0)).norm();
+        self.push_time * (speed / self.push_speed).min(1.0)
     }
 
     /// This world with the inputs in flight to the motors.
