@@ -23,6 +23,9 @@
 //! - `ablation`: the robust shield's elements defeated one at a time, under the realistic preset.
 //! - `margins`: the robust margin swept, under the realistic preset.
 //! - `pushes`: the robust push (its acceleration and its duration) swept, likewise.
+//! - `circle`: the MPC on the paper scenario under the realistic preset, with and without its
+//!   detour, behind the robust shield and without a shield (and without disturbance): how many
+//!   of 100 vehicles (`QS_CIRCLE_N`) go round the circle.
 
 use std::time::Instant;
 
@@ -369,11 +372,15 @@ fn only(var: &str, name: &str) -> bool {
 }
 
 /// The shields of the disturbed runs: the robust one (the default), the plain one, none (those
-/// named in `QS_SHIELDS` when it is set; `push-off`, the robust one without its push, only
-/// when named).
+/// named in `QS_SHIELDS` when it is set; `push-off`, the robust one without its push, and
+/// `push-by-speed`, the robust one with `robust_push_speed = 1`, only when named).
 fn disturbed_shields() -> Vec<(&'static str, Option<ShieldSettings>)> {
     let push_off = ShieldSettings {
         robust_push: Some(0.0),
+        ..ShieldSettings::default()
+    };
+    let push_by_speed = ShieldSettings {
+        robust_push_speed: 1.0,
         ..ShieldSettings::default()
     };
     [
@@ -381,10 +388,12 @@ fn disturbed_shields() -> Vec<(&'static str, Option<ShieldSettings>)> {
         ("plain", Some(ShieldSettings::plain())),
         ("none", None),
         ("push-off", Some(push_off)),
+        ("push-by-speed", Some(push_by_speed)),
     ]
     .into_iter()
     .filter(|(n, _)| {
-        only("QS_SHIELDS", n) && (*n != "push-off" || std::env::var("QS_SHIELDS").is_ok())
+        let named_only = matches!(*n, "push-off" | "push-by-speed");
+        only("QS_SHIELDS", n) && (!named_only || std::env::var("QS_SHIELDS").is_ok())
     })
     .collect()
 }
@@ -574,6 +583,95 @@ fn ablation(variants: &[(&str, ShieldSettings)]) {
     }
 }
 
+/// The MPC on the paper scenario (`QS_CIRCLE_N` vehicles, 100 unless set, seeds 0..N, one
+/// period), with and without its detour of 1 m, behind the robust shield (and the one whose push
+/// lasts in proportion to the start speed below 1 m/s), without a shield, and without
+/// disturbance (one vehicle: without it they are all the same): how many go round the circle
+/// (0.9 of a turn about its centre, the whole episode flown), how many of the vehicles drawn no
+/// lighter than 0.85 of the nominal mass, how many episodes a contact or an exit ended, how many
+/// touched the sphere, and the median tracking RMSE after 10 s.
+fn circle() {
+    let n: u64 = std::env::var("QS_CIRCLE_N").map_or(100, |v| v.parse().expect("an integer"));
+    let seeds: Vec<u64> = (0..n).collect();
+    let realistic = EnvSettings {
+        disturbance: DisturbanceSettings::realistic(),
+        ..EnvSettings::default()
+    };
+    let exact = EnvSettings::default();
+    let robust = Some(ShieldSettings::default());
+    let by_speed = Some(ShieldSettings {
+        robust_push_speed: 1.0,
+        ..ShieldSettings::default()
+    });
+    let detour = Policy::MpcDetour(1.0);
+    let cases: [(&str, &EnvSettings, Option<ShieldSettings>, Policy); 7] = [
+        (
+            "realistic, robust shield, MPC",
+            &realistic,
+            robust,
+            Policy::Mpc,
+        ),
+        (
+            "realistic, robust shield, MPC + detour",
+            &realistic,
+            robust,
+            detour,
+        ),
+        (
+            "realistic, robust (push by speed), MPC + detour",
+            &realistic,
+            by_speed,
+            detour,
+        ),
+        ("realistic, no shield, MPC", &realistic, None, Policy::Mpc),
+        (
+            "realistic, no shield, MPC + detour",
+            &realistic,
+            None,
+            detour,
+        ),
+        ("no disturbance, shield, MPC", &exact, robust, Policy::Mpc),
+        (
+            "no disturbance, shield, MPC + detour",
+            &exact,
+            robust,
+            detour,
+        ),
+    ];
+    for (name, s, shield, policy) in cases {
+        let t0 = Instant::now();
+        // Without disturbance every vehicle is the same: one flies for all.
+        let seeds = if s.disturbance.is_active() {
+            &seeds[..]
+        } else {
+            &seeds[..1]
+        };
+        let n = seeds.len();
+        let rounds = testing::circle_rounds(s, shield, seeds, policy);
+        let count = |f: &dyn Fn(&testing::Round) -> bool| rounds.iter().filter(|r| f(r)).count();
+        let median = |f: &dyn Fn(&testing::Round) -> bool| {
+            let v: Vec<f64> = rounds.iter().filter(|r| f(r)).map(|r| r.rmse).collect();
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                testing::median(v)
+            }
+        };
+        println!(
+            "  {name:>50}: round {:>3} of {n} ({:>3} of the {:>3} of mass >= 0.85) | ended early {:>3} \
+             | touched the sphere {:>3} | RMSE median {:.3} m (of those round {:.3} m) ({:.0} s)",
+            count(&|r| r.round),
+            count(&|r| r.round && r.mass_ratio >= 0.85),
+            count(&|r| r.mass_ratio >= 0.85),
+            count(&|r| r.ended),
+            count(&|r| r.collided),
+            median(&|r| !r.ended),
+            median(&|r| r.round),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+}
+
 fn main() {
     let modes = BenchModes::from_args("long");
     let want = |m: &str| modes.want(m);
@@ -683,6 +781,9 @@ fn main() {
             ("2.94 m/s², 0.5 s", m(2.94, 0.5)),
             ("2.94 m/s², 2 s", m(2.94, 2.0)),
         ]);
+    }
+    if want("circle") {
+        circle();
     }
     if want("disturbed-quick") {
         // The shielded runs only, on 1/8 of the vehicles.

@@ -60,3 +60,33 @@ fn the_robust_shield_keeps_a_hundredth_of_the_plain_shields_contacts() {
     );
     assert!(5 * robust <= plain, "robust {robust} against plain {plain}");
 }
+
+/// The paper scenario under the realistic preset, the MPC behind the robust shield: the margin's
+/// sphere covers the circle's centre, so the MPC that knows nothing of the sphere is held off it
+/// and mostly slides round inside (not round the circle's centre); with its detour (1 m) it goes
+/// round the outside. Measured here: 13 of these 24 vehicles go round with the detour, 5
+/// without; the 100 vehicles of the `circle` bench are in `docs/disturbance.md`.
+#[test]
+fn the_mpc_with_its_detour_goes_round_the_paper_circle_behind_the_robust_shield() {
+    let seeds: Vec<u64> = (0..24).map(|i| 9_000 + i).collect();
+    let s = EnvSettings {
+        disturbance: DisturbanceSettings::realistic(),
+        ..EnvSettings::default()
+    };
+    let shield = Some(ShieldSettings::default());
+    let count = |rounds: &[testing::Round]| rounds.iter().filter(|r| r.round).count();
+    let with = testing::circle_rounds(&s, shield, &seeds, Policy::MpcDetour(1.0));
+    let without = testing::circle_rounds(&s, shield, &seeds, Policy::Mpc);
+    let masses: Vec<String> = with
+        .iter()
+        .map(|r| format!("{:.2}", r.mass_ratio))
+        .collect();
+    println!(
+        "round the circle: with the detour {} of {}, without {}; mass ratios {masses:?}",
+        count(&with),
+        seeds.len(),
+        count(&without)
+    );
+    assert!(2 * count(&with) >= seeds.len(), "{}", count(&with));
+    assert!(count(&with) >= count(&without) + seeds.len() / 4);
+}

@@ -164,6 +164,8 @@ pub enum Policy {
     Pd(f64, f64),
     /// The MPC baseline (preview mode).
     Mpc,
+    /// The MPC baseline (preview mode) with its `detour` setting (m).
+    MpcDetour(f64),
 }
 
 /// What a closed-loop run counted, over the vehicle-steps that flew (NEXT_STEP reset steps left
@@ -244,8 +246,15 @@ impl Pilot {
         Pilot {
             policy,
             rng: Rng::new(action_seed),
-            mpc: matches!(policy, Policy::Mpc)
-                .then(|| crate::mpc::Mpc::new(crate::mpc::MpcSettings::preview(), None).unwrap()),
+            mpc: match policy {
+                Policy::Mpc => Some(crate::mpc::MpcSettings::preview()),
+                Policy::MpcDetour(c) => Some(crate::mpc::MpcSettings {
+                    detour: Some(c),
+                    ..crate::mpc::MpcSettings::preview()
+                }),
+                _ => None,
+            }
+            .map(|s| crate::mpc::Mpc::new(s, None).unwrap()),
             mpc_out: vec![crate::mpc::MpcOutput::default(); n],
         }
     }
@@ -257,8 +266,8 @@ impl Pilot {
                 .iter_mut()
                 .for_each(|a| *a = self.rng.range(-1.0, 1.0) as f32),
             Policy::Pd(kp, kd) => pd_tracking_actions(b, kp, kd, acts),
-            Policy::Mpc => {
-                let m = self.mpc.as_mut().expect("made for Policy::Mpc");
+            Policy::Mpc | Policy::MpcDetour(_) => {
+                let m = self.mpc.as_mut().expect("made for the MPC policies");
                 m.compute(b, &mut self.mpc_out).unwrap();
                 for ((o, v), a) in self
                     .mpc_out
@@ -326,4 +335,80 @@ pub fn run(
         }
     }
     t
+}
+
+/// One vehicle's flight of the paper episode in [`circle_rounds`].
+#[derive(Debug, Clone, Copy)]
+pub struct Round {
+    /// It flew the whole episode (no contact or exit ended it) and went round the reference
+    /// circle's centre at least 0.9 of a turn (its winding angle, counted as it flew).
+    pub round: bool,
+    /// Its winding angle about the circle's centre (turns), to the end or to its episode's end.
+    pub turns: f64,
+    /// Its episode ended early (a contact, an exit, a divergence).
+    pub ended: bool,
+    /// It touched an obstacle (a collision) before its episode's end.
+    pub collided: bool,
+    /// Its true mass over the nominal one.
+    pub mass_ratio: f64,
+    /// Its position RMSE (m) against the reference after the first 10 s.
+    pub rmse: f64,
+}
+
+/// Flies `seeds.len()` vehicles of `settings` (vehicle i reset with `seeds[i]`) for one
+/// reference period (rounded to control steps) under `policy`, with or without a shield, and
+/// tells of each whether it went round the reference circle.
+pub fn circle_rounds(
+    settings: &EnvSettings,
+    shield: Option<ShieldSettings>,
+    seeds: &[u64],
+    policy: Policy,
+) -> Vec<Round> {
+    let n = seeds.len();
+    let steps = (settings.reference.period / settings.dt).round() as usize;
+    let skip = (10.0 / settings.dt).round() as usize;
+    let mut r = Ready::new(settings, seeds, Autoreset::NextStep, None, shield);
+    let mut pilot = Pilot::new(policy, n, 11);
+    let mut acts = vec![0.0f32; n * INPUT_DIM];
+    let c = settings.reference.center;
+    let angle = |x: &model::State| (x[1] - c[1]).atan2(x[0] - c[0]);
+    let mut last: Vec<f64> = r.b.vehicles().iter().map(|v| angle(&v.state)).collect();
+    let mut rounds: Vec<Round> =
+        r.b.vehicles()
+            .iter()
+            .map(|v| Round {
+                round: false,
+                turns: 0.0,
+                ended: false,
+                collided: false,
+                mass_ratio: v.params.mass / v.base_params.mass,
+                rmse: 0.0,
+            })
+            .collect();
+    let mut sq = vec![0.0f64; n];
+    for k in 0..steps {
+        pilot.actions(&r.b, &mut acts);
+        r.step(&acts);
+        for (i, (rep, v)) in r.reports.iter().zip(r.b.vehicles()).enumerate() {
+            let o = &mut rounds[i];
+            if o.ended {
+                continue;
+            }
+            o.ended |= rep.terminated;
+            o.collided |= rep.collision;
+            let a = angle(&v.state);
+            let d = (a - last[i] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            o.turns += d / std::f64::consts::TAU;
+            last[i] = a;
+            if k >= skip {
+                sq[i] += rep.tracking_error * rep.tracking_error;
+            }
+        }
+    }
+    for (o, s) in rounds.iter_mut().zip(sq) {
+        o.round = !o.ended && o.turns >= 0.9;
+        o.rmse = (s / steps.saturating_sub(skip).max(1) as f64).sqrt();
+    }
+    rounds
 }
