@@ -318,8 +318,8 @@ impl MpcController {
     }
 
     /// The inputs for a vehicle with parameters `params` in state `x` at episode time `t` (s);
-    /// with the `detour` setting its targets go round the obstacles of `avoid`
-    /// ([`Avoid::NONE`]: none).
+    /// its targets go round the obstacles of `avoid` ([`Avoid::NONE`]: the reference's targets;
+    /// the batched [`crate::mpc::Mpc`] builds it from the `detour` setting).
     pub fn solve(
         &mut self,
         x: &State,

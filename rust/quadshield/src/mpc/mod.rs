@@ -5,7 +5,8 @@
 //! - [`linear`]: the 12-dim error state, the hover linearisation, its exact zero-order-hold
 //!   discretisation at the control period and the Riccati terminal weight;
 //! - `settings`: [`MpcSettings`], a preset per [`MpcMode`];
-//! - `targets`: the stage targets of one solve from the reference;
+//! - `targets`: the stage targets of one solve from the reference, detoured round the obstacles
+//!   with the `detour` setting ([`Avoid`]);
 //! - `problem`: the sparse, stage-interleaved QP (dynamics as zero-cone rows, motor limits as
 //!   non-negative rows) with a fixed sparsity pattern, and the per-vehicle [`SparseCsc`] data;
 //! - `riccati`: the unconstrained optimum (a Riccati recursion), exact when no limit binds;

@@ -1,9 +1,7 @@
 //! The stage targets of one MPC solve: the reference along the horizon (preview mode) or the
 //! current reference point at every stage (paper mode), in the error state of [`super::linear`].
 
-use nalgebra::SVector;
-
-use nalgebra::Vector3;
+use nalgebra::{SVector, Vector3};
 
 use super::linear::{eidx, VecX, NU};
 use super::settings::MpcMode;
@@ -86,29 +84,28 @@ fn course(
     t: f64,
     h: f64,
 ) -> ([f64; 3], [f64; 3], [f64; 3]) {
-    let at = |t: f64| {
-        let (r, v, a) = (
+    let plain = |t: f64| {
+        (
             reference.position(t),
             reference.velocity(t),
             circle_acceleration(reference, t),
-        );
-        (detour(avoid, r, v, a), r, v, a)
+        )
     };
+    let (r, v, a) = plain(t);
     if avoid.spheres.is_empty() {
-        return (
-            reference.position(t),
-            reference.velocity(t),
-            circle_acceleration(reference, t),
-        );
-    }
-    let (moved, r, v, a) = at(t);
-    let (before, after) = (at(t - h), at(t + h));
-    if moved.is_none() && before.0.is_none() && after.0.is_none() {
         return (r, v, a);
     }
-    let pos =
-        |m: (Option<[f64; 3]>, [f64; 3], [f64; 3], [f64; 3])| Vector3::from(m.0.unwrap_or(m.1));
-    let (p0, p1, p2) = (pos(before), pos((moved, r, v, a)), pos(after));
+    // Each point detoured (Some) or not, with the reference's own position.
+    let at = |t: f64| {
+        let (r, v, a) = plain(t);
+        (detour(avoid, r, v, a), r)
+    };
+    let (before, here, after) = (at(t - h), at(t), at(t + h));
+    if before.0.is_none() && here.0.is_none() && after.0.is_none() {
+        return (r, v, a);
+    }
+    let pos = |(moved, r): (Option<[f64; 3]>, [f64; 3])| Vector3::from(moved.unwrap_or(r));
+    let (p0, p1, p2) = (pos(before), pos(here), pos(after));
     let vel = (p2 - p0) / (2.0 * h);
     let acc = (p2 - 2.0 * p1 + p0) / (h * h);
     (p1.into(), vel.into(), acc.into())

@@ -1,6 +1,7 @@
 //! What the engine's tests and benchmarks share (the `testing` feature; not part of the API):
 //! a batch with its step buffers, the scenarios they fly, the PD tracking policy, one closed-loop
-//! run that counts everything the checks need, and the shield's internals they inspect.
+//! run that counts everything the checks need, a flight of the paper circle that tells who goes
+//! round it, and the shield's internals they inspect.
 
 pub mod adversarial;
 
