@@ -42,6 +42,21 @@ def test_paper_writes_figures_and_table(tmp_path: Path):
         assert next(csv.reader(f)) == list(paper.COLUMNS)
 
 
+def test_paper_detour_takes_the_mpc_round_the_sphere(tmp_path: Path):
+    # 15 s of the paper scenario: the plain MPC alone flies into the sphere (radius 0.5 at its
+    # centre's 0.16 m); with --detour 1.0 it keeps about the 1.5 m of the grown sphere.
+    plain = paper.run(tmp_path / "plain", steps=300)
+    assert (
+        main(["paper", "--out", str(tmp_path / "detour"), "--steps", "300", "--detour", "1"]) == 0
+    )
+    detour = json.loads((tmp_path / "detour" / "summary.json").read_text())["rows"]
+    assert plain[0]["min_distance_to_center"] < 0.5
+    assert detour[0]["min_distance_to_center"] > 1.0
+    assert detour[1]["min_distance_to_center"] > 1.0
+    with pytest.raises(ValueError, match="`detour`"):
+        paper.run(tmp_path / "bad", steps=5, detour=-1.0)
+
+
 def test_bench_matrix_writes_documented_outputs(tmp_path: Path):
     out = tmp_path / "bench"
     args = ["bench", "--policies", "random,hover", "--scenarios", "paper,obstacle_field"]
