@@ -35,7 +35,8 @@ __all__ = [
 #: clear (passed through), corrected (the QP changed the action), relaxed (rows and motor limits
 #: conflicted: the relaxed problem, slacks reported), backup (a backup manoeuvre was applied: the
 #: QP's input would not have been saved), solver_failed (the escape manoeuvre was applied),
-#: unavoidable (no backup manoeuvre saves the state: the one lasting longest is flown).
+#: unavoidable (no backup manoeuvre saves the state: the one lasting longest is flown; of those
+#: meeting no constraint within the horizon, the one keeping farthest from them).
 STATUS_NAMES: dict[int, str] = dict(_core.STATUS_NAMES)
 
 #: The backup manoeuvres (``shield_manoeuvre`` in ``info``; −1: none saves the state).

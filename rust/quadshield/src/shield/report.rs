@@ -26,7 +26,8 @@ pub enum ShieldStatus {
     /// backup policy was applied.
     SolverFailed = 5,
     /// No backup manoeuvre saves the state, as far as the shield can tell: the one that stays
-    /// safe the longest is flown. Reported before any contact that follows.
+    /// safe the longest is flown (of those that meet no constraint within the horizon, the one
+    /// that keeps farthest from them). Reported before any contact that follows.
     Unavoidable = 6,
 }
 

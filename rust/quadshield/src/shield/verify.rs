@@ -15,7 +15,8 @@
 //! current state (known from the step before: [`ShieldMemory`]). As long as the batch flies the
 //! engine's model (it does: the plant *is* the model), a vehicle that starts in S never meets an
 //! unsafe state, whatever the nominal actions. A state that no manoeuvre saves is reported as
-//! `unavoidable`, and the manoeuvre that stays safe the longest is flown.
+//! `unavoidable`, and the manoeuvre that stays safe the longest (of those that meet no constraint
+//! within the horizon, the one that keeps farthest from them) is flown.
 //!
 //! What rests on measurement rather than on the argument: that from the rest set a manoeuvre
 //! drifts less than [`Verifier::tail`] (tested over the settings' envelope in
@@ -139,6 +140,9 @@ pub(crate) struct Rollout {
     pub steps: usize,
     /// The first unsafe state's step, if one was met.
     pub unsafe_at: Option<usize>,
+    /// The least clearance (m) to the world's constraints over the states flown
+    /// ([`World::clearance`]): how close the flight came.
+    pub closest: f64,
 }
 
 /// Whether a state is saved, by which manoeuvre, and the rollout steps it took to tell.
@@ -153,7 +157,8 @@ pub enum Verdict {
     },
     /// No manoeuvre saves it.
     Unsaved {
-        /// The manoeuvre that stays safe the longest.
+        /// The manoeuvre that stays safe the longest (of those that meet no constraint within the
+        /// horizon, the one that keeps farthest from them).
         best: Plan,
         /// Rollout steps flown to tell.
         steps: usize,
@@ -186,6 +191,11 @@ const HARD_TILT: f64 = 1.2;
 /// Speed (m/s) below which a hard manoeuvre settles, for good (four times the brake's gain
 /// against the attitude loop's lag would not settle at rest at every control period).
 pub const HARD_SPEED: f64 = 0.25;
+
+/// Clearance (m) by which a flight that meets no constraint within the horizon, as an earlier one,
+/// must keep farther from the constraints to be the better (near ties keep the order of the
+/// manoeuvres: the plan in flight, or the escape, first).
+const FARTHER: f64 = 0.05;
 
 /// Speed (m/s) below which a state can be at rest.
 const REST_SPEED: f64 = 0.2;
@@ -417,12 +427,15 @@ impl Verifier {
         // state, or else at the manoeuvre's first command.
         let mut motors: Option<Input> = world.motors;
         let push_time = world.push_duration(x0);
+        let mut closest = f64::INFINITY;
         for k in 0..=max_steps {
+            closest = closest.min(world.clearance(&x));
             if world.unsafe_state(&x) {
                 return Rollout {
                     saved: false,
                     steps: k,
                     unsafe_at: Some(k),
+                    closest,
                 };
             }
             if self.at_rest(plan.manoeuvre, world, &x) {
@@ -430,6 +443,7 @@ impl Verifier {
                     saved: true,
                     steps: k,
                     unsafe_at: None,
+                    closest,
                 };
             }
             if k == max_steps {
@@ -462,13 +476,18 @@ impl Verifier {
             saved: false,
             steps: max_steps,
             unsafe_at: None,
+            closest,
         }
     }
 
     /// The first manoeuvre that saves `x`: `prefer` first (the plan in flight, or the manoeuvre
     /// of it from its start), then every manoeuvre from its start. When none does, the one that
     /// stays safe the longest (the latest first unsafe state; a flight that met none but did not
-    /// come to rest within the horizon lasts the longest).
+    /// come to rest within the horizon lasts the longest), and of those that meet none, the one
+    /// that keeps farthest from the constraints, by more than [`FARTHER`] (a vehicle that cannot
+    /// come to rest, such as one too light to descend level, flies the manoeuvre that stays
+    /// clear of them, not the first one tried; flights that fail at the same step keep the
+    /// order).
     pub fn saving(
         &self,
         p: &QuadParams,
@@ -489,7 +508,8 @@ impl Verifier {
         prefer: Option<Plan>,
     ) -> Verdict {
         let mut steps = 0;
-        let mut best = (Plan::start(Manoeuvre::Brake), 0usize);
+        // (The plan that lasts the longest, the step of its first failure, its least clearance.)
+        let mut best = (Plan::start(Manoeuvre::Brake), 0usize, f64::NEG_INFINITY);
         let fresh = Manoeuvre::ALL
             .into_iter()
             .map(Plan::start)
@@ -500,13 +520,20 @@ impl Verifier {
                 let r = self.rollout(plan, p, world, x);
                 steps += r.steps;
                 if !r.saved {
-                    failed = Some(r.unsafe_at.unwrap_or(usize::MAX));
+                    failed = Some((r.unsafe_at.unwrap_or(usize::MAX), r.closest));
                     break;
                 }
             }
             match failed {
                 None => return Verdict::Saved { by: plan, steps },
-                Some(lasts) if lasts > best.1 => best = (plan, lasts),
+                Some((lasts, closest))
+                    if lasts > best.1
+                        || (lasts == usize::MAX
+                            && best.1 == lasts
+                            && closest > best.2 + FARTHER) =>
+                {
+                    best = (plan, lasts, closest)
+                }
                 Some(_) => {}
             }
         }
@@ -562,6 +589,43 @@ mod tests {
         assert!(d1 >= d0 + 0.1 && d2 >= d1 + 0.1, "{d0} {d1} {d2}");
         // No time, no push.
         assert_eq!(nearest_saved(&v, &p, &pushed[2]), d0);
+    }
+
+    /// Where no manoeuvre saves a state and none meets an unsafe state within the horizon
+    /// either, the one that keeps farthest from the constraints is the
+    /// best, not the first one tried: a vehicle flying at a wall, a horizon too short to come to
+    /// rest in.
+    #[test]
+    fn of_flights_that_last_as_long_the_one_farthest_from_the_constraints_is_best() {
+        let env = EnvSettings::default();
+        let p = env.params;
+        let v = Verifier::new(&ShieldSettings {
+            backup_horizon: 0.5,
+            ..ShieldSettings::default()
+        });
+        let world = World::of(&env, &[]);
+        let mut x = model::state_at_rest([env.arena_half_width - 1.5, 0.0, 2.0]);
+        x[7] = 2.0;
+        let flights: Vec<(Manoeuvre, Rollout)> = Manoeuvre::ALL
+            .into_iter()
+            .map(|m| (m, v.rollout(Plan::start(m), &p, &world, &x)))
+            .collect();
+        println!("{flights:?}");
+        assert!(flights
+            .iter()
+            .all(|(_, r)| !r.saved && r.unsafe_at.is_none()));
+        // (The first of the farthest: a later one that keeps as far is no better.)
+        let farthest = flights
+            .iter()
+            .min_by(|a, b| b.1.closest.total_cmp(&a.1.closest))
+            .map(|(m, _)| *m)
+            .unwrap();
+        // The first one tried is not the farthest here, so the rule is what picks it.
+        assert_ne!(farthest, Manoeuvre::ALL[0]);
+        match v.saving(&p, &world, &x, None) {
+            Verdict::Unsaved { best, .. } => assert_eq!(best.manoeuvre, farthest),
+            saved => panic!("{saved:?}"),
+        }
     }
 
     /// The push lasts its whole time from starts at `push_speed` or faster, in proportion to the

@@ -190,6 +190,24 @@ impl<'a> World<'a> {
         self.env.validate()
     }
 
+    /// The least clearance (m) of `x` to the constraints [`World::unsafe_state`] tests: the
+    /// spheres (vehicle radius included), the ceiling and the walls less the margin, the ground
+    /// without it; negative where the state is unsafe.
+    #[inline]
+    pub fn clearance(&self, x: &State) -> f64 {
+        let m = self.margin;
+        let e = self.env;
+        let w = e.arena_half_width - m;
+        let r = [x[0], x[1], x[2]];
+        let planes = (w - r[0].abs())
+            .min(w - r[1].abs())
+            .min(e.ceiling - m - r[2])
+            .min(r[2] - e.ground_height);
+        self.spheres.iter().fold(planes, |c, s| {
+            c.min(s.signed_distance(&r) - e.vehicle_radius - m)
+        })
+    }
+
     /// Whether state `x` is one the episode counts as unsafe: inside a sphere (vehicle radius
     /// included), below the ground, out of the arena or diverged (the batch's end conditions),
     /// the spheres, ceiling and walls moved in by the world's `margin` (not the ground: a
