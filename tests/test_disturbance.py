@@ -11,7 +11,7 @@ import pytest
 import reference_model as ref
 from conftest import hover_actions
 
-from quadshield import _core, disturbance_preset
+from quadshield import ShieldSettings, _core, disturbance_preset
 
 AIR = {"start_position": (1.0, 0.0, 2.0), "obstacles": []}
 REALISTIC = disturbance_preset("realistic")
@@ -110,6 +110,30 @@ def test_the_true_and_observed_barriers_are_reported():
     # Privileged, it sees the truth.
     _, _, infos = _fly(64, 10, shield={}, disturbance={"noise_position": 0.05}, privileged=True)
     np.testing.assert_array_equal(infos[-1]["barrier_true"], infos[-1]["barrier_min"])
+
+
+def test_the_attitude_bound_refuses_inputs_that_lead_beyond_it():
+    # Random actions under the realistic preset: a tight bound (0.3 rad of tilt, 1.5 rad/s)
+    # refuses many more of the QP's inputs (status backup) than no bound; the plain preset has
+    # none.
+    n, steps = 64, 80
+
+    def backups(shield):
+        b = _core.Batch(n, "paper", {"disturbance": "realistic"}, "disabled", shield=shield)
+        b.reset(seeds=np.arange(n, dtype=np.uint64))
+        rng = np.random.default_rng(3)
+        count = 0
+        for _ in range(steps):
+            info = b.step(rng.uniform(-1, 1, (n, 4)).astype(np.float32))[4]
+            count += int(np.sum(info["shield_status"] == 4))
+        return count
+
+    unbounded = backups({"robust_tilt_max": None, "robust_rate_max": None})
+    tight = backups({"robust_tilt_max": 0.3, "robust_rate_max": 1.5})
+    assert tight > 1.5 * unbounded > 0, (tight, unbounded)
+    plain = ShieldSettings.preset("plain")
+    assert plain.robust_tilt_max is None and plain.robust_rate_max is None
+    assert ShieldSettings().robust_tilt_max == 1.2 and ShieldSettings().robust_rate_max == 6.0
 
 
 def test_the_mpc_reads_the_nominal_vehicle_unless_privileged():

@@ -300,6 +300,10 @@ class _ShieldDict(TypedDict, total=False):
     """Robust shield: how long (s) the push lasts from the start of each rollout, when the rollout starts at `robust_push_speed` or faster."""
     robust_push_speed: float
     """Robust shield: 0 (the default): the push lasts its whole time from any start; a speed (m/s): the push lasts its whole time from starts at this speed or faster, in proportion to the speed from slower ones, and not at all from rest (less room asked of slow vehicles, so more of them pass obstacles, at a measured cost in contacts: `docs/disturbance.md`)."""
+    robust_tilt_max: float | None
+    """Robust shield: the most tilt (rad) of a state the QP's input may lead to, else the input is refused and a backup manoeuvre flies (beyond it what the model cannot predict, the torques of the motors' thrust noise, lag and inertia error, grows faster than the margin and the push cover); None: no bound."""
+    robust_rate_max: float | None
+    """Robust shield: the most body rate (rad/s) of a state the QP's input may lead to, as `robust_tilt_max`; None: no bound."""
     delay_compensation: bool
     """Robust shield: under a control delay, filter the state predicted after the inputs in flight."""
     model_plant: bool

@@ -373,7 +373,8 @@ fn only(var: &str, name: &str) -> bool {
 
 /// The shields of the disturbed runs: the robust one (the default), the plain one, none (those
 /// named in `QS_SHIELDS` when it is set; `push-off`, the robust one without its push, and
-/// `push-by-speed`, the robust one with `robust_push_speed = 1`, only when named).
+/// `push-by-speed`, the robust one with `robust_push_speed = 1`, and `no-attitude-bound`, the
+/// robust one without `robust_tilt_max` and `robust_rate_max`, only when named).
 fn disturbed_shields() -> Vec<(&'static str, Option<ShieldSettings>)> {
     let push_off = ShieldSettings {
         robust_push: Some(0.0),
@@ -383,16 +384,22 @@ fn disturbed_shields() -> Vec<(&'static str, Option<ShieldSettings>)> {
         robust_push_speed: 1.0,
         ..ShieldSettings::default()
     };
+    let no_attitude_bound = ShieldSettings {
+        robust_tilt_max: None,
+        robust_rate_max: None,
+        ..ShieldSettings::default()
+    };
     [
         ("robust", Some(ShieldSettings::default())),
         ("plain", Some(ShieldSettings::plain())),
         ("none", None),
         ("push-off", Some(push_off)),
         ("push-by-speed", Some(push_by_speed)),
+        ("no-attitude-bound", Some(no_attitude_bound)),
     ]
     .into_iter()
     .filter(|(n, _)| {
-        let named_only = matches!(*n, "push-off" | "push-by-speed");
+        let named_only = matches!(*n, "push-off" | "push-by-speed" | "no-attitude-bound");
         only("QS_SHIELDS", n) && (!named_only || std::env::var("QS_SHIELDS").is_ok())
     })
     .collect()
@@ -746,6 +753,14 @@ fn main() {
                 "no re-verification",
                 ShieldSettings {
                     reverify: false,
+                    ..d
+                },
+            ),
+            (
+                "no attitude bound",
+                ShieldSettings {
+                    robust_tilt_max: None,
+                    robust_rate_max: None,
                     ..d
                 },
             ),

@@ -302,6 +302,7 @@ impl Shield {
             let plain = Robustness {
                 reverify: false,
                 vehicles: std::slice::from_ref(p),
+                attitude: (f64::NEG_INFINITY, f64::INFINITY),
             };
             return self.filter_plain(p, world, x, u_nom, memory, qp, plain);
         }
@@ -370,6 +371,10 @@ impl Shield {
         let checks = Robustness {
             reverify: s.reverify,
             vehicles,
+            attitude: (
+                s.robust_tilt_max.map_or(f64::NEG_INFINITY, f64::cos),
+                s.robust_rate_max.unwrap_or(f64::INFINITY),
+            ),
         };
         let (u, mut report) = self.filter_plain(p, &at, &x_eff, u_nom, memory, qp, checks);
         // What reaches the motors this step: the oldest input in flight, or this one.
@@ -500,12 +505,26 @@ struct Robustness<'a> {
     /// The vehicles an input must be saved on (each flying the manoeuvres as its own
     /// controller): the believed one, or the ends of the mass interval.
     vehicles: &'a [QuadParams],
+    /// The attitude the QP's input may lead to: the least cosine of the tilt and the most body
+    /// rate (rad/s) of the states it leads to (`robust_tilt_max`, `robust_rate_max`).
+    attitude: (f64, f64),
+}
+
+impl Robustness<'_> {
+    /// Whether the states `next` an input leads to are within [`Robustness::attitude`].
+    fn trusts(&self, next: &[State]) -> bool {
+        let (cos, rate) = self.attitude;
+        next.iter()
+            .all(|y| model::rotation(y)[(2, 2)] >= cos && model::rate_body(y).norm() <= rate)
+    }
 }
 
 /// The verification of the QP's input `u` at state `x` (see [`super::verify`]): `u` if the state
 /// it leads to is saved by a backup manoeuvre, else the first input of the manoeuvre that saves
 /// `x` (status `Backup`), else, when none saves `x`, of the one that stays safe the longest
-/// (status `Unavoidable`). Updates the vehicle's memory. The robust shield's checks: with
+/// (status `Unavoidable`). Updates the vehicle's memory. The robust shield's checks: an input
+/// that leads beyond the attitude it trusts its model in (`robust_tilt_max`, `robust_rate_max`)
+/// is refused unverified; with
 /// `reverify` a remembered manoeuvre is checked again at `x` before it flies; every state is
 /// to be saved on each of `vehicles` (the ends of the mass interval while the estimate is young);
 /// where no manoeuvre saves `x` under the world's push and margin, the first that saves it
@@ -546,7 +565,17 @@ fn verified(
     for (y, q) in next.iter_mut().zip(vehicles) {
         (*y, motors) = world.model_step(q, x, &u);
     }
-    let (applied, saved_by) = match saving(&world.at_motors(motors), &next, current.ok()) {
+    // An input that leads beyond the attitude the robust shield trusts its model in is refused
+    // unverified.
+    let verdict = if checks.trusts(&next[..n]) {
+        saving(&world.at_motors(motors), &next, current.ok())
+    } else {
+        Verdict::Unsaved {
+            best: Plan::start(Manoeuvre::Brake),
+            steps: 0,
+        }
+    };
+    let (applied, saved_by) = match verdict {
         Verdict::Saved { by, .. } => (u, Some(by)),
         Verdict::Unsaved { .. } => {
             // The QP's answer is not applied: its slacks say nothing of what is.

@@ -110,6 +110,10 @@ settings! {
         robust_push_time: f64 = 1.0, range = Range::NonNegative;
         /// Robust shield: 0 (the default): the push lasts its whole time from any start; a speed (m/s): the push lasts its whole time from starts at this speed or faster, in proportion to the speed from slower ones, and not at all from rest (less room asked of slow vehicles, so more of them pass obstacles, at a measured cost in contacts: `docs/disturbance.md`).
         robust_push_speed: f64 = 0.0, range = Range::NonNegative;
+        /// Robust shield: the most tilt (rad) of a state the QP's input may lead to, else the input is refused and a backup manoeuvre flies (beyond it what the model cannot predict, the torques of the motors' thrust noise, lag and inertia error, grows faster than the margin and the push cover); None: no bound.
+        robust_tilt_max: Option<f64> = Some(1.2), range = Range::open(0.0, std::f64::consts::PI);
+        /// Robust shield: the most body rate (rad/s) of a state the QP's input may lead to, as `robust_tilt_max`; None: no bound.
+        robust_rate_max: Option<f64> = Some(6.0), range = Range::Positive;
         /// Robust shield: under a control delay, filter the state predicted after the inputs in flight.
         delay_compensation: bool = true;
         /// Robust shield: its model includes the declared rotor drag (against still air) and motor time constant, and its manoeuvres' attitude loop is slowed for the motors' lag.
@@ -150,6 +154,8 @@ impl ShieldSettings {
             mass_interval: false,
             robust_margin: Some(0.0),
             robust_push: Some(0.0),
+            robust_tilt_max: None,
+            robust_rate_max: None,
             delay_compensation: false,
             model_plant: false,
             reverify: false,
