@@ -14,7 +14,8 @@
 //! (wind and gusts). Environment: `QS_BENCH_SEED=k` traces the bench's run under `QS_SEED=k`;
 //! `QS_VEHICLE=s` flies the one vehicle of seed `s` and prints
 //! every step (PD and MPC replay it exactly; random actions come from another draw of the
-//! stream); `QS_SUMMARY=1` prints one line per event (kind, height, mass ratio); `QS_PRIV=1`
+//! stream); `QS_SUMMARY=1` prints one line per event (kind, height, mass ratio); `QS_HISTORY=k`
+//! prints the last k steps before each (25 unless set); `QS_PRIV=1`
 //! makes the controllers privileged; `QS_MARGIN`, `QS_PUSH`, `QS_PUSH_T`, `QS_PUSH_V`, `QS_BRAKE` set
 //! the shield's `robust_margin`, `robust_push`, `robust_push_time`, `robust_push_speed`,
 //! `backup_brake_rate`.
@@ -58,6 +59,8 @@ fn main() {
     let mut pilot = Pilot::new(policy, n, k + 77);
     let mut hist: Vec<VecDeque<String>> = vec![VecDeque::new(); n];
     let (mut events, mut contacts, mut out) = (0, 0, 0);
+    let history: usize =
+        std::env::var("QS_HISTORY").map_or(25, |v| v.parse().expect("QS_HISTORY: an integer"));
     for k in 0..steps {
         pilot.actions(&r.b, &mut acts);
         r.step(&acts);
@@ -71,7 +74,7 @@ fn main() {
                 println!("{line}");
             }
             hist[i].push_back(line);
-            if hist[i].len() > 25 {
+            if hist[i].len() > history {
                 hist[i].pop_front();
             }
             let bad = rep.collision || rep.ground_contact || rep.out_of_bounds;
