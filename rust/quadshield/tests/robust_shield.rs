@@ -3,8 +3,10 @@
 //! through the paper's sphere, it has at most a hundredth of the plain shield's contacts
 //! (collisions and ground contacts; measured 1 against 387) and at most a fifth of its unsafe
 //! events (contacts and exits from the arena; 5 against 711) in the same runs, and the plain
-//! shield shows them (so the robust elements matter). Not zero: the larger runs of
-//! `docs/disturbance.md` have about one contact per 1.5 M vehicle-steps, these runs one in 160 000.
+//! shield shows them (so the robust elements matter). Not zero: these runs have one collision
+//! in 160 000 vehicle-steps (PD tracking in a field, a vehicle drawn 8 % heavy, after 125
+//! steps), where the larger runs of `docs/disturbance.md` have none in 4.35 M; and where
+//! earlier shields had contacts in those runs, this one has none (the second test).
 
 use quadshield::testing::{self, Policy};
 use quadshield::*;
@@ -59,6 +61,39 @@ fn the_robust_shield_keeps_a_hundredth_of_the_plain_shields_contacts() {
         contacts[1]
     );
     assert!(5 * robust <= plain, "robust {robust} against plain {plain}");
+}
+
+/// Where the shield before its attitude bound and its farthest-flight fallback had contacts, in
+/// the `disturbed` bench's runs (`docs/disturbance.md`), it has none: PD tracking on the paper
+/// scenario of the held-out run (`QS_SEED=2`: a light vehicle, seed 200 249, met the ground
+/// after 835 steps) and random actions in fields of the documented run (with the fallback alone,
+/// a heavy vehicle, seed 102 000, turned over and met the ground). 768 000 vehicle-steps.
+#[test]
+fn the_robust_shield_has_no_contact_where_it_had_them() {
+    let realistic = DisturbanceSettings::realistic();
+    let field = EnvSettings {
+        disturbance: realistic,
+        ..testing::field(1, 8)
+    };
+    let paper = EnvSettings {
+        disturbance: realistic,
+        ..EnvSettings::default()
+    };
+    let shield = Some(ShieldSettings::default());
+    // (The bench's vehicles `i + 100 000 k` and action stream `k + 77` of run k.)
+    for (s, policy, k, n, len) in [
+        (&paper, Policy::Pd(16.0, 8.0), 2, 256, 1000),
+        (&field, Policy::Random, 1, 2048, 250),
+    ] {
+        let seeds: Vec<u64> = (0..n as u64).map(|i| i + 100_000 * k).collect();
+        let t = testing::run(s, shield, &seeds, len, policy, k + 77);
+        println!(
+            "{policy:?}: {} vehicle-steps, {} collisions, {} ground contacts, {} out",
+            t.steps, t.collisions, t.ground, t.oob
+        );
+        assert!(t.steps >= 250_000, "{}", t.steps);
+        assert_eq!((t.collisions, t.ground), (0, 0), "{policy:?}");
+    }
 }
 
 /// The paper scenario under the realistic preset, the MPC behind the robust shield: the margin's
