@@ -11,8 +11,8 @@
 use quadshield::testing::{self, Policy};
 use quadshield::*;
 
-#[test]
-fn the_robust_shield_keeps_a_hundredth_of_the_plain_shields_contacts() {
+/// Fields of 1–8 spheres and the paper scenario, both under the realistic preset.
+fn realistic_scenarios() -> (EnvSettings, EnvSettings) {
     let realistic = DisturbanceSettings::realistic();
     let field = EnvSettings {
         disturbance: realistic,
@@ -22,6 +22,12 @@ fn the_robust_shield_keeps_a_hundredth_of_the_plain_shields_contacts() {
         disturbance: realistic,
         ..EnvSettings::default()
     };
+    (field, paper)
+}
+
+#[test]
+fn the_robust_shield_keeps_a_hundredth_of_the_plain_shields_contacts() {
+    let (field, paper) = realistic_scenarios();
     // Per shield: contacts (collisions + ground), all unsafe events, vehicle-steps.
     let mut contacts = [0u64; 2];
     let mut totals = [0u64; 2];
@@ -70,15 +76,7 @@ fn the_robust_shield_keeps_a_hundredth_of_the_plain_shields_contacts() {
 /// a heavy vehicle, seed 102 000, turned over and met the ground). 768 000 vehicle-steps.
 #[test]
 fn the_robust_shield_has_no_contact_where_it_had_them() {
-    let realistic = DisturbanceSettings::realistic();
-    let field = EnvSettings {
-        disturbance: realistic,
-        ..testing::field(1, 8)
-    };
-    let paper = EnvSettings {
-        disturbance: realistic,
-        ..EnvSettings::default()
-    };
+    let (field, paper) = realistic_scenarios();
     let shield = Some(ShieldSettings::default());
     // (The bench's vehicles `i + 100 000 k` and action stream `k + 77` of run k.)
     for (s, policy, k, n, len) in [

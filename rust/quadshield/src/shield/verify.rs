@@ -592,11 +592,10 @@ mod tests {
     }
 
     /// Where no manoeuvre saves a state and none meets an unsafe state within the horizon
-    /// either, the one that keeps farthest from the constraints is the
-    /// best, not the first one tried: a vehicle flying at a wall, a horizon too short to come to
-    /// rest in.
+    /// either, the one that keeps farthest from the constraints is the best, not the first one
+    /// tried: a vehicle flying at a wall, a horizon too short to come to rest in.
     #[test]
-    fn of_flights_that_last_as_long_the_one_farthest_from_the_constraints_is_best() {
+    fn of_flights_that_meet_no_constraint_the_one_farthest_from_them_is_best() {
         let env = EnvSettings::default();
         let p = env.params;
         let v = Verifier::new(&ShieldSettings {
