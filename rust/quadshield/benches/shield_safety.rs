@@ -19,7 +19,8 @@
 //! - `effects`: each effect of the realistic preset alone, behind each shield (`QS_EFFECTS`,
 //!   comma-separated parts of the effects' names, runs only some; `QS_SHIELDS` likewise the
 //!   shields of every disturbed mode).
-//! - `envelope`: the shields by wind speed and by delay.
+//! - `envelope`: the shields by wind speed, by delay, and by delay under the realistic preset
+//!   (`QS_EFFECTS` likewise picks its cells, e.g. `delay`).
 //! - `ablation`: the robust shield's elements defeated one at a time, under the realistic preset.
 //! - `margins`: the robust margin swept, under the realistic preset.
 //! - `pushes`: the robust push (its acceleration and its duration) swept, likewise.
@@ -512,7 +513,8 @@ fn effects() {
 }
 
 /// Where the shields stop being safe: wind alone (gusts a third of the mean, realistic drag) by
-/// speed, and the delay alone by steps; random actions and PD tracking in fields of 1–8 spheres.
+/// speed, the delay alone by steps, and the delay on top of the realistic preset; random actions
+/// and PD tracking in fields of 1–8 spheres.
 fn envelope() {
     let r = DisturbanceSettings::realistic();
     let none = DisturbanceSettings::default();
@@ -528,13 +530,20 @@ fn envelope() {
             (format!("wind {w} m/s"), d)
         })
         .collect();
-    cases.extend((1..=5).map(|k| {
+    cases.extend([1, 2, 3, 4, 5, 8, 12, 20].into_iter().map(|k| {
         (
             format!("delay {k}"),
             DisturbanceSettings { delay: k, ..none },
         )
     }));
-    for (name, d) in cases {
+    // The delay on top of the realistic preset (which has none).
+    cases.extend([1, 2, 4, 8].into_iter().map(|k| {
+        (
+            format!("realistic + delay {k}"),
+            DisturbanceSettings { delay: k, ..r },
+        )
+    }));
+    for (name, d) in cases.into_iter().filter(|(n, _)| only("QS_EFFECTS", n)) {
         let field = EnvSettings {
             disturbance: d,
             ..testing::field(1, 8)
@@ -551,7 +560,7 @@ fn envelope() {
                 steps += t.steps;
             }
             println!(
-                "  {name:>14} {sname:>6}: unsafe (collisions + ground + out) random {:>5}, pd {:>5} ({steps} vehicle-steps)",
+                "  {name:>22} {sname:>6}: unsafe (collisions + ground + out) random {:>5}, pd {:>5} ({steps} vehicle-steps)",
                 unsafe_events[0], unsafe_events[1]
             );
         }
