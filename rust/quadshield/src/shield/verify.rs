@@ -429,8 +429,10 @@ impl Verifier {
         let push_time = world.push_duration(x0);
         let mut closest = f64::INFINITY;
         for k in 0..=max_steps {
-            closest = closest.min(world.clearance(&x));
-            if world.unsafe_state(&x) {
+            // (`World::unsafe_state`, its clearance kept for the ranking of unsaved flights.)
+            let clearance = world.clearance(&x);
+            closest = closest.min(clearance);
+            if env.diverged(&x) || clearance < 0.0 {
                 return Rollout {
                     saved: false,
                     steps: k,

@@ -192,7 +192,8 @@ impl<'a> World<'a> {
 
     /// The least clearance (m) of `x` to the constraints [`World::unsafe_state`] tests: the
     /// spheres (vehicle radius included), the ceiling and the walls less the margin, the ground
-    /// without it; negative where the state is unsafe.
+    /// without it; negative where the state is unsafe (for a state that has not diverged: a
+    /// finite one).
     #[inline]
     pub fn clearance(&self, x: &State) -> f64 {
         let m = self.margin;
@@ -214,18 +215,7 @@ impl<'a> World<'a> {
     /// vehicle resting on it is safe; the rest set keeps the margin from it).
     #[inline]
     pub fn unsafe_state(&self, x: &State) -> bool {
-        let r = [x[0], x[1], x[2]];
-        let m = self.margin;
-        let e = self.env;
-        e.diverged(x)
-            || r[0].abs() > e.arena_half_width - m
-            || r[1].abs() > e.arena_half_width - m
-            || r[2] > e.ceiling - m
-            || r[2] < e.ground_height
-            || self
-                .spheres
-                .iter()
-                .any(|s| s.signed_distance(&r) - e.vehicle_radius - m < 0.0)
+        self.env.diverged(x) || self.clearance(x) < 0.0
     }
 }
 
