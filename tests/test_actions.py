@@ -171,3 +171,33 @@ def test_max_tracking_error_ends_the_episode_off_track():
     core.reset()
     _, _, term, _, info = core.step(np.full((1, 4), -0.75, np.float32))
     assert not term[0] and not info["off_track"][0]
+
+
+def test_tracking_warmup_delays_the_off_track_end():
+    # 2 m below the reference on the ground: within the warm-up the bound does not apply, past
+    # it the same vehicle ends off track on the first step.
+    core = batch(max_tracking_error=1.0, tracking_warmup=0.5, obstacles=[])
+    core.reset()
+    hold = np.full((1, 4), -0.75, np.float32)  # stays on the ground
+    for _ in range(9):  # 9 steps of 0.05 s: 0.45 s, still warming up
+        _, _, term, _, info = core.step(hold)
+        assert not term[0] and not info["off_track"][0]
+    _, _, term, _, info = core.step(hold)  # 0.5 s
+    assert term[0] and info["off_track"][0]
+    with pytest.raises(ValueError, match="tracking_warmup"):
+        batch(tracking_warmup=-1.0)
+
+
+def test_distance_weight_charges_the_tracking_error():
+    # On the ground, 2 m below the reference: the reward is lower by distance_weight × 2 m.
+    rewards = []
+    for w in (0.0, 0.5):
+        core = batch(distance_weight=w, obstacles=[])
+        core.reset()
+        _, reward, _, _, info = core.step(np.full((1, 4), -0.75, np.float32))
+        rewards.append((float(reward[0]), float(info["tracking_error"][0])))
+    (r0, e0), (r1, e1) = rewards
+    assert e0 == e1 and abs(e0 - 2.0) < 1e-3
+    assert r0 - r1 == pytest.approx(0.5 * e0, rel=1e-6)
+    with pytest.raises(ValueError, match="distance_weight"):
+        batch(distance_weight=-0.1)

@@ -194,6 +194,8 @@ class _EnvDict(TypedDict, total=False):
     """Body rate (rad/s) beyond which the vehicle counts as diverged."""
     max_tracking_error: float | None
     """Tracking error (m) beyond which the episode ends as lost (`off_track`; None: never)."""
+    tracking_warmup: float
+    """Time (s) from an episode's start before `max_tracking_error` applies (the climb from a start off the reference)."""
     disturbance: Literal["none", "realistic"] | _DisturbanceDict
     """The plant's effects (wind, drag, motors, thrust errors, mass and inertia errors, noise, delay): a dict or a preset ("none", "realistic")."""
     privileged: bool
@@ -216,6 +218,8 @@ class _EnvDict(TypedDict, total=False):
     """Upper motor limit u_max; 0.6·mg/kT unless given (with motor_min: follows the mass)."""
     tracking_scale: float
     """Length scale (m) of the tracking term exp(−‖r − r_ref‖ / tracking_scale)."""
+    distance_weight: float
+    """Weight (per m) of the tracking error itself: a slope toward the reference however far off (0: none)."""
     effort_weight: float
     """Weight of the squared normalised action ‖a‖²/4 (a ∈ [−1, 1]⁴)."""
     crash_penalty: float

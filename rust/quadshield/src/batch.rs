@@ -656,9 +656,11 @@ fn post_step(
         0.0
     };
     report.tracking_error = tracking_error(&v.state, &ref_pos);
-    report.off_track = settings
-        .max_tracking_error
-        .is_some_and(|m| report.tracking_error > m);
+    let warmed_up = v.steps as f64 * settings.dt >= settings.tracking_warmup;
+    report.off_track = warmed_up
+        && settings
+            .max_tracking_error
+            .is_some_and(|m| report.tracking_error > m);
     report.terminated = report.diverged
         || report.off_track
         || report.ground_contact
@@ -676,6 +678,7 @@ fn post_step(
         0.0
     } else {
         (-report.tracking_error / rw.tracking_scale).exp()
+            - rw.distance_weight * report.tracking_error
             - rw.effort_weight * effort
             - rw.intervention_weight * report.shield.correction
                 / (v.params.motor_max - v.params.motor_min)

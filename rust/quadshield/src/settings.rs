@@ -11,14 +11,16 @@ use crate::schema::{settings, Range, Settings, SettingsCheck, Value};
 
 settings! {
     /// Reward of one control step:
-    /// `exp(−‖r − r_ref‖ / tracking_scale) − effort_weight · ‖a‖² / 4
-    ///  − intervention_weight · ‖u − u_nom‖ / (u_max − u_min)` (the shield's correction, 0 without
-    /// a shield), minus `crash_penalty` on the step that ends an episode by collision, ground
+    /// `exp(−‖r − r_ref‖ / tracking_scale) − distance_weight · ‖r − r_ref‖
+    ///  − effort_weight · ‖a‖² / 4 − intervention_weight · ‖u − u_nom‖ / (u_max − u_min)` (the
+    /// shield's correction, 0 without a shield), minus `crash_penalty` on the step that ends an episode by collision, ground
     /// contact, leaving the arena, divergence or losing track (`max_tracking_error`).
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct RewardSettings: "reward", "setting" {
         /// Length scale (m) of the tracking term exp(−‖r − r_ref‖ / tracking_scale).
         tracking_scale: f64 = 0.5, range = Range::Positive;
+        /// Weight (per m) of the tracking error itself: a slope toward the reference however far off (0: none).
+        distance_weight: f64 = 0.0, range = Range::NonNegative;
         /// Weight of the squared normalised action ‖a‖²/4 (a ∈ [−1, 1]⁴).
         effort_weight: f64 = 0.01, range = Range::NonNegative;
         /// Subtracted once when an episode terminates (unsafely, or off track).
@@ -75,6 +77,8 @@ settings! {
         max_body_rate: f64 = 50.0, range = Range::Positive;
         /// Tracking error (m) beyond which the episode ends as lost (`off_track`; None: never).
         max_tracking_error: Option<f64> = None, range = Range::Positive;
+        /// Time (s) from an episode's start before `max_tracking_error` applies (the climb from a start off the reference).
+        tracking_warmup: f64 = 0.0, range = Range::NonNegative;
         /// The plant's effects (wind, drag, motors, thrust errors, mass and inertia errors, noise, delay): a dict or a preset ("none", "realistic").
         disturbance: DisturbanceSettings = DisturbanceSettings::default();
         /// The shield, the MPC and the inner loop read the true state and the true parameters (an upper bound) rather than the observed state and the nominal parameters.
