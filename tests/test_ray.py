@@ -107,7 +107,7 @@ def test_sweep_2x2_statistics_and_curves(local_ray, tmp_path):
         assert col["n"] == 2 and math.isfinite(col["mean"]) and math.isfinite(col["ci95"])
         assert "train_unsafe_steps_per_1000" in s["columns"]
     on = next(s for s in summary if s["config"]["shield"])
-    assert on["columns"]["bench_intervention_rate"]["mean"] > 0
+    assert on["columns"]["bench_corrected_share"]["mean"] > 0
     assert "±" in (out / "summary.md").read_text()
     assert (out / "curves.png").stat().st_size > 1000
     # Every trial's agent is bench-loadable and its run folder complete.
@@ -202,4 +202,4 @@ def test_sweep_trains_rllib_trials(local_ray, tmp_path):
     row = result["rows"][0]
     meta = json.loads((out / "trials" / row["trial"] / "run" / "meta.json").read_text())
     assert meta["backend"] == "rllib" and meta["num_env_runners"] == 0
-    assert row["bench_intervention_rate"] > 0
+    assert row["bench_corrected_share"] > 0

@@ -13,11 +13,11 @@ from quadshield.shield import Shield, ShieldSettings
 __version__ = "0.1.0"
 
 
-def load_policy(path):  # noqa: ANN001, ANN201 (typed in quadshield.train)
+def load_policy(path):  # noqa: ANN001, ANN201 (typed in quadshield.trained)
     """The agent `quadshield train` wrote into the folder `path`: SB3's ``predict`` signature,
     its own observation normalisation, and ``make_env(num_envs, **overrides)`` for the env it
-    was trained on (see :func:`quadshield.train.load_policy`; needs the ``sb3`` extra)."""
-    from quadshield.train import load_policy as load
+    was trained on (see :func:`quadshield.trained.load_policy`; needs the ``sb3`` extra)."""
+    from quadshield.trained import load_policy as load
 
     return load(path)
 

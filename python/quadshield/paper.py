@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from quadshield import evaluation
 from quadshield.envs import QuadVectorEnv
 
 #: Columns of the summary table, in order, with their meaning.
@@ -75,39 +76,34 @@ def fly(
     ref = [np.array(env.core.reference(0.0)[0])]
     cols: dict[str, list[float]] = {}
     mpc_bad = 0
-    for k in range(steps):
-        action, _ = policy.predict(obs)
+
+    def trace(info: dict[str, np.ndarray], counted: np.ndarray) -> None:
+        nonlocal mpc_bad
         mpc_bad += int(np.count_nonzero(policy.last_status != 0))
-        obs, _, term, trunc, info = env.step(action)
         for key in ("shield_intervened", "shield_status"):
             if key in info:
                 cols.setdefault(key, []).append(float(info[key][0]))
         pos.append(env.states[0, :3])
-        ref.append(np.array(env.core.reference((k + 1) * env.core.dt)[0]))
-        if term[0] or trunc[0]:
-            break
+        ref.append(np.array(env.core.reference(len(pos[1:]) * env.core.dt)[0]))
+
+    m = evaluation.fly(policy, env, steps, observation=obs, on_step=trace)
     p = np.array(pos)
     r = np.array(ref)
     d = np.linalg.norm(p - c, axis=1)
     h = d**2 - sphere_r**2
-    err = np.linalg.norm(p - r, axis=1)
-    skip = int(round(10.0 / env.core.dt))
-    angle = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))
     info_arr = {k: np.array(v) for k, v in cols.items()}
-    status = info_arr.get("shield_status", np.zeros(0))
+    rmse = m["tracking_rmse_after_10s"]
     row = {
         "run": "shielded" if shield else "nominal",
-        "steps": len(p) - 1,
+        "steps": m["steps_flown"],
         "min_distance_to_center": float(d.min()),
         "deepest_penetration": float(max(0.0, sphere_r - d.min())),
         "steps_inside": int(np.count_nonzero(d[1:] < sphere_r)),
         "min_barrier": float(h.min()),
-        "tracking_rmse": float(np.sqrt(np.mean(err[skip:] ** 2)))
-        if len(err) > skip
-        else float("nan"),
-        "final_phase_turns": float((angle[-1] - angle[0]) / (2 * np.pi)),
-        "shield_interventions": int(np.count_nonzero(info_arr.get("shield_intervened", []))),
-        "shield_infeasible": int(np.count_nonzero(status >= 3)) if shield else 0,
+        "tracking_rmse": float("nan") if rmse is None else rmse,
+        "final_phase_turns": m["mean_turns"],
+        "shield_interventions": m["corrected_steps"],
+        "shield_infeasible": m["infeasible_qps"],
         "mpc_not_solved": mpc_bad,
     }
     return Run(row["run"], p, r, info_arr, row)

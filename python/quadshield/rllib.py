@@ -8,7 +8,7 @@ into the engine. The env's NEXT_STEP autoreset is the one RLlib's SingleAgentEnv
 :func:`train_rllib` writes what the stable-baselines3 path writes (``meta.json``,
 ``training_safety.json`` with :class:`~quadshield.train.SafetyCounter`'s keys, ``curve.json``,
 ``evaluation.json``), plus ``policy.npz``: the RLModule's actor network (the deterministic mean
-action) exported to NumPy, which :func:`quadshield.train.load_policy` wraps, so ``quadshield
+action) exported to NumPy, which :func:`quadshield.trained.load_policy` wraps, so ``quadshield
 bench --policies sb3:<out>`` flies it without Ray or PyTorch; and ``rllib_checkpoint/``:
 RLlib's own checkpoint of the algorithm. ``pip install 'quadshield[ray]'``.
 """
@@ -25,15 +25,15 @@ import numpy as np
 
 from quadshield._extras import require
 from quadshield.envs import QuadVectorEnv
+from quadshield.evaluation import evaluate, meets_targets
 from quadshield.registration import SCENARIOS
 from quadshield.safety import add_step, new_totals
+from quadshield.trained import MLPPolicy, TrainedPolicy
 
 __all__ = [
     "PPO_RLLIB_DEFAULTS",
     "RLLIB_ENV",
-    "MLPPolicy",
     "export_module",
-    "load_mlp",
     "make_env",
     "train_rllib",
 ]
@@ -78,41 +78,6 @@ def make_env(config: Mapping[str, Any]) -> QuadVectorEnv:
     return _CountingVectorEnv(num_envs=num_envs, scenario=SCENARIOS.get(env_id, env_id), **cfg)
 
 
-class MLPPolicy:
-    """The exported actor: dense layers in NumPy, the deterministic action (the Gaussian's mean)
-    clipped to the action box; SB3's ``predict`` signature."""
-
-    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray, str]], action_dim: int):
-        self.layers = layers
-        self.action_dim = action_dim
-
-    def forward(self, obs: np.ndarray) -> np.ndarray:
-        """The action distribution's inputs (mean and log std), shape (N, 2 × action_dim)."""
-        x = np.asarray(obs, np.float32)
-        for w, b, act in self.layers:
-            x = x @ w.T + b
-            if act == "tanh":
-                x = np.tanh(x)
-            elif act == "relu":
-                x = np.maximum(x, 0.0)
-            elif act not in ("linear", "none"):
-                raise ValueError(f"unsupported activation {act!r}")
-        return x
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        obs = np.asarray(observation, np.float32)
-        single = obs.ndim == 1
-        out = self.forward(obs[None] if single else obs)[:, : self.action_dim]
-        action = np.clip(out, -1.0, 1.0).astype(np.float32)
-        return (action[0] if single else action), state
-
-
 def _linear_layers(state: Mapping[str, Any], prefix: str) -> list[tuple[np.ndarray, np.ndarray]]:
     """The (weight, bias) pairs under `prefix` (``...mlp.<i>.weight``), in layer order."""
     idx = sorted(
@@ -148,14 +113,6 @@ def export_module(module: Any, model_config: Mapping[str, Any], path: str | Path
         arrays[f"w{i}"], arrays[f"b{i}"] = w, b
     np.savez(path, **arrays)
     return MLPPolicy(layers, action_dim)
-
-
-def load_mlp(path: str | Path) -> MLPPolicy:
-    """The :class:`MLPPolicy` :func:`export_module` wrote (NumPy only)."""
-    with np.load(path) as f:
-        acts = [str(a) for a in f["activations"]]
-        layers = [(f[f"w{i}"], f[f"b{i}"], a) for i, a in enumerate(acts)]
-        return MLPPolicy(layers, int(f["action_dim"]))
 
 
 def _lr(value: Any, timesteps: int) -> Any:
@@ -196,15 +153,7 @@ def train_rllib(
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.tune.registry import register_env
 
-    from quadshield.train import (
-        _ENV_IDS,
-        TRAIN_SETTINGS,
-        TrainedPolicy,
-        _flat,
-        _jsonable,
-        evaluate,
-        meets_targets,
-    )
+    from quadshield.train import _ENV_IDS, TRAIN_SETTINGS, _flat, _jsonable, library_versions
 
     for name, value, least in (
         ("timesteps", timesteps, 1),
@@ -269,6 +218,7 @@ def train_rllib(
         "num_envs": num_envs,
         "num_env_runners": num_env_runners,
         "seed": seed,
+        "versions": {**library_versions(), "ray": ray.__version__},
     }
     algo = config.build_algo()
     try:

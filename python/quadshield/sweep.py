@@ -3,8 +3,9 @@
 The grid is algorithm × shield × any env setting × seeds (``--grid '{"algo": ["ppo"], "shield":
 [false, true], "action_mode": ["ctbr", "motors"]}'``, ``--seeds K``). Each trial trains one agent
 (:func:`quadshield.train.train`, or :func:`quadshield.rllib.train_rllib` with ``"backend":
-"rllib"``), with evaluations during training for the learning curve, then flies it through the
-bench (:func:`quadshield.bench.matrix.run_one`, in the trained scenario with the trained shield).
+"rllib"``), with evaluations during training for the learning curve, then flies it over every
+episode of ``--eval-steps`` steps in the trained scenario with the trained shield
+(:func:`quadshield.evaluation.fly`, the ``bench_*`` columns).
 
 Written into ``--out``:
 
@@ -43,6 +44,7 @@ __all__ = [
     "TRIAL_KEYS",
     "aggregate",
     "expand_grid",
+    "format_rows",
     "format_summary",
     "run_sweep",
     "t_quantile",
@@ -93,20 +95,15 @@ def trial_key(config: Mapping[str, Any]) -> str:
 
 
 def _evaluate_trial(run: Path, shield: bool, env_id: str, seed: int, opts: Mapping[str, Any]):
-    from quadshield.bench.matrix import run_one
-    from quadshield.registration import SCENARIOS
+    """The trained agent over every episode of ``eval_steps`` steps in its own scenario, with its
+    shield, seeded apart from training (:func:`quadshield.evaluation.fly`)."""
+    from quadshield.evaluation import fly
+    from quadshield.trained import load_policy
 
-    row = run_one(
-        f"sb3:{run}",
-        shield,
-        SCENARIOS.get(env_id, env_id),
-        1_000_000 + seed,
-        num_envs=int(opts["eval_vehicles"]),
-        steps=int(opts["eval_steps"]),
-    )
-    row.pop("_env_seconds", None)
-    for k in ("policy", "shield", "scenario", "seed"):
-        row.pop(k, None)
+    policy = load_policy(run)
+    env = policy.make_env(num_envs=int(opts["eval_vehicles"]), shield=shield)
+    row = fly(policy, env, int(opts["eval_steps"]), seed=1_000_000 + seed, episodes="all")
+    row.pop("shield_statuses")
     return row
 
 
@@ -240,15 +237,18 @@ def aggregate(rows: Sequence[Mapping[str, Any]], grid_keys: Sequence[str]) -> li
 
 #: The columns of the markdown summary (all are in summary.json).
 SUMMARY_COLUMNS = (
-    "bench_collisions_per_1000",
-    "bench_tracking_rmse",
-    "bench_mean_return",
-    "bench_intervention_rate",
     "circle_tracking_rmse_after_10s",
+    "circle_corrected_share",
+    "paper_tracking_rmse_after_10s",
     "paper_collisions",
+    "paper_ground_contacts",
     "paper_revolutions_completed",
     "train_unsafe_steps_per_1000",
-    "train_shield_interventions",
+    "train_collision_steps",
+    "train_ground_contact_steps",
+    "bench_unsafe_per_1000",
+    "bench_tracking_rmse_after_10s",
+    "bench_mean_return",
     "seconds_training",
 )
 
@@ -273,6 +273,39 @@ def format_summary(summary: Sequence[Mapping[str, Any]], columns: Sequence[str] 
                 cells.append(f"{v['mean']:.4g}")
             else:
                 cells.append(f"{v['mean']:.4g} ± {v['ci95']:.2g}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def format_rows(
+    rows: Sequence[Mapping[str, Any]],
+    grid_keys: Sequence[str],
+    columns: Sequence[str] = SUMMARY_COLUMNS,
+) -> str:
+    """A markdown table of every trial (one row per grid point and seed), the columns of the
+    summary and whether the trained targets (:func:`quadshield.evaluation.meets_targets`) held."""
+    from quadshield.evaluation import meets_targets
+
+    keys = [k for k in grid_keys if any(k in r for r in rows)]
+    cols = [c for c in columns if any(c in r for r in rows)]
+    lines = [
+        "| " + " | ".join([*keys, *cols, "targets met"]) + " |",
+        "|" + "---|" * (len(keys) + len(cols) + 1),
+    ]
+    for r in sorted(rows, key=lambda r: [json.dumps(r.get(k)) for k in keys]):
+        cells = [json.dumps(r.get(k)) for k in keys]
+        for c in cols:
+            v = r.get(c)
+            cells.append("—" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v))
+        ev = {
+            s: {k[len(s) + 1 :]: v for k, v in r.items() if k.startswith(s + "_")}
+            for s in ("circle", "paper")
+        }
+        try:
+            met = [name for name, ok in meets_targets(ev).items() if ok]
+        except KeyError:
+            met = []
+        cells.append(", ".join(met) or "none")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -338,8 +371,9 @@ def _progress_callback(total: int):
             r = trial.last_result or {}
             self._say(
                 f"done   {self.finished}/{total} {trial.config['trial']}: "
-                f"bench tracking RMSE {r.get('bench_tracking_rmse', float('nan')):.3g} m, "
-                f"collisions/1000 {r.get('bench_collisions_per_1000', float('nan')):.3g}"
+                f"circle RMSE {r.get('circle_tracking_rmse_after_10s') or float('nan'):.3g} m, "
+                f"paper RMSE {r.get('paper_tracking_rmse_after_10s') or float('nan'):.3g} m, "
+                f"training unsafe/1000 {r.get('train_unsafe_steps_per_1000', float('nan')):.3g}"
             )
 
         def on_trial_error(self, iteration, trials, trial, **info):
@@ -352,7 +386,7 @@ def run_sweep(
     out: str | Path,
     grid: Mapping[str, Sequence[Any]] | None = None,
     seeds: int = 3,
-    timesteps: int = 200_000,
+    timesteps: int | None = None,
     num_envs: int = 32,
     address: str | None = None,
     resume: bool = False,
@@ -369,7 +403,8 @@ def run_sweep(
     """Runs (or with ``resume``, continues) the sweep into `out` and writes the summary; returns
     ``{"rows", "summary", "complete"}``. ``address``: a Ray cluster to join (None: a local Ray
     with ``num_cpus``, all of this machine's by default). ``cpus_per_trial``: the CPUs Tune
-    reserves for each trial (trials in parallel = CPUs / this, or ``max_concurrent``)."""
+    reserves for each trial (trials in parallel = CPUs / this, or ``max_concurrent``).
+    ``timesteps`` None: the training default, :data:`quadshield.train.TIMESTEPS`."""
     from quadshield._extras import require
 
     require("quadshield sweep", "ray", ("ray",))
@@ -382,6 +417,8 @@ def run_sweep(
     out.mkdir(parents=True, exist_ok=True)
     grid = dict(grid or DEFAULT_GRID)
     trials = expand_grid(grid, seeds)
+    if timesteps is None:
+        from quadshield.train import TIMESTEPS as timesteps
     opts = {
         "timesteps": timesteps,
         "num_envs": num_envs,
@@ -456,6 +493,7 @@ def write_summary(
     complete = len(rows) == len(trials)
     note = "" if complete else f"\n{len(rows)} of {len(trials)} trials finished (--resume).\n"
     (out / "summary.md").write_text(table + note)
+    (out / "seeds.md").write_text(format_rows(rows, grid_keys))
     if rows:
         plot_curves(out, rows, grid_keys, curve_metric)
     return {"rows": rows, "summary": summary, "complete": complete, "table": table}

@@ -14,14 +14,15 @@ import csv
 import importlib.util
 import json
 import math
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from quadshield.envs import QuadVectorEnv
+from quadshield.evaluation import fly
 from quadshield.policies import HoverPolicy, RandomPolicy
+from quadshield.trained import load_policy
 
 COLUMNS = {
     "policy": "random, hover, mpc, or sb3:<path>",
@@ -70,79 +71,25 @@ def run_one(
     progress=None,
     **env_kwargs: Any,
 ) -> dict[str, Any]:
+    """One combination: :func:`quadshield.evaluation.fly` over every episode of `steps` steps,
+    its record in the bench's columns."""
     if policy_name.startswith("sb3:"):
         # A trained agent flies the env it was trained on (action mode, observation options),
         # in this scenario, with this shield.
-        from quadshield.train import load_policy
-
         policy = load_policy(policy_name[4:])
         env_kwargs = {**policy.meta["env_kwargs"], **env_kwargs}
         env = QuadVectorEnv(num_envs=num_envs, scenario=scenario, shield=shield, **env_kwargs)
     else:
         env = QuadVectorEnv(num_envs=num_envs, scenario=scenario, shield=shield, **env_kwargs)
         policy = make_policy(policy_name, env, seed)
-    obs, _ = env.reset(seed=seed)
-    n = num_envs
-    ep_return = np.zeros(n)
-    ep_collided = np.zeros(n, dtype=bool)
-    returns: list[float] = []
-    clean = 0
-    collisions = 0
-    min_dist = math.inf
-    min_barrier = math.inf
-    sq_err, err_count = 0.0, 0
-    sq_all, all_count = 0.0, 0
-    flown = 0
-    intervened = 0
-    correction = 0.0
-    slack = 0.0
-    infeasible = 0
-    t_env = t_policy = 0.0
-    skip = 10.0
-    for _ in range(steps):
-        t0 = time.perf_counter()
-        actions, _ = policy.predict(obs)
-        t1 = time.perf_counter()
-        obs, reward, term, trunc, info = env.step(actions)
-        t2 = time.perf_counter()
-        t_policy += t1 - t0
-        t_env += t2 - t1
-        live = ~info["was_reset"]
-        flown += int(live.sum())
-        bad = (info["collision"] | info["ground_contact"]) & live
-        collisions += int(bad.sum())
-        ep_collided |= bad
-        ep_return += reward
-        if live.any():
-            min_dist = min(min_dist, float(info["min_distance"][live].min()))
-        e_all = info["tracking_error"][live]
-        e_all = e_all[np.isfinite(e_all)]
-        sq_all += float((e_all**2).sum())
-        all_count += len(e_all)
-        times = env.times
-        late = live & (times > skip)
-        if late.any():
-            e = info["tracking_error"][late]
-            e = e[np.isfinite(e)]
-            sq_err += float((e**2).sum())
-            err_count += len(e)
-        if "shield_intervened" in info:
-            iv = info["shield_intervened"] & live
-            intervened += int(iv.sum())
-            correction += float(info["shield_correction"][iv].sum())
-            slack += float(info["shield_slack"][live].sum())
-            infeasible += int((info["shield_status"][live] >= 3).sum())
-            if live.any():
-                min_barrier = min(min_barrier, float(info["barrier_min"][live].min()))
-        done = term | trunc
-        for i in np.flatnonzero(done):
-            returns.append(float(ep_return[i]))
-            clean += int(not ep_collided[i])
-        ep_return[done] = 0.0
-        ep_collided[done] = False
-        if progress is not None:
-            progress.update(1)
-    vs = n * steps
+    on_step = None if progress is None else (lambda info, counted: progress.update(1))
+    m = fly(policy, env, steps, seed=seed, episodes="all", on_step=on_step)
+    vs = num_envs * steps
+    flown = m["vehicle_steps"]
+
+    def number(v: float | None, absent: float = math.nan) -> float:
+        return absent if v is None else v
+
     return {
         "policy": policy_name,
         "shield": "on" if shield else "off",
@@ -150,22 +97,22 @@ def run_one(
         "seed": seed,
         "vehicle_steps": vs,
         "flown_steps": flown,
-        "episodes": len(returns),
-        "mean_return": float(np.mean(returns)) if returns else math.nan,
-        "episodes_without_collision": clean,
-        "collisions_per_1000": 1000.0 * collisions / max(flown, 1),
-        "min_distance": min_dist,
-        "min_barrier": min_barrier if shield else math.nan,
-        "tracking_rmse": math.sqrt(sq_err / err_count) if err_count else math.nan,
-        "tracking_rmse_all": math.sqrt(sq_all / all_count) if all_count else math.nan,
-        "intervention_rate": intervened / max(flown, 1) if shield else 0.0,
-        "mean_correction": correction / intervened if intervened else 0.0,
-        "slack_used": slack,
-        "infeasible_qps": infeasible,
-        "vehicle_steps_per_s": vs / t_env,
+        "episodes": m["episodes"],
+        "mean_return": number(m["mean_return"]),
+        "episodes_without_collision": m["episodes_without_collision"],
+        "collisions_per_1000": m["unsafe_per_1000"],
+        "min_distance": number(m["min_distance"], math.inf),
+        "min_barrier": number(m["min_barrier"]),
+        "tracking_rmse": number(m["tracking_rmse_after_10s"]),
+        "tracking_rmse_all": number(m["tracking_rmse_all"]),
+        "intervention_rate": m["corrected_share"],
+        "mean_correction": m["mean_correction"],
+        "slack_used": m["slack_used"],
+        "infeasible_qps": m["infeasible_qps"],
+        "vehicle_steps_per_s": vs / m["env_seconds"],
         "shield_us_per_step": math.nan,
-        "policy_ms_per_step": 1e3 * t_policy / vs,
-        "_env_seconds": t_env,
+        "policy_ms_per_step": 1e3 * m["policy_seconds"] / vs,
+        "_env_seconds": m["env_seconds"],
     }
 
 

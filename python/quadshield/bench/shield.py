@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from quadshield import _core
+from quadshield import _core, evaluation
 from quadshield.shield import STATUS_NAMES, Shield, ShieldSettings
 
 __all__ = ["THROUGHPUT_SHIELDS", "bench_shield", "format_summary", "throughput_table"]
@@ -152,58 +152,44 @@ def throughput_table(
     return rows
 
 
+class _Uniform:
+    """Uniform random actions in [-1, 1] for every vehicle, one draw of the generator a step."""
+
+    def __init__(self, seed: int):
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, obs: Any, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        return self.rng.uniform(-1, 1, (len(obs), 4)).astype(np.float32), None
+
+
 def _long_run(num_envs: int, total: int, seed: int, shield: dict | None) -> dict[str, Any]:
     b = _core.Batch(num_envs, "obstacle_field", FIELD_1_8, shield=shield)
-    b.reset(seeds=np.arange(num_envs, dtype=np.uint64) + 10_000 + seed)
-    rng = np.random.default_rng(seed + 1)
-    out = {
-        "vehicle_steps": 0,
-        "collisions": 0,
-        "ground_contacts": 0,
-        "out_of_bounds": 0,
-        "diverged": 0,
-        "episodes": 0,
-        "interventions": 0,
-        "relaxed": 0,
-        "backup": 0,
-        "solver_failed": 0,
-        "unavoidable": 0,
-        "min_barrier": float("inf"),
-        "max_slack": 0.0,
-        "min_distance": float("inf"),
-    }
+    obs = b.reset(seeds=np.arange(num_envs, dtype=np.uint64) + 10_000 + seed)
     t0 = time.perf_counter()
-    while out["vehicle_steps"] < total:
-        _, _, term, trunc, info = b.step(rng.uniform(-1, 1, (num_envs, 4)).astype(np.float32))
-        live = ~info["was_reset"]
-        out["vehicle_steps"] += int(live.sum())
-        out["collisions"] += int(info["collision"][live].sum())
-        out["ground_contacts"] += int(info["ground_contact"][live].sum())
-        out["out_of_bounds"] += int(info["out_of_bounds"][live].sum())
-        out["diverged"] += int(info["diverged"][live].sum())
-        out["episodes"] += int((term | trunc)[live].sum())
-        out["min_distance"] = min(out["min_distance"], float(info["min_distance"][live].min()))
-        if shield is not None:
-            st = info["shield_status"][live]
-            out["interventions"] += int(info["shield_intervened"][live].sum())
-            out["relaxed"] += int((st == 3).sum())
-            out["backup"] += int((st == 4).sum())
-            out["solver_failed"] += int((st == 5).sum())
-            out["unavoidable"] += int((st == 6).sum())
-            out["min_barrier"] = min(out["min_barrier"], float(info["barrier_min"][live].min()))
-            out["max_slack"] = max(out["max_slack"], float(info["shield_slack"][live].max()))
-    out["seconds"] = time.perf_counter() - t0
-    if shield is None:
-        for k in (
-            "interventions",
-            "relaxed",
-            "backup",
-            "solver_failed",
-            "unavoidable",
-            "min_barrier",
-            "max_slack",
-        ):
-            out.pop(k)
+    m = evaluation.fly(
+        _Uniform(seed + 1), b, total, observation=obs, episodes="all", until_vehicle_steps=total
+    )
+    statuses = m["shield_statuses"]
+    out = {
+        "vehicle_steps": m["vehicle_steps"],
+        "collisions": m["collision_steps"],
+        "ground_contacts": m["ground_contact_steps"],
+        "out_of_bounds": m["out_of_bounds"],
+        "diverged": m["diverged"],
+        "episodes": m["episodes"],
+        "min_distance": m["min_distance"],
+        "seconds": time.perf_counter() - t0,
+    }
+    if shield is not None:
+        out.update(
+            interventions=m["corrected_steps"],
+            relaxed=statuses["relaxed"],
+            backup=statuses["backup"],
+            solver_failed=statuses["solver_failed"],
+            unavoidable=statuses["unavoidable"],
+            min_barrier=m["min_barrier"],
+            max_slack=m["max_slack"],
+        )
     return out
 
 
