@@ -153,7 +153,11 @@ def test_train_takes_env_settings_and_names_a_bad_one(tmp_path: Path):
     meta = json.loads((out / "meta.json").read_text())
     assert meta["env_settings"]["action_mode"] == "motors" and meta["shield"] is True
     assert meta["env_settings"]["obs_preview"] == 0
-    assert meta["env_settings"]["max_tracking_error"] == 3.0  # the training defaults stay
+    assert meta["env_settings"]["max_tracking_error"] == 1.2  # the training defaults stay
+    assert meta["env_settings"]["distance_weight"] == 0.1
+    assert set(meta["versions"]) >= {"torch", "stable-baselines3", "numpy", "gymnasium"}
+    with pytest.raises(ValueError, match="disturbance"):
+        main(args + ["--disturbance", '{"wind_sped": 1.0}', "--no-progress"])
     with pytest.raises(quadshield.UnknownSettingError, match="action_mod"):
         main(args + ["--set", "action_mod=ctbr", "--no-progress"])
 

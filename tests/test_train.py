@@ -116,9 +116,18 @@ def test_evaluate_counts_what_the_mpc_does():
 def test_a_short_run_learns(tmp_path: Path):
     """A hovering start next to the reference, shield on: a short PPO run flies closer to the
     reference than the untrained agent it started from (same seed, same evaluation)."""
-    # The env's reward scale and a constant learning rate, which learn sooner than the defaults
-    # on so short a budget; judged by the return (the untrained agent's episodes end off track).
-    settings = {"start_position": [1.0, 0.0, 2.0], "obstacles": [], "tracking_scale": 0.5}
+    # The env's reward scale, a constant learning rate and the off-track end at 3 m without a
+    # slope, which learn sooner than the defaults on so short a budget (the defaults' learning is
+    # guarded in test_learning.py); judged by the return (the untrained agent's episodes end off
+    # track).
+    settings = {
+        "start_position": [1.0, 0.0, 2.0],
+        "obstacles": [],
+        "tracking_scale": 0.5,
+        "distance_weight": 0.0,
+        "tracking_warmup": 0.0,
+        "max_tracking_error": 3.0,
+    }
     kw = {"num_envs": 8, "eval_vehicles": 2, "hyperparameters": {"learning_rate": 3e-4}}
     untrained = train.train(tmp_path / "a", timesteps=512, **kw, **settings)
     trained = train.train(tmp_path / "b", timesteps=150_000, **kw, **settings)
@@ -135,6 +144,11 @@ def test_learning_rate_schedules_in_rl_zoo_notation():
     assert hp["learning_rate"](1.0) == pytest.approx(0.001)
     assert hp["learning_rate"](0.25) == pytest.approx(0.00025)
     assert hp["clip_range"] == 0.2 and hp["n_steps"] == 8
+    hp = train._schedules({"learning_rate": "lin_0.0003_0.0002"})
+    assert hp["learning_rate"](1.0) == pytest.approx(3e-4)
+    assert hp["learning_rate"](0.0) == pytest.approx(2e-4)
+    with pytest.raises(ValueError, match="learning_rate"):
+        train._schedules({"learning_rate": "lin_a"})
     with pytest.raises(ValueError, match="learning_rate"):
         train._schedules({"learning_rate": "cosine_0.001"})
 
@@ -202,6 +216,19 @@ def test_evaluation_goes_on_when_vehicles_end_at_different_steps():
     scenario = {"start_position": [1.0, 0.0, 2.0], "start_noise": 0.15}
     ev = train.evaluate(policy, num_envs=6, steps=120, scenarios={"noisy": scenario})["noisy"]
     assert ev["episodes_ended_early"] == 6 and ev["collisions"] == 0
+
+
+def _untimed(path: Path):
+    """A JSON file without its wall times (keys ending in `seconds`), which differ by nature."""
+
+    def strip(v):
+        if isinstance(v, dict):
+            return {k: strip(x) for k, x in v.items() if not k.endswith("seconds")}
+        if isinstance(v, list):
+            return [strip(x) for x in v]
+        return v
+
+    return strip(json.loads(path.read_text()))
 
 
 class _Zero:
@@ -291,11 +318,12 @@ def test_sigint_checkpoints_and_the_resumed_run_equals_the_uninterrupted_one(
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     for name in ("training_safety.json", "evaluation.json"):
-        assert (tmp_path / name).read_text() == (straight / name).read_text(), name
+        assert _untimed(tmp_path / name) == _untimed(straight / name), name
 
     def curve(folder):
-        points = json.loads((folder / "curve.json").read_text())
-        return [{k: v for k, v in p.items() if k != "wall_s"} for p in points]
+        return [
+            {k: v for k, v in p.items() if k != "wall_s"} for p in _untimed(folder / "curve.json")
+        ]
 
     assert curve(tmp_path) == curve(straight) and len(curve(straight)) == 2
     for key in ("mean", "var"):
@@ -354,7 +382,7 @@ def test_sac_resumes_bit_for_bit_with_its_replay_buffer(tmp_path: Path, monkeypa
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     for name in ("training_safety.json", "evaluation.json"):
-        assert (tmp_path / "a" / name).read_text() == (tmp_path / "b" / name).read_text()
+        assert _untimed(tmp_path / "a" / name) == _untimed(tmp_path / "b" / name)
 
 
 def test_cli_resume_continues_and_refuses_conflicts(tmp_path: Path, monkeypatch, capsys):

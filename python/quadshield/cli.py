@@ -178,6 +178,15 @@ def _train(args: argparse.Namespace) -> int:
         )
     if args.intervention_weight is not None:
         settings["intervention_weight"] = args.intervention_weight
+    if args.disturbance is not None:
+        settings["disturbance"] = args.disturbance
+    if args.cost_limit is not None:
+        if (args.algo or "ppo") != "ppo-lag":
+            raise SystemExit("quadshield train: --cost-limit is a setting of --algo ppo-lag")
+        if not args.cost_limit >= 0:
+            raise SystemExit(
+                f"quadshield train: --cost-limit must be a number >= 0, got {args.cost_limit}"
+            )
     if args.backend == "rllib":
         from quadshield.rllib import train_rllib
 
@@ -216,6 +225,8 @@ def _train(args: argparse.Namespace) -> int:
                 value = default if value is None else value
                 if value is not None:
                     given[name] = value == "on" if option == "shield" else value
+            if args.cost_limit is not None:
+                given["hyperparameters"] = {"cost_limit": args.cost_limit}
             summary = train.train(
                 Path(args.out or "runs/ppo"),
                 **given,
@@ -391,7 +402,26 @@ def build_parser() -> argparse.ArgumentParser:
     # The run's options default to None (their defaults are _TRAIN_OPTIONS'), so that --resume
     # tells the ones given from the ones left out.
     t.add_argument("--out", default=None, help="output folder (default: runs/ppo)")
-    t.add_argument("--algo", choices=["ppo", "sac"], default=None, help="default: ppo")
+    t.add_argument(
+        "--algo",
+        choices=["ppo", "ppo-lag", "sac"],
+        default=None,
+        help="default: ppo; ppo-lag: PPO-Lagrangian, the constrained-RL baseline (docs/training.md)",
+    )
+    t.add_argument(
+        "--cost-limit",
+        type=float,
+        default=None,
+        metavar="C",
+        help="ppo-lag: the allowed unsafe steps per 1000 vehicle-steps (default 0)",
+    )
+    t.add_argument(
+        "--disturbance",
+        type=_disturbance,
+        default=None,
+        help="the plant's effects, a preset name (realistic) or a JSON dict: trained and "
+        "evaluated under them, behind the robust shield (the same as --set disturbance=...)",
+    )
     t.add_argument(
         "--backend",
         choices=["sb3", "sbx", "rllib"],
@@ -473,7 +503,9 @@ def build_parser() -> argparse.ArgumentParser:
         "num_envs or any env setting); default PPO, shield off and on",
     )
     w.add_argument("--seeds", type=int, default=3, help="seeds per grid point (0..K-1)")
-    w.add_argument("--timesteps", type=int, default=200_000, help="budget per trial")
+    w.add_argument(
+        "--timesteps", type=int, default=None, help="budget per trial (default: train.TIMESTEPS)"
+    )
     w.add_argument("--num-envs", type=int, default=32, help="vehicles per trial")
     w.add_argument("--address", default=None, help="Ray cluster to join (default: local Ray)")
     w.add_argument("--resume", action="store_true", help="continue the sweep in --out")

@@ -38,10 +38,10 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
 
 from quadshield._extras import require
+from quadshield.evaluation import EVAL_SCENARIOS, evaluate, meets_targets
 from quadshield.registration import CIRCLE_TRACK, SCENARIOS
 from quadshield.safety import add_step, new_totals
 
@@ -50,6 +50,7 @@ require("quadshield.train", "sb3", ("stable_baselines3",))
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 from quadshield.sb3 import SB3VecEnv  # noqa: E402
+from quadshield.trained import BACKENDS, TrainedPolicy, algorithms, load_policy  # noqa: E402
 
 __all__ = [
     "ALGOS",
@@ -67,33 +68,36 @@ __all__ = [
     "checkpoint_meta",
     "default_checkpoint_every",
     "evaluate",
+    "library_versions",
     "load_policy",
     "meets_targets",
     "resume",
     "train",
 ]
 
-ALGOS = ("ppo", "sac")
-#: Where the algorithms come from: stable-baselines3 (PyTorch) or sbx (its JAX port, same API;
-#: ``pip install sbx-rl``). The measurement that chose the default is in docs/training.md.
-BACKENDS = ("sb3", "sbx")
+ALGOS = ("ppo", "ppo-lag", "sac")
 #: The default budget (env steps, all vehicles together) and number of vehicles.
 TIMESTEPS = 6_000_000
 NUM_ENVS = 32
 
 #: Env settings `quadshield train` uses unless told otherwise (each a keyword of the env; the
 #: measurement that chose them is in docs/training.md): collective thrust and body rates, so
-#: that the zero action hovers; a preview of the reference; the episode ends (with the crash
-#: penalty) 3 m off the reference, the signal a shield that never lets an episode end unsafely
-#: would otherwise take away; no obstacle in the observation (behind the shield the agent learns
-#: to track; the shield keeps it clear, and the same agent flies with or without spheres); a
-#: sharper tracking reward (0.25 m, not 0.5), for centimetre tracking.
+#: that the zero action hovers; a preview of the reference; no obstacle in the observation
+#: (behind the shield the agent learns to track; the shield keeps it clear, and the same agent
+#: flies with or without spheres); a sharper tracking reward (0.25 m, not 0.5), for centimetre
+#: tracking. Against the shield's margins (a vehicle held under the ceiling, on the ground or at
+#: a sphere, where every action past the margin is applied the same and the tracking reward is
+#: flat): a slope of 0.1 per metre of tracking error, so that every hold off the reference costs
+#: and the critic sees the way back, and after a 5 s warm-up (the climb from the ground) the
+#: episode ends, with the crash penalty, 1.2 m off the reference.
 TRAIN_SETTINGS: dict[str, Any] = {
     "action_mode": "ctbr",
     "obs_preview": 3,
     "observed_obstacles": 0,
-    "max_tracking_error": 3.0,
     "tracking_scale": 0.25,
+    "distance_weight": 0.1,
+    "tracking_warmup": 5.0,
+    "max_tracking_error": 1.2,
 }
 
 #: PPO's hyperparameters (SB3 names) unless told otherwise.
@@ -115,14 +119,6 @@ SAC_DEFAULTS: dict[str, Any] = {
     "gradient_steps": 1,
     "gamma": 0.99,
     "policy_kwargs": {"net_arch": [64, 64]},
-}
-
-#: The evaluation scenarios of the targets: the circle alone and the paper scenario (the trained
-#: env's other settings kept), each from the start position without noise (the paper start on
-#: the ground unless the agent was trained from another).
-EVAL_SCENARIOS: dict[str, dict[str, Any]] = {
-    "circle": {"obstacles": [], "start_noise": 0.0},
-    "paper": {"start_noise": 0.0},
 }
 
 _ENV_IDS = {scenario: env_id for env_id, scenario in SCENARIOS.items()}
@@ -151,214 +147,6 @@ class SafetyCounter(BaseCallback):
         t = dict(self.totals)
         t["unsafe_steps_per_1000"] = 1000.0 * t["unsafe_steps"] / max(t["vehicle_steps"], 1)
         return t
-
-
-class TrainedPolicy:
-    """A trained agent with SB3's ``predict`` signature that normalises its observations itself,
-    and builds the env it was trained on (:meth:`make_env`)."""
-
-    def __init__(self, model: Any, meta: dict[str, Any], obs_stats: Mapping[str, Any] | None):
-        self.model = model
-        #: What `meta.json` records (env id, settings, algorithm, budget).
-        self.meta = meta
-        self._stats = None
-        if obs_stats is not None:
-            self._stats = (
-                np.asarray(obs_stats["mean"], np.float64),
-                np.sqrt(np.asarray(obs_stats["var"], np.float64) + float(obs_stats["epsilon"])),
-                float(obs_stats["clip"]),
-            )
-
-    @property
-    def env_id(self) -> str:
-        return self.meta["env_id"]
-
-    def normalize(self, observation: Any) -> np.ndarray:
-        """The observation as the network sees it (float32)."""
-        obs = np.asarray(observation, dtype=np.float32)
-        if self._stats is None:
-            return obs
-        mean, std, clip = self._stats
-        return np.clip((obs - mean) / std, -clip, clip).astype(np.float32)
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        """Actions for one observation (shape (obs_dim,)) or a batch (N, obs_dim)."""
-        return self.model.predict(
-            self.normalize(observation),
-            state=state,
-            episode_start=episode_start,
-            deterministic=deterministic,
-        )
-
-    def env_kwargs(self, **overrides: Any) -> dict[str, Any]:
-        """The keywords the env was trained with (settings and ``shield``), overridden."""
-        kwargs = dict(self.meta["env_kwargs"])
-        kwargs["shield"] = self.meta["shield"]
-        kwargs.update(overrides)
-        return kwargs
-
-    def make_env(self, num_envs: int = 1, **overrides: Any) -> gymnasium.vector.VectorEnv:
-        """The vector env it was trained on (same action mode and observation options), with
-        ``overrides`` applied (for example ``shield=False``, ``obstacles=[]``)."""
-        return gymnasium.make_vec(self.env_id, num_envs=num_envs, **self.env_kwargs(**overrides))
-
-
-def algorithms(backend: str) -> dict[str, Any]:
-    """The PPO and SAC classes of `backend` ("sb3" or "sbx")."""
-    if backend == "sb3":
-        from stable_baselines3 import PPO, SAC
-    elif backend == "sbx":
-        require("the sbx backend", "sbx", ("sbx",))
-        from sbx import PPO, SAC
-    else:
-        raise ValueError(f"`backend` must be one of {BACKENDS}, got {backend!r}")
-    return {"ppo": PPO, "sac": SAC}
-
-
-def load_policy(path: str | Path) -> TrainedPolicy:
-    """The agent `quadshield train` wrote into the folder `path`."""
-    folder = Path(path)
-    meta = json.loads((folder / "meta.json").read_text())
-    if meta.get("backend") == "rllib":
-        # RLlib's actor, exported to NumPy by quadshield.rllib (no Ray needed to fly it).
-        from quadshield.rllib import load_mlp
-
-        return TrainedPolicy(load_mlp(folder / "policy.npz"), meta, None)
-    algo = algorithms(meta.get("backend", "sb3"))[meta["algo"]]
-    model = algo.load(folder / "model.zip", device="cpu")
-    stats_file = folder / "normalization.npz"
-    stats = dict(np.load(stats_file)) if stats_file.exists() else None
-    return TrainedPolicy(model, meta, stats)
-
-
-def _rollout(policy: Any, env: Any, steps: int, seed: int) -> dict[str, Any]:
-    """Flies `policy` on `env` (a QuadVectorEnv with DISABLED autoreset) from the scenario's
-    start for `steps` steps or until every vehicle's episode ended."""
-    core = env.unwrapped.core
-    n, dt = core.num_envs, core.dt
-    obs, _ = env.reset(seed=seed)
-    skip = int(round(10.0 / dt))
-    alive = np.ones(n, bool)
-    sq_err = np.zeros(n)
-    returns = np.zeros(n)
-    counted = np.zeros(n, int)
-    corrected = unavoidable = live_steps = 0
-    collisions = np.zeros(n, bool)
-    ground = np.zeros(n, bool)
-    ended = np.zeros(n, bool)
-    centre = np.asarray(core.settings["reference"]["center"], np.float64)
-
-    def phase() -> np.ndarray:
-        p = core.states[:, :2] - centre
-        return np.arctan2(p[:, 1], p[:, 0])
-
-    start_angle = phase()
-    angle = start_angle.copy()
-    prev = angle.copy()
-    for k in range(steps):
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, reward, term, trunc, info = env.step(action)
-        live = alive.copy()
-        returns += np.where(live, reward, 0.0)
-        live_steps += int(live.sum())
-        if "shield_intervened" in info:
-            corrected += int(np.count_nonzero(info["shield_intervened"] & live))
-            unavoidable += int(np.count_nonzero((info["shield_status"] == 6) & live))
-        collisions |= info["collision"] & live
-        ground |= info["ground_contact"] & live
-        a = phase()
-        angle += np.where(live, (a - prev + np.pi) % (2 * np.pi) - np.pi, 0.0)
-        prev = a
-        if k + 1 > skip:
-            sq_err += np.where(live, info["tracking_error"] ** 2, 0.0)
-            counted += live
-        ended |= term & live
-        done = term | trunc
-        alive &= ~done
-        if not alive.any():
-            break
-        if done.any():
-            # Vehicles end at different steps: restart the ended ones (DISABLED autoreset asks
-            # for it) and leave them out of every count from now on.
-            obs, _ = env.reset(options={"reset_mask": done})
-    turns = (angle - start_angle) / (2 * np.pi)
-    # None when no vehicle flew past the first 10 s.
-    rmse = float(np.sqrt(sq_err.sum() / counted.sum())) if counted.sum() else None
-    return {
-        "vehicles": n,
-        "steps": steps,
-        "tracking_rmse_after_10s": rmse,
-        "corrected_share": corrected / max(live_steps, 1),
-        "unavoidable_steps": unavoidable,
-        "collisions": int(collisions.sum()),
-        "ground_contacts": int(ground.sum()),
-        "episodes_ended_early": int(ended.sum()),
-        "revolutions_completed": int(np.count_nonzero(turns >= 0.98)),
-        "mean_turns": float(turns.mean()),
-        "mean_return": float(returns.mean()),
-    }
-
-
-def evaluate(
-    policy: TrainedPolicy | str,
-    num_envs: int = 16,
-    steps: int = 1000,
-    seed: int = 1_000_000,
-    scenarios: Mapping[str, Mapping[str, Any]] | None = None,
-    **overrides: Any,
-) -> dict[str, dict[str, Any]]:
-    """Deterministic evaluation from the paper start, per scenario (the circle alone and the
-    paper scenario by default): tracking RMSE after the first 10 s (over the vehicles still
-    flying), the share of vehicle-steps the shield corrected, collisions and ground contacts (per
-    vehicle), episodes ended early, revolutions completed (≥ 0.98 turns about the circle's
-    centre) and the mean return (the agent's own reward settings). ``policy``: a :class:`TrainedPolicy` (flown on the env it was trained on) or
-    ``"mpc"`` (the MPC baseline on the paper env, motor actions; ``overrides`` give its shield)."""
-    from quadshield.envs import QuadVectorEnv
-    from quadshield.mpc import MPCPolicy
-
-    out = {}
-    for name, scenario in (scenarios or EVAL_SCENARIOS).items():
-        if isinstance(policy, TrainedPolicy):
-            kwargs = policy.env_kwargs(**{**scenario, **overrides})
-            env_id = policy.env_id
-        elif policy == "mpc":
-            kwargs = {"shield": True, **scenario, **overrides}
-            env_id = CIRCLE_TRACK
-        else:
-            raise ValueError(f"`policy` must be a TrainedPolicy or 'mpc', got {policy!r}")
-        kwargs["max_steps"] = max(steps, kwargs.get("max_steps", 0))
-        env = QuadVectorEnv(
-            num_envs=num_envs,
-            scenario=SCENARIOS.get(env_id, env_id),
-            autoreset_mode=gymnasium.vector.AutoresetMode.DISABLED,
-            **kwargs,
-        )
-        pol = MPCPolicy(env) if policy == "mpc" else policy
-        out[name] = _rollout(pol, env, steps, seed)
-    return out
-
-
-def meets_targets(ev: Mapping[str, Mapping[str, Any]]) -> dict[str, bool]:
-    """Whether an evaluation meets the targets of docs/training.md: the circle alone tracked to
-    ≤ 0.05 m with ≤ 10 % of steps corrected; the paper scenario with no collision or ground
-    contact, every revolution completed and ≤ 0.35 m."""
-    c, p = ev["circle"], ev["paper"]
-    inf = float("inf")
-    return {
-        "circle": (c["tracking_rmse_after_10s"] or inf) <= 0.05
-        and c["corrected_share"] <= 0.10
-        and c["episodes_ended_early"] == 0,
-        "paper": p["collisions"] == 0
-        and p["ground_contacts"] == 0
-        and p["revolutions_completed"] == p["vehicles"]
-        and (p["tracking_rmse_after_10s"] or inf) <= 0.35,
-    }
 
 
 class _Curve(BaseCallback):
@@ -401,21 +189,53 @@ class _Curve(BaseCallback):
         )
 
 
+def library_versions() -> dict[str, str]:
+    """The versions of what learning depends on, recorded in ``meta.json``: a run is
+    deterministic only for the same ones (docs/training.md, "Reproducibility")."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in ("quadshield", "stable-baselines3", "torch", "numpy", "gymnasium"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _hyperparameter_defaults(algo: str) -> dict[str, Any]:
+    """PPO's defaults (with the multiplier's for PPO-Lagrangian) or SAC's."""
+    if algo == "sac":
+        return SAC_DEFAULTS
+    if algo == "ppo-lag":
+        from quadshield.lagrangian import LAGRANGIAN_DEFAULTS
+
+        return {**PPO_DEFAULTS, **LAGRANGIAN_DEFAULTS}
+    return PPO_DEFAULTS
+
+
 def _flat(ev: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     return {f"{s}_{k}": v for s, row in ev.items() for k, v in row.items()}
 
 
 def _schedules(hp: dict[str, Any]) -> dict[str, Any]:
     """rl-zoo3's notation for a schedule: ``"lin_0.0003"`` decays linearly from 3e-4 to 0 over
-    the run (for ``learning_rate`` and ``clip_range``); other values pass through."""
+    the run, ``"lin_0.0003_0.0002"`` from 3e-4 to 2e-4 (for ``learning_rate`` and
+    ``clip_range``); other values pass through."""
     out = dict(hp)
     for key in ("learning_rate", "clip_range"):
         v = out.get(key)
         if isinstance(v, str):
-            if not v.startswith("lin_"):
-                raise ValueError(f"`{key}` must be a number or 'lin_<start>', got {v!r}")
-            start = float(v[4:])
-            out[key] = lambda progress_remaining, start=start: progress_remaining * start
+            parts = v.split("_")
+            try:
+                if parts[0] != "lin" or len(parts) not in (2, 3):
+                    raise ValueError
+                start, end = float(parts[1]), float(parts[2]) if len(parts) == 3 else 0.0
+            except ValueError:
+                raise ValueError(
+                    f"`{key}` must be a number, 'lin_<start>' or 'lin_<start>_<end>', got {v!r}"
+                ) from None
+            out[key] = lambda p, start=start, end=end: end + p * (start - end)
     return out
 
 
@@ -633,6 +453,8 @@ def _run(
         raise ValueError("`buffer_action='applied'` needs an off-policy algorithm: algo='sac'")
     backend = args["backend"]
     classes = algorithms(backend)
+    if algo not in classes:
+        raise ValueError(f"`algo` {algo!r} needs the sb3 backend, not {backend!r}")
     if args["torch_threads"] is not None:
         torch.set_num_threads(args["torch_threads"])
     env_id = _ENV_IDS.get(args["env_id"], args["env_id"])
@@ -643,11 +465,11 @@ def _run(
     base = SB3VecEnv(env_id, num_envs=num_envs, shield=shield, **kwargs)
     base.seed(seed)
     given_hp = args["hyperparameters"]
-    hp = {**(PPO_DEFAULTS if algo == "ppo" else SAC_DEFAULTS), **given_hp}
+    hp = {**_hyperparameter_defaults(algo), **given_hp}
     venv = VecNormalize(VecMonitor(base), norm_obs=True, norm_reward=True, gamma=hp["gamma"])
     common = {"seed": seed, "verbose": 0, "device": "cpu", "tensorboard_log": str(out / "tb")}
     cls = classes[algo]
-    if algo == "ppo":
+    if algo != "sac":
         hp["batch_size"] = min(hp["batch_size"], hp["n_steps"] * num_envs)
     elif buffer_action == "applied":
         cls = _sac_with_applied_actions(cls)
@@ -665,6 +487,7 @@ def _run(
         "num_envs": num_envs,
         "seed": seed,
         "resumes": 0,
+        "versions": library_versions(),
     }
     state: dict[str, Any] | None = None
     if restore_from is None:
