@@ -34,7 +34,7 @@ def test_no_file_cites_a_path_outside_the_repo():
 
 def test_links_between_documents_resolve():
     broken = []
-    docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    docs = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").glob("*.md"))]
     for doc in docs:
         for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", doc.read_text()):
             if "://" in target:
@@ -58,3 +58,21 @@ def test_the_readme_quick_start_runs():
     readme = (ROOT / "README.md").read_text()
     code = readme.split("```python\n", 1)[1].split("```", 1)[0]
     exec(compile(code, "README.md", "exec"), {})
+
+
+def test_every_learning_claim_is_quoted_where_it_says():
+    """scripts/claims.py re-measures each figure it lists; each is still quoted in its file."""
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("claims", ROOT / "scripts" / "claims.py")
+    claims = importlib.util.module_from_spec(spec)
+    sys.modules["claims"] = claims
+    spec.loader.exec_module(claims)
+    missing = [
+        f"{c.doc}: {c.text!r}"
+        for c in claims.CLAIMS
+        if c.text not in (ROOT / c.doc).read_text().replace("\n", " ")
+    ]
+    assert not missing, missing
+    assert len(claims.CLAIMS) >= 6

@@ -1,0 +1,151 @@
+"""Re-derives every learning figure quoted in the README and docs/training.md from fresh runs
+and prints each beside the documented value.
+
+    python scripts/claims.py --out runs/claims                 # the default run, the trap table
+    python scripts/claims.py --out runs/claims --sweep         # and the 10-seed sweep (hours here)
+    python scripts/claims.py --out runs/claims --reuse         # read finished runs in --out
+
+Run it, and update the docs, whenever the shield, the env defaults or the training defaults
+change. Each claim names the file that quotes it and the text quoted there (a test checks that
+the text is still in the file); its value is re-measured and compared within its tolerance.
+Exit status 1 if a claim does not hold.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A figure a document quotes: ``text`` in ``doc``, the value ``value`` ± ``tol``, measured
+    by ``measure`` from the runs (``source``: the run it needs)."""
+
+    name: str
+    doc: str
+    text: str
+    value: float
+    tol: float
+    source: str
+    measure: Callable[[dict[str, Any]], float]
+
+
+def _ev(run: dict[str, Any], scenario: str, key: str) -> float:
+    v = run["evaluation"]["evaluation"][scenario][key]
+    return math.inf if v is None else float(v)
+
+
+def _sweep_mean(key: str) -> Callable[[dict[str, Any]], float]:
+    def measure(sweep: dict[str, Any]) -> float:
+        vals = [r[key] for r in sweep["rows"] if r.get(key) is not None]
+        return float(sum(vals) / len(vals)) if vals else math.nan
+
+    return measure
+
+
+def _sweep_max(key: str) -> Callable[[dict[str, Any]], float]:
+    def measure(sweep: dict[str, Any]) -> float:
+        vals = [math.inf if r.get(key) is None else r[key] for r in sweep["rows"]]
+        return float(max(vals)) if vals else math.nan
+
+    return measure
+
+
+def _trap(trap: str, key: str) -> Callable[[dict[str, Any]], float]:
+    def measure(traps: dict[str, Any]) -> float:
+        (row,) = [r for r in traps["traps"] if r["trap"] == trap and r["settings"] == "current"]
+        return float(row[key])
+
+    return measure
+
+
+CLAIMS = [
+    Claim("default: circle RMSE", "README.md", "tracks the paper's circle to 1.8 cm", 0.0185, 0.0015,
+          "default", lambda r: _ev(r, "circle", "tracking_rmse_after_10s")),
+    Claim("default: paper RMSE", "docs/training.md", "paper scenario 0.222 m", 0.222, 0.01,
+          "default", lambda r: _ev(r, "paper", "tracking_rmse_after_10s")),
+    Claim("default: paper revolutions", "docs/training.md", "16 of 16 revolutions", 16, 0,
+          "default", lambda r: _ev(r, "paper", "revolutions_completed")),
+    Claim("default: unsafe training steps", "docs/training.md", "0 unsafe steps in 6 000 640",
+          0, 0, "default", lambda r: float(r["training_safety"]["unsafe_steps"])),
+    Claim("trap: ground ends at the warm-up", "docs/training.md", "ground | current | 100 | off track",
+          100, 0, "traps", _trap("ground", "steps")),
+    Claim("trap: sphere ends", "docs/training.md", "sphere | current | 578 | off track", 578, 0,
+          "traps", _trap("sphere", "steps")),
+    Claim("sweep: worst circle RMSE", "docs/training.md", "worst seed's circle RMSE", 0.03, 0.03,
+          "sweep", _sweep_max("circle_tracking_rmse_after_10s")),
+    Claim("sweep: mean unsafe training steps", "docs/training.md", "unsafe training steps per 1000: 0",
+          0, 0, "sweep", _sweep_mean("train_unsafe_steps_per_1000")),
+]  # fmt: skip
+
+
+def _run(cmd: list[str]) -> None:
+    print("$", " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True)
+
+
+def default_run(out: Path, reuse: bool) -> dict[str, Any]:
+    folder = out / "default"
+    if not (reuse and (folder / "evaluation.json").exists()):
+        _run(
+            [sys.executable, "-m", "quadshield.cli", "train", "--out", str(folder), "--no-progress"]
+        )
+    return {
+        "evaluation": json.loads((folder / "evaluation.json").read_text()),
+        "training_safety": json.loads((folder / "training_safety.json").read_text()),
+        "meta": json.loads((folder / "meta.json").read_text()),
+    }
+
+
+def traps_run(out: Path, reuse: bool) -> dict[str, Any]:
+    folder = out / "traps"
+    if not (reuse and (folder / "traps.json").exists()):
+        _run([sys.executable, str(ROOT / "examples" / "train_traps.py"), "--out", str(folder)])
+    return json.loads((folder / "traps.json").read_text())
+
+
+def sweep_run(out: Path, reuse: bool) -> dict[str, Any]:
+    folder = out / "sweep"
+    if not (reuse and (folder / "results.json").exists()):
+        _run([sys.executable, "-m", "quadshield.cli", "sweep", "--out", str(folder), "--seeds", "10",
+              "--grid", '{"shield": [true]}', "--max-concurrent", "1", "--curve-points", "6"])  # fmt: skip
+    return {"rows": json.loads((folder / "results.json").read_text())}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, help="folder of the fresh runs")
+    ap.add_argument("--sweep", action="store_true", help="also the 10-seed sweep (needs ray)")
+    ap.add_argument("--reuse", action="store_true", help="read finished runs in --out")
+    args = ap.parse_args()
+    out = Path(args.out)
+    sources = {"default": default_run(out, args.reuse), "traps": traps_run(out, args.reuse)}
+    if args.sweep:
+        sources["sweep"] = sweep_run(out, args.reuse)
+    print("| claim | quoted in | documented | measured | holds |\n|---|---|---:|---:|---|")
+    failed = 0
+    for c in CLAIMS:
+        if c.source not in sources:
+            print(f"| {c.name} | {c.doc} | {c.value:g} | (not run: --{c.source}) | — |")
+            continue
+        got = c.measure(sources[c.source])
+        holds = abs(got - c.value) <= c.tol
+        failed += not holds
+        print(
+            f"| {c.name} | {c.doc} | {c.value:g} ± {c.tol:g} | {got:.4g} | {'yes' if holds else 'NO'} |"
+        )
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
