@@ -3,6 +3,7 @@ and prints each beside the documented value.
 
     python scripts/claims.py --out runs/claims                 # the default run, the trap table
     python scripts/claims.py --out runs/claims --sweep         # and the 10-seed sweep (hours here)
+    python scripts/claims.py --out runs/claims --baselines     # and PPO, PPO-Lagrangian unshielded
     python scripts/claims.py --out runs/claims --reuse         # read finished runs in --out
 
 Run it, and update the docs, whenever the shield, the env defaults or the training defaults
@@ -72,20 +73,26 @@ def _trap(trap: str, key: str) -> Callable[[dict[str, Any]], float]:
 CLAIMS = [
     Claim("default: circle RMSE", "README.md", "tracks the paper's circle to 1.8 cm", 0.0185, 0.0015,
           "default", lambda r: _ev(r, "circle", "tracking_rmse_after_10s")),
-    Claim("default: paper RMSE", "docs/training.md", "paper scenario 0.222 m", 0.222, 0.01,
-          "default", lambda r: _ev(r, "paper", "tracking_rmse_after_10s")),
-    Claim("default: paper revolutions", "docs/training.md", "16 of 16 revolutions", 16, 0,
-          "default", lambda r: _ev(r, "paper", "revolutions_completed")),
+    Claim("default: paper RMSE", "docs/training.md", "paper 0.222 m, 16 of 16 revolutions", 0.222,
+          0.01, "default", lambda r: _ev(r, "paper", "tracking_rmse_after_10s")),
+    Claim("default: paper revolutions", "docs/training.md", "paper 0.222 m, 16 of 16 revolutions",
+          16, 0, "default", lambda r: _ev(r, "paper", "revolutions_completed")),
     Claim("default: unsafe training steps", "docs/training.md", "0 unsafe steps in 6 000 640",
           0, 0, "default", lambda r: float(r["training_safety"]["unsafe_steps"])),
     Claim("trap: ground ends at the warm-up", "docs/training.md", "ground | current | 100 | off track",
           100, 0, "traps", _trap("ground", "steps")),
     Claim("trap: sphere ends", "docs/training.md", "sphere | current | 578 | off track", 578, 0,
           "traps", _trap("sphere", "steps")),
-    Claim("sweep: worst circle RMSE", "docs/training.md", "worst seed's circle RMSE", 0.03, 0.03,
-          "sweep", _sweep_max("circle_tracking_rmse_after_10s")),
-    Claim("sweep: mean unsafe training steps", "docs/training.md", "unsafe training steps per 1000: 0",
-          0, 0, "sweep", _sweep_mean("train_unsafe_steps_per_1000")),
+    Claim("sweep: worst circle RMSE", "docs/training.md", "worst seed's circle RMSE is 0.0185 m",
+          0.0185, 0.0115, "sweep", _sweep_max("circle_tracking_rmse_after_10s")),
+    Claim("sweep: mean circle RMSE", "docs/training.md", "0.0149 ± 0.010", 0.0149, 0.010,
+          "sweep", _sweep_mean("circle_tracking_rmse_after_10s")),
+    Claim("sweep: unsafe training steps", "docs/training.md", "per 1000: 0 on every seed", 0, 0,
+          "sweep", _sweep_max("train_unsafe_steps_per_1000")),
+    Claim("baseline: PPO without the shield", "README.md", "PPO without the shield pays 0.61 per 1000",
+          0.61, 0.005, "ppo_off", lambda r: r["training_safety"]["unsafe_steps_per_1000"]),
+    Claim("baseline: PPO-Lagrangian", "README.md", "PPO-Lagrangian 0.34", 0.34, 0.005,
+          "lag_off", lambda r: r["training_safety"]["unsafe_steps_per_1000"]),
 ]  # fmt: skip
 
 
@@ -107,6 +114,14 @@ def default_run(out: Path, reuse: bool) -> dict[str, Any]:
     }
 
 
+def baseline_run(out: Path, reuse: bool, name: str, args: list[str]) -> dict[str, Any]:
+    folder = out / name
+    if not (reuse and (folder / "evaluation.json").exists()):
+        _run([sys.executable, "-m", "quadshield.cli", "train", "--out", str(folder), *args,
+              "--no-progress"])  # fmt: skip
+    return {"training_safety": json.loads((folder / "training_safety.json").read_text())}
+
+
 def traps_run(out: Path, reuse: bool) -> dict[str, Any]:
     folder = out / "traps"
     if not (reuse and (folder / "traps.json").exists()):
@@ -126,17 +141,26 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True, help="folder of the fresh runs")
     ap.add_argument("--sweep", action="store_true", help="also the 10-seed sweep (needs ray)")
+    ap.add_argument(
+        "--baselines", action="store_true", help="also PPO and PPO-Lagrangian unshielded"
+    )
     ap.add_argument("--reuse", action="store_true", help="read finished runs in --out")
     args = ap.parse_args()
     out = Path(args.out)
     sources = {"default": default_run(out, args.reuse), "traps": traps_run(out, args.reuse)}
     if args.sweep:
         sources["sweep"] = sweep_run(out, args.reuse)
+    if args.baselines:
+        sources["ppo_off"] = baseline_run(out, args.reuse, "ppo_off", ["--shield", "off"])
+        sources["lag_off"] = baseline_run(
+            out, args.reuse, "lag_off", ["--shield", "off", "--algo", "ppo-lag"]
+        )
     print("| claim | quoted in | documented | measured | holds |\n|---|---|---:|---:|---|")
     failed = 0
     for c in CLAIMS:
         if c.source not in sources:
-            print(f"| {c.name} | {c.doc} | {c.value:g} | (not run: --{c.source}) | — |")
+            flag = "sweep" if c.source == "sweep" else "baselines"
+            print(f"| {c.name} | {c.doc} | {c.value:g} | (not run: --{flag}) | — |")
             continue
         got = c.measure(sources[c.source])
         holds = abs(got - c.value) <= c.tol

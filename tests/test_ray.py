@@ -109,6 +109,8 @@ def test_sweep_2x2_statistics_and_curves(local_ray, tmp_path):
     on = next(s for s in summary if s["config"]["shield"])
     assert on["columns"]["bench_corrected_share"]["mean"] > 0
     assert "±" in (out / "summary.md").read_text()
+    seeds = (out / "seeds.md").read_text().splitlines()
+    assert "targets met" in seeds[0] and len(seeds) == 2 + 4  # header, rule, 2 × 2 trials
     assert (out / "curves.png").stat().st_size > 1000
     # Every trial's agent is bench-loadable and its run folder complete.
     for row in result["rows"]:

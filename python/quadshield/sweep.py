@@ -296,6 +296,8 @@ def format_rows(
         cells = [json.dumps(r.get(k)) for k in keys]
         for c in cols:
             v = r.get(c)
+            if c.endswith("revolutions_completed") and v is not None:
+                v = f"{v} of {r.get(c.replace('revolutions_completed', 'vehicles'))}"
             cells.append("—" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v))
         ev = {
             s: {k[len(s) + 1 :]: v for k, v in r.items() if k.startswith(s + "_")}
