@@ -164,8 +164,7 @@ def fly(
     min_distance = min_barrier = math.inf
     statuses = np.zeros(len(STATUS_NAMES), np.int64)
     has_shield = False
-    angle = phase()
-    prev = angle.copy()
+    prev = phase()
     turns = np.zeros(n)
     t_env = t_policy = 0.0
     flown = 0

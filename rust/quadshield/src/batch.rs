@@ -656,11 +656,9 @@ fn post_step(
         0.0
     };
     report.tracking_error = tracking_error(&v.state, &ref_pos);
-    let warmed_up = v.steps as f64 * settings.dt >= settings.tracking_warmup;
-    report.off_track = warmed_up
-        && settings
-            .max_tracking_error
-            .is_some_and(|m| report.tracking_error > m);
+    report.off_track = settings.max_tracking_error.is_some_and(|m| {
+        report.tracking_error > m && v.steps as f64 * settings.dt >= settings.tracking_warmup
+    });
     report.terminated = report.diverged
         || report.off_track
         || report.ground_contact
