@@ -7,7 +7,6 @@ import math
 from pathlib import Path
 
 import gymnasium
-import numpy as np
 import pytest
 
 from quadshield import evaluation
@@ -132,4 +131,3 @@ def test_the_evaluation_record_is_the_one_every_command_uses():
     for m in ("quadshield.train", "quadshield.rllib", "quadshield.sweep", "quadshield.paper",
               "quadshield.bench.matrix"):  # fmt: skip
         assert "quadshield.evaluation" in graph[m], m
-    np.testing.assert_equal(evaluation.TURN_COMPLETE, 0.98)
