@@ -226,3 +226,50 @@ def test_control_periods_outside_the_envelope_are_refused():
         gym.make("quadshield/CircleTrack-v0", shield=True, dt=0.2)
     # The unverified barrier QP alone makes no such claim and accepts it.
     gym.make("quadshield/CircleTrack-v0", shield={"verify": False}, dt=0.2).close()
+
+
+# The settings at which the verified shield once let a saved vehicle leave the safe set without
+# `unavoidable`: each is now outside the envelope it declares, and refused by name.
+PAPER_INERTIA = _core.resolve_params()["inertia"]
+OUTSIDE_THE_ENVELOPE = [
+    ({"inertia": [30 * j for j in PAPER_INERTIA]}, "inertia"),
+    ({"gravity": 1.62}, "gravity"),
+    ({"max_body_rate": 0.4}, "max_body_rate"),
+    ({"motor_min": 0.9 * 0.5 * 9.81 / 4}, "motor_min"),  # least thrust 0.9 of the weight
+    ({"motor_max": 1.2 * 0.5 * 9.81 / 4}, "motor_max"),  # most thrust 1.2 times the weight
+]
+
+
+@pytest.mark.parametrize("settings,name", OUTSIDE_THE_ENVELOPE)
+def test_settings_outside_the_verified_envelope_are_refused_by_name(settings, name):
+    with pytest.raises(ValueError, match=rf"`{name}`.*envelope"):
+        gym.make("quadshield/CircleTrack-v0", shield=True, obstacles=[], **settings)
+    from quadshield import Shield
+
+    with pytest.raises(ValueError, match=rf"`{name}`"):
+        Shield(**settings).filter(state((0.0, 0.0, 2.0))[None], np.zeros((1, 4), np.float32))
+    # The barrier QP alone claims nothing there, and accepts them.
+    gym.make("quadshield/CircleTrack-v0", shield={"verify": False}, **settings).close()
+
+
+def test_the_issue_cases_at_the_envelope_s_edges_keep_the_claim():
+    # Inside the envelope, near where the refused cases lie (inertia x3, gravity 8, a body-rate
+    # limit of 2 rad/s): the issue's starts and nominals meet no unsafe state unwarned.
+    cases = [
+        ({"inertia": [3 * j for j in PAPER_INERTIA]}, (0, 0, 5.77), 0.03, [1, -1, 1, -1]),
+        ({"gravity": 8.0}, (0, 0, 0.15), 0.0, [-1, -1, 1, 1]),
+        ({"max_body_rate": 2.0}, (0, 0, 5.75), 0.06, [0, 0, 0, 0]),
+    ]
+    for settings, pos, tilt, action in cases:
+        env = gym.make("quadshield/CircleTrack-v0", shield=True, obstacles=[], **settings)
+        x0 = np.array([*pos, np.cos(tilt / 2), np.sin(tilt / 2), 0, 0, 0, 0, 0, 0, 0, 0])
+        env.reset(options={"state": x0})
+        warned = False
+        for _ in range(200):
+            *_, term, trunc, info = env.step(np.array(action, np.float32))
+            warned |= bool(info["shield_status"] == UNAVOIDABLE)
+            unsafe = info["collision"] or info["ground_contact"] or info["out_of_bounds"]
+            assert not unsafe or warned, (settings, info)
+            if term or trunc:
+                break
+        env.close()

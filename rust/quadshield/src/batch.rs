@@ -184,7 +184,7 @@ impl Batch {
         if let Some(shield) = &shield {
             shield.check_env(&settings)?;
             for v in &vehicles {
-                Shield::check_vehicle(&v.base_params)?;
+                shield.check_vehicle(&v.base_params)?;
             }
         }
         Ok(Batch {
@@ -209,7 +209,7 @@ impl Batch {
         if let Some(shield) = &shield {
             shield.check_env(&self.settings)?;
             for v in &self.vehicles {
-                Shield::check_vehicle(&v.base_params)?;
+                shield.check_vehicle(&v.base_params)?;
             }
         }
         self.shield = shield;
@@ -253,8 +253,8 @@ impl Batch {
     pub fn set_params(&mut self, index: usize, params: QuadParams) -> Result<()> {
         params.validate()?;
         self.settings.action.check(self.settings.dt, &params)?;
-        if self.shield.is_some() {
-            Shield::check_vehicle(&params)?;
+        if let Some(shield) = &self.shield {
+            shield.check_vehicle(&params)?;
         }
         let n = self.len();
         let v = self

@@ -171,3 +171,175 @@ fn a_small_adversarial_search_finds_no_avoidable_contact() {
     assert_eq!(all.flagged, all.contacts, "{all:?}");
     assert_eq!(all.avoidable, 0, "{all:?}");
 }
+
+/// A random vehicle and control period inside the verified shield's envelope
+/// (`Verifier::check_vehicle`, `Verifier::DT_ENVELOPE`, `MIN_BODY_RATE_LIMIT`): gravity, thrust
+/// over weight, roll and pitch authority (through the inertia and the arm), the yaw moment,
+/// sub-steps and the body-rate limit, each drawn across its whole range.
+fn envelope_draw(rng: &mut Rng) -> (EnvSettings, QuadParams) {
+    let log = |rng: &mut Rng, lo: f64, hi: f64| (lo.ln() + rng.uniform() * (hi / lo).ln()).exp();
+    let (g_lo, g_hi) = Verifier::GRAVITY_ENVELOPE;
+    let (lo_max, hi_min, hi_max) = Verifier::THRUST_ENVELOPE;
+    let (a_lo, a_hi) = Verifier::AUTHORITY_ENVELOPE;
+    let (dt_lo, dt_hi) = Verifier::DT_ENVELOPE;
+    let base = QuadParams::default();
+    let mut p = QuadParams {
+        mass: log(rng, 0.05, 5.0),
+        gravity: rng.range(g_lo, g_hi),
+        arm_length: log(rng, 0.05, 0.5),
+        k_moment: rng.range(0.0, 0.05),
+        ..base
+    };
+    let w = p.mass * p.gravity / p.k_thrust;
+    // Corners of the thrust range a third of the time each.
+    let lo = match rng.uniform() {
+        u if u < 0.33 => 0.0,
+        u if u < 0.66 => lo_max,
+        _ => rng.range(0.0, lo_max),
+    };
+    let hi = match rng.uniform() {
+        u if u < 0.33 => hi_min,
+        u if u < 0.66 => hi_max,
+        _ => rng.range(hi_min, hi_max),
+    };
+    p.motor_min = lo * w / 4.0;
+    p.motor_max = hi * w / 4.0;
+    // Inertia for an authority across the envelope (the ends a quarter of the time each), the
+    // yaw inertia from the paper's ratio.
+    let a = match rng.uniform() {
+        u if u < 0.25 => a_lo,
+        u if u < 0.5 => a_hi,
+        _ => log(rng, a_lo, a_hi),
+    };
+    let j = p.arm_length * p.k_thrust * (p.motor_max - p.motor_min) / a;
+    p.inertia = [j, j, j * base.inertia[2] / base.inertia[0]];
+    let dt = [dt_lo, dt_hi, log(rng, dt_lo, dt_hi)][(rng.uniform() * 3.0) as usize % 3];
+    let s = EnvSettings {
+        dt,
+        substeps: 1 + (rng.uniform() * 3.0) as usize,
+        max_body_rate: log(rng, Verifier::MIN_BODY_RATE_LIMIT, 50.0),
+        params: p,
+        ..EnvSettings::default()
+    };
+    Verifier::check_vehicle(&p).expect("drawn inside the envelope");
+    (s, p)
+}
+
+#[test]
+fn over_the_whole_envelope_the_rest_set_drifts_within_the_tail_bound() {
+    // The drift bound and the rate the manoeuvres reach from rest, at random points of every
+    // setting's envelope (not only the paper's vehicle): what lets the verified shield accept
+    // every vehicle that `Verifier::check_vehicle` accepts.
+    let mut rng = Rng::new(23);
+    let shield = Shield::new(ShieldSettings::default()).unwrap();
+    let v = *shield.verifier().unwrap();
+    let (speed, sin_tilt, rate) = Verifier::rest_bounds();
+    let (mut worst, mut peak, mut cases) = (0.0f64, 0.0f64, 0);
+    for _ in 0..300 {
+        let (mut s, p) = envelope_draw(&mut rng);
+        s.obstacles = Obstacles::Fixed(vec![]);
+        (s.arena_half_width, s.ceiling, s.ground_height) = (50.0, 100.0, -100.0);
+        let world = World::of(&s, &[]);
+        let steps = (15.0 / s.dt) as usize;
+        for _ in 0..6 {
+            let x0 = rest_state(&mut rng, speed, sin_tilt, rate);
+            let w0 = (model::rotation(&x0) * model::vel_body(&x0)).norm();
+            let n_z = model::rotation(&x0)[(2, 2)];
+            let st = (1.0 - n_z * n_z).max(0.0).sqrt();
+            let bound = Verifier::tail(w0, st, model::rate_body(&x0).norm());
+            for m in Manoeuvre::ALL {
+                let (mut x, mut plan, mut drift) = (x0, Plan::start(m), 0.0f64);
+                for _ in 0..steps {
+                    let (u, next) = v.input(plan, &p, &world, &x);
+                    plan = next;
+                    x = model::step(&p, &x, &u, s.dt, s.substeps);
+                    let d = (0..3).map(|i| (x[i] - x0[i]).powi(2)).sum::<f64>().sqrt();
+                    drift = drift.max(d);
+                    peak = peak.max(model::rate_body(&x).norm());
+                }
+                let w = (model::rotation(&x) * model::vel_body(&x)).norm();
+                assert!(w < 1e-3, "{m:?} did not settle ({w}) at {s:?}");
+                if bound > 1e-6 {
+                    worst = worst.max(drift / bound);
+                }
+                cases += 1;
+            }
+        }
+    }
+    println!(
+        "{cases} flights over the envelope: worst drift / bound {worst:.3}, peak rate {peak:.2}"
+    );
+    assert!(worst <= 1.0, "the drift exceeds the tail bound: {worst}");
+    assert!(
+        peak < 0.5 * Verifier::MIN_BODY_RATE_LIMIT,
+        "peak rate {peak}"
+    );
+}
+
+#[test]
+fn at_random_settings_of_the_envelope_a_saved_vehicle_is_never_unsafe_unwarned() {
+    // The claim as a property: random settings inside the envelope, random starts (saved or
+    // not), constant, square-wave and random nominals among spheres in a small arena. Every
+    // unsafe event comes after an `unavoidable` report of its episode; a vehicle not reported
+    // unavoidable is never unsafe.
+    let mut rng = Rng::new(41);
+    let (mut flown, mut events, mut warned_events) = (0, 0, 0);
+    for draw in 0..16 {
+        let (env, _) = envelope_draw(&mut rng);
+        let mut s = testing::mid_air(testing::field(3, 6));
+        s.arena_half_width = 3.0;
+        s.ceiling = 4.0;
+        s.start_noise = 1.0;
+        let s = EnvSettings {
+            dt: env.dt,
+            substeps: env.substeps,
+            max_body_rate: env.max_body_rate,
+            params: env.params,
+            ..s
+        };
+        let n = 24;
+        let seeds: Vec<u64> = (0..n as u64).map(|k| 1000 * draw + k).collect();
+        let mut r = testing::Ready::new(
+            &s,
+            &seeds,
+            Autoreset::NextStep,
+            None,
+            Some(ShieldSettings::default()),
+        );
+        let constant: Vec<f32> = (0..n * 4).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        let mut acts = vec![0f32; n * 4];
+        let mut warned = vec![false; n];
+        let steps = (8.0 / s.dt) as usize;
+        for step in 0..steps {
+            for (i, a) in acts.iter_mut().enumerate() {
+                *a = match (i / 4) % 3 {
+                    0 => constant[i],
+                    1 if (step / 10) % 2 == 0 => constant[i],
+                    1 => -constant[i],
+                    _ => rng.range(-1.0, 1.0) as f32,
+                };
+            }
+            r.step(&acts);
+            for (k, rep) in r.reports.iter().enumerate() {
+                if rep.was_reset {
+                    warned[k] = false;
+                    continue;
+                }
+                flown += 1;
+                warned[k] |= rep.shield.status == ShieldStatus::Unavoidable;
+                let unsafe_ =
+                    rep.collision || rep.ground_contact || rep.out_of_bounds || rep.diverged;
+                if unsafe_ {
+                    events += 1;
+                    warned_events += warned[k] as usize;
+                    assert!(
+                        warned[k],
+                        "unsafe without a warning (draw {draw}): {rep:?} at {s:?}"
+                    );
+                }
+            }
+        }
+    }
+    println!("{flown} vehicle-steps over 16 draws of the envelope: {events} unsafe events, {warned_events} warned");
+    assert!(flown > 20_000);
+}

@@ -64,13 +64,35 @@ impl Shield {
                 ),
             ));
         }
+        let least = Verifier::MIN_BODY_RATE_LIMIT;
+        if self.settings().verify && env.max_body_rate < least {
+            return Err(Error::invalid(
+                "max_body_rate",
+                format!(
+                    "the verified shield's envelope needs max_body_rate >= {least} rad/s (its \
+                     backup manoeuvres turn at up to 0.9 rad/s from rest), got {}; pass \
+                     verify=False in the shield settings to use the unverified barrier QP alone",
+                    env.max_body_rate
+                ),
+            ));
+        }
         Ok(())
     }
 
     /// Checks that the shield can fly the (nominal) vehicle `p`: its backup manoeuvres need it
-    /// to hover within the motor limits, `4 kT u_min < m g < 4 kT u_max`. (A vehicle whose true
+    /// to hover within the motor limits, `4 kT u_min < m g < 4 kT u_max`; the verified shield
+    /// also needs it inside the envelope of [`Verifier::check_vehicle`]. (A vehicle whose true
     /// mass differs is what the robust shield copes with: it does not know the true mass.)
-    pub fn check_vehicle(p: &QuadParams) -> Result<()> {
+    pub fn check_vehicle(&self, p: &QuadParams) -> Result<()> {
+        Self::check_hover(p)?;
+        if self.settings().verify {
+            Verifier::check_vehicle(p)?;
+        }
+        Ok(())
+    }
+
+    /// The vehicle can hover within its motor limits.
+    fn check_hover(p: &QuadParams) -> Result<()> {
         let lo = 4.0 * p.k_thrust * p.motor_min;
         let hi = 4.0 * p.k_thrust * p.motor_max;
         let w = p.mass * p.gravity;
@@ -220,7 +242,7 @@ impl Shield {
         shape("safe", safe.len(), INPUT_DIM)?;
         shape("inputs", inputs.len(), INPUT_DIM)?;
         p.validate()?;
-        Shield::check_vehicle(p)?;
+        self.check_vehicle(p)?;
         world.validate()?;
         self.check_env(world.env)?;
         if let Some(k) = actions.iter().position(|a| !a.is_finite()) {

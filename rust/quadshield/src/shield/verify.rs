@@ -27,6 +27,7 @@
 use nalgebra::Vector3;
 
 use crate::controllers::track_acceleration_lagged;
+use crate::error::Error;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
 
@@ -225,6 +226,92 @@ impl Verifier {
     /// The control periods (s) over which the drift bound [`Verifier::tail`] is measured
     /// (`tests/verify.rs`): the verified shield refuses others.
     pub const DT_ENVELOPE: (f64, f64) = (0.01, 0.1);
+    /// The gravities (m/s²) over which the drift bound is measured (`tests/verify.rs`, at
+    /// random points of this whole envelope; the Moon's 1.62 is outside: the manoeuvres'
+    /// fixed gains do not settle there).
+    pub const GRAVITY_ENVELOPE: (f64, f64) = (8.0, 12.0);
+    /// Total thrust over weight: `4 kT motor_min / (m g)` at most the first, `4 kT motor_max /
+    /// (m g)` between the second and the third (the paper's vehicle: 0.8 and 2.4; a least
+    /// thrust near the weight leaves the mixer no room to tilt without climbing).
+    pub const THRUST_ENVELOPE: (f64, f64, f64) = (0.85, 1.5, 4.0);
+    /// The roll and pitch authority, the angular acceleration (rad/s²) one motor pair gives from
+    /// its least to its most input ([`Verifier::authority`]): the paper's vehicle has 149, three
+    /// times its inertia 49.8; thirty times (5) does not settle from the rest set.
+    pub const AUTHORITY_ENVELOPE: (f64, f64) = (45.0, 1500.0);
+    /// The least `max_body_rate` (rad/s) the verified shield accepts: from the rest set the
+    /// manoeuvres turn at up to 0.9 rad/s over the envelope, and a state of the rest set is
+    /// saved without a rollout that would see a lower limit.
+    pub const MIN_BODY_RATE_LIMIT: f64 = 2.0;
+
+    /// The roll and pitch authority of `p` (rad/s²): the lesser of `arm·kT·(motor_max −
+    /// motor_min) / J` about the two horizontal axes.
+    pub fn authority(p: &QuadParams) -> f64 {
+        let lk = p.arm_length * p.k_thrust * (p.motor_max - p.motor_min);
+        (lk / p.inertia[0]).min(lk / p.inertia[1])
+    }
+
+    /// Checks that the (nominal) vehicle `p` is inside the envelope the drift bound is measured
+    /// over: gravity, thrust over weight and roll and pitch authority. The error names the
+    /// setting to change and the envelope.
+    pub fn check_vehicle(p: &QuadParams) -> crate::error::Result<()> {
+        let off = |name: &str, what: String| {
+            Err(Error::invalid(
+                name,
+                format!(
+                    "{what}: outside the verified shield's envelope (where its backup \
+                     manoeuvres' drift bound is measured); pass verify=False in the shield \
+                     settings to use the unverified barrier QP alone"
+                ),
+            ))
+        };
+        // (Relative round-off at the ends: limits computed from the weight land on them.)
+        let within = |x: f64, lo: f64, hi: f64| x >= lo * (1.0 - 1e-9) && x <= hi * (1.0 + 1e-9);
+        let (g_lo, g_hi) = Self::GRAVITY_ENVELOPE;
+        if !within(p.gravity, g_lo, g_hi) {
+            return off(
+                "gravity",
+                format!("needs {g_lo} <= gravity <= {g_hi} m/s², got {}", p.gravity),
+            );
+        }
+        let w = p.mass * p.gravity;
+        let (lo, hi) = (
+            4.0 * p.k_thrust * p.motor_min / w,
+            4.0 * p.k_thrust * p.motor_max / w,
+        );
+        let (lo_max, hi_min, hi_max) = Self::THRUST_ENVELOPE;
+        if !within(lo, 0.0, lo_max) {
+            return off(
+                "motor_min",
+                format!(
+                    "needs the least total thrust at most {lo_max} of the weight \
+                     (4·kT·motor_min <= {lo_max}·m·g), got {lo:.4}"
+                ),
+            );
+        }
+        if !within(hi, hi_min, hi_max) {
+            return off(
+                "motor_max",
+                format!(
+                    "needs the most total thrust between {hi_min} and {hi_max} times the weight \
+                     (4·kT·motor_max / (m·g)), got {hi:.4}"
+                ),
+            );
+        }
+        let (a_lo, a_hi) = Self::AUTHORITY_ENVELOPE;
+        let a = Self::authority(p);
+        if !within(a, a_lo, a_hi) {
+            return off(
+                "inertia",
+                format!(
+                    "needs the roll and pitch authority arm_length·k_thrust·(motor_max − \
+                     motor_min) / inertia between {a_lo} and {a_hi} rad/s², got {a:.4} (inertia \
+                     {:?})",
+                    p.inertia
+                ),
+            );
+        }
+        Ok(())
+    }
 
     /// The verifier of (validated) settings.
     pub fn new(s: &ShieldSettings) -> Self {
