@@ -76,3 +76,23 @@ def test_every_learning_claim_is_quoted_where_it_says():
     ]
     assert not missing, missing
     assert len(claims.CLAIMS) >= 6
+
+
+def test_the_version_is_declared_once():
+    # The workspace's Cargo.toml declares it; maturin gives it to the package metadata
+    # (`dynamic = ["version"]`) and the extension to `quadshield.__version__`.
+    import importlib.metadata
+
+    import quadshield
+
+    cargo = re.search(r'^version = "([^"]+)"', (ROOT / "Cargo.toml").read_text(), re.M)
+    assert cargo is not None
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    assert 'dynamic = ["version"]' in pyproject
+    assert not re.search(r"^version\s*=", pyproject, re.M)
+    assert quadshield.__version__ == cargo.group(1)
+    try:
+        installed = importlib.metadata.version("quadshield")
+    except importlib.metadata.PackageNotFoundError:  # found through PYTHONPATH, not installed
+        return
+    assert installed == cargo.group(1)

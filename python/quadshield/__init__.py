@@ -3,14 +3,13 @@
 `import quadshield` registers `quadshield/CircleTrack-v0` and `quadshield/ObstacleField-v0`.
 """
 
+from quadshield._core import __version__
 from quadshield.envs import QuadEnv, QuadVectorEnv
 from quadshield.mpc import MPCPolicy
 from quadshield.policies import HoverPolicy, RandomPolicy
 from quadshield.registration import CIRCLE_TRACK, OBSTACLE_FIELD, register_envs
 from quadshield.settings import UnknownSettingError, disturbance_preset
 from quadshield.shield import Shield, ShieldSettings
-
-__version__ = "0.1.0"
 
 
 def load_policy(path):  # noqa: ANN001, ANN201 (typed in quadshield.trained)

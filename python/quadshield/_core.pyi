@@ -26,6 +26,7 @@ __all__ = [
     "Mpc",
     "Shield",
     "UnknownSettingError",
+    "__version__",
     "control_affine",
     "derivative",
     "resolve_params",
@@ -40,6 +41,7 @@ __all__ = [
 ]
 
 STATE_DIM: int
+__version__: str
 INPUT_DIM: int
 #: Every environment setting keyword (the vehicle's parameters included).
 SETTING_KEYS: list[str]

@@ -16,6 +16,9 @@ use quadshield::{EnvSettings, MpcSettings, QuadParams, Settings, ShieldSettings}
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
+    // The one declaration of the version is the workspace's Cargo.toml; maturin gives it to the
+    // package metadata and this to `quadshield.__version__`.
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<batch::PyBatch>()?;
     m.add_class::<shield::PyShield>()?;
     m.add_class::<mpc::PyMpc>()?;
