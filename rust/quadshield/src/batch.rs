@@ -35,7 +35,7 @@ pub struct Vehicle {
     /// Its plant's effects and their random stream (see [`crate::disturbance`]).
     pub plant: Plant,
     /// Under disturbance, a vehicle that starts on the ground is held by it until it first rises
-    /// [`TAKE_OFF_HEIGHT`] above it (a heavier true vehicle does not sink through it).
+    /// `TAKE_OFF_HEIGHT` above it (a heavier true vehicle does not sink through it).
     pub on_ground: bool,
     /// Its obstacles this episode.
     pub obstacles: Vec<Sphere>,

@@ -179,7 +179,7 @@ multiversion! {
     /// Advances `L` vehicles at once, laid out across lanes so that the compiler vectorises it
     /// (structure of arrays). [`step`] is the same code on one lane, so every lane's result is
     /// bit-identical to `step` on that vehicle alone: each lane performs the same IEEE operations
-    /// in the same order (see [`crate::simd`]; the AVX2 build is picked at run time).
+    /// in the same order (see `crate::simd`; the AVX2 build is picked at run time).
     pub fn step_lanes / step_lanes_avx2 [const L: usize] (
         params: [&QuadParams; L],
         xs: [&State; L],

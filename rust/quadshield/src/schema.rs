@@ -1,5 +1,5 @@
 //! Declared settings: every settings struct of the engine is declared once, with the
-//! [`settings!`] macro, and everything else about it is derived from that declaration.
+//! `settings!` macro, and everything else about it is derived from that declaration.
 //!
 //! A declaration gives, per field, the key users type, its Rust type, its default, its allowed
 //! range and one line of documentation. From it come the struct itself and its `Default`, its
@@ -7,7 +7,7 @@
 //! in the bindings) into the struct, the struct as a [`Value`] (the defaults dicts), and the
 //! [`FieldSpec`]s from which the project generates the documentation tables and the typed stubs.
 //! Rules between fields (a ceiling above the ground, `count_min ≤ count_max`) are the one
-//! hand-written part, [`Settings::check`].
+//! hand-written part, [`SettingsCheck`].
 //!
 //! # The error rule
 //!
@@ -302,7 +302,7 @@ pub trait Setting: Sized {
     }
 }
 
-/// The type error of `v` at `key`: "`key` must be <expected>, got <type>".
+/// The type error of `v` at `key`: "`key` must be `<expected>`, got `<type>`".
 pub fn type_error(key: &str, expected: &str, v: &Value) -> Error {
     Error::Type {
         name: key.to_string(),
@@ -426,7 +426,7 @@ impl<const N: usize> Setting for [f64; N] {
 }
 
 /// Reads a fixed-length array that also takes one number for every entry (the fields that
-/// [`settings!`] declares with `broadcast = true`).
+/// `settings!` declares with `broadcast = true`).
 pub fn read_broadcast<const N: usize>(out: &mut [f64; N], key: &str, v: &Value) -> Result<()> {
     match v.as_f64() {
         Some(x) => {
@@ -470,7 +470,7 @@ impl Setting for Option<f64> {
     }
 }
 
-/// The declared settings structs: what [`settings!`] implements.
+/// The declared settings structs: what `settings!` implements.
 pub trait Settings: SettingsCheck + Sized + Clone + Default {
     /// The name of the struct's dict in the documentation and the stubs (`"shield"`).
     const NAME: &'static str;
@@ -730,7 +730,7 @@ macro_rules! settings {
 pub(crate) use settings;
 
 /// The hand-written part of a declared settings struct: rules between fields and derived values.
-/// Every struct declared with [`settings!`] implements it (most with the empty defaults).
+/// Every struct declared with `settings!` implements it (most with the empty defaults).
 pub trait SettingsCheck {
     /// The rules between fields, with `prefix` for error names.
     fn check_fields(&self, _prefix: &str) -> Result<()> {

@@ -92,7 +92,7 @@ impl MpcOutput {
     }
 }
 
-/// Counters of an [`Mpc`] or [`MpcController`] since creation (or the last reset).
+/// Counters of an [`Mpc`](super::Mpc) or [`MpcController`] since creation (or the last reset).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct MpcStats {
     /// Solves attempted.

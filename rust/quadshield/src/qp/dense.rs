@@ -219,7 +219,7 @@ impl<const N: usize> DenseQp<N> {
         /// `x0` on them has non-negative multipliers (then it is a valid start of the dual
         /// method); otherwise the guess is ignored. The optimum is the same (up to round-off); a
         /// good guess saves the iterations that would bring its constraints in one by one. Where
-        /// the processor has AVX2, a block of four rows is one register ([`crate::simd`]).
+        /// the processor has AVX2, a block of four rows is one register (`crate::simd`).
         pub fn solve_from / solve_avx2 [] (
             self: &mut Self,
             x0: &[f64; N],

@@ -163,7 +163,7 @@ impl Shield {
     }
 
     /// The push (m/s²) of the robust shield's rollouts under the declared disturbance `d`: the
-    /// setting, or derived, [`PUSH_PER_THRUST_NOISE`] times the thrust noise's share of g; none
+    /// setting, or derived, `PUSH_PER_THRUST_NOISE` times the thrust noise's share of g; none
     /// when it lasts no time.
     pub fn robust_push(&self, d: &DisturbanceSettings) -> f64 {
         let s = self.settings();

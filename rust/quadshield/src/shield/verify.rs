@@ -48,11 +48,11 @@ pub enum Manoeuvre {
     /// brake to rest.
     Escape = 1,
     /// Brake four times as hard, with up to 1.2 rad of tilt, until the speed first falls below
-    /// [`HARD_SPEED`]; then settle as the brake does.
+    /// `HARD_SPEED` (0.25 m/s); then settle as the brake does.
     HardBrake = 2,
-    /// While moving toward a sphere closer than [`DODGE_DISTANCE`], accelerate sideways away
+    /// While moving toward a sphere closer than `DODGE_DISTANCE` (1 m), accelerate sideways away
     /// from it (and brake along the velocity) with up to 1.2 rad of tilt, else brake hard, until
-    /// the speed first falls below [`HARD_SPEED`]; then settle as the brake does.
+    /// the speed first falls below `HARD_SPEED` (0.25 m/s); then settle as the brake does.
     Dodge = 3,
 }
 
@@ -87,7 +87,7 @@ impl Manoeuvre {
 }
 
 /// A manoeuvre in flight: the manoeuvre and its stage (the hard ones fly their hard stage until
-/// the speed first falls below [`HARD_SPEED`], then settle for good).
+/// the speed first falls below `HARD_SPEED` (0.25 m/s), then settle for good).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Plan {
     /// The manoeuvre.
@@ -106,7 +106,7 @@ impl Plan {
     }
 
     /// The plan at a state of speed `speed` (m/s): the hard stage ends for good below
-    /// [`HARD_SPEED`].
+    /// `HARD_SPEED` (0.25 m/s).
     #[inline]
     fn at(self, speed: f64) -> Plan {
         Plan {
@@ -414,7 +414,7 @@ impl Verifier {
         )
     }
 
-    /// The dodge's acceleration when a sphere closer than [`DODGE_DISTANCE`] is approached:
+    /// The dodge's acceleration when a sphere closer than `DODGE_DISTANCE` (1 m) is approached:
     /// sideways away from the nearest such sphere, braking along the velocity.
     fn dodge(world: &World<'_>, r: &Vector3<f64>, w: &Vector3<f64>) -> Option<Vector3<f64>> {
         let speed = w.norm();
@@ -463,7 +463,7 @@ impl Verifier {
     /// Whether `x` is in the rest set of manoeuvre `m`: slow, nearly level, nearly still, every
     /// clearance above the drift bound, and (for the escape) no constraint within half its
     /// distance.
-    /// (A hard manoeuvre settles there: the rest speed is below [`HARD_SPEED`].)
+    /// (A hard manoeuvre settles there: the rest speed is below `HARD_SPEED` (0.25 m/s).)
     pub fn at_rest(&self, m: Manoeuvre, world: &World<'_>, x: &State) -> bool {
         let rot = model::rotation(x);
         let w = rot * model::vel_body(x);
@@ -573,7 +573,7 @@ impl Verifier {
     /// of it from its start), then every manoeuvre from its start. When none does, the one that
     /// stays safe the longest (the latest first unsafe state; a flight that met none but did not
     /// come to rest within the horizon lasts the longest), and of those that meet none, the one
-    /// that keeps farthest from the constraints, by more than [`FARTHER`] (a vehicle that cannot
+    /// that keeps farthest from the constraints, by more than `FARTHER` (5 cm) (a vehicle that cannot
     /// come to rest, such as one too light to descend level, flies the manoeuvre that stays
     /// clear of them, not the first one tried; flights that fail at the same step keep the
     /// order).
