@@ -18,6 +18,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from quadshield._extras import MissingDependency, require
 
@@ -193,7 +194,7 @@ def _train(args: argparse.Namespace) -> int:
         if args.resume is not None:
             print("quadshield train --resume: the sb3 and sbx backends only", file=sys.stderr)
             return 2
-        o = {
+        o: dict[str, Any] = {
             k: d if getattr(args, k) is None else getattr(args, k)
             for k, (d, _) in _TRAIN_OPTIONS.items()
         }
@@ -219,7 +220,7 @@ def _train(args: argparse.Namespace) -> int:
         if args.resume is not None:
             summary = _resume(args, settings)
         else:
-            given = {}
+            given: dict[str, Any] = {}
             for option, (default, name) in _TRAIN_OPTIONS.items():
                 value = getattr(args, option)
                 value = default if value is None else value

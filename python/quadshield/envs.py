@@ -14,7 +14,7 @@ Seeding rule
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium
 import numpy as np
@@ -24,6 +24,9 @@ from gymnasium.vector.utils import batch_space
 
 from quadshield import _core
 from quadshield.settings import shield_dict, split_kwargs
+
+if TYPE_CHECKING:
+    from quadshield._core import _EnvDict
 
 STATE_DIM = _core.STATE_DIM
 INPUT_DIM = _core.INPUT_DIM
@@ -53,11 +56,14 @@ def make_core(
         isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer))
     ):
         raise TypeError(f"`num_threads` must be an int or None, got {type(num_threads).__name__}")
-    extra = {}
+    extra: dict[str, Any] = {}
     shield = shield_dict(options.get("shield"))
     if shield is not None:
         extra["shield"] = shield
-    core = _core.Batch(int(num_envs), scenario, settings, autoreset_mode, num_threads, **extra)
+    threads = None if num_threads is None else int(num_threads)
+    # (The engine checks every key and value of the dict it is given.)
+    env = cast("_EnvDict", settings)
+    core = _core.Batch(int(num_envs), scenario, env, autoreset_mode, threads, **extra)
     return core, options
 
 
@@ -369,7 +375,7 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         self.__dict__.update(state)
         self._all_true.flags.writeable = False
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | None:  # type: ignore[override]  # one image, not a tuple
         """With `render_mode="rgb_array"`: one (320, 640, 3) uint8 image of all vehicles (the
         obstacles drawn are vehicle 0's)."""
         if self.render_mode != "rgb_array":
@@ -442,6 +448,7 @@ class QuadVectorEnv(gymnasium.vector.VectorEnv):
         if final is not None:
             # As in Gymnasium, a vehicle reset in this step reports its (empty) reset info at
             # the top level: its values are under `final_info`, and its top-level masks are False.
+            assert has is not None  # present exactly when final_obs is
             live = ~has
             for key in list(infos):
                 if key.startswith("_"):

@@ -85,6 +85,7 @@ class PPOLagrangian(PPO):
         self.lagrangian = max(0.0, self.lagrangian + self.lagrangian_lr * (rate - self.cost_limit))
         rollout_buffer.rewards -= (self.lagrangian * _reward_scale(env) * costs).astype(np.float32)
         with th.no_grad():
+            assert self._last_obs is not None  # set by collect_rollouts
             values = self.policy.predict_values(obs_as_tensor(self._last_obs, self.device))
         rollout_buffer.compute_returns_and_advantage(
             last_values=values, dones=self._last_episode_starts

@@ -6,12 +6,15 @@ linearisation, solved with Clarabel, batched over the vehicles with one reused s
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from quadshield import _core
 from quadshield.policies import core_of, observation_rows
+
+if TYPE_CHECKING:
+    from quadshield._core import _MpcDict
 
 __all__ = ["MODES", "STATUS_NAMES", "MPCPolicy"]
 
@@ -67,7 +70,7 @@ class MPCPolicy:
         if mode not in MODES:
             raise ValueError(f"invalid value for `mode`: expected one of {MODES}, got {mode!r}")
         self.core = env if isinstance(env, _core.Batch) else core_of(env)
-        self.mpc = _core.Mpc({"mode": mode, **settings}, num_threads)
+        self.mpc = _core.Mpc(cast("_MpcDict", {"mode": mode, **settings}), num_threads)
         n = self.core.num_envs
         #: Status code per vehicle of the last :meth:`predict` (see :data:`STATUS_NAMES`).
         self.last_status = np.zeros(n, np.uint8)

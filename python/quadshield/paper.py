@@ -192,7 +192,7 @@ def run(
     """Flies the MPC without and behind the shield and writes the figures and the table to
     `out`; `detour` (m) is the MPC's `detour` setting in both runs (None: off)."""
     out.mkdir(parents=True, exist_ok=True)
-    mpc = {} if detour is None else {"detour": detour}
+    mpc: dict[str, Any] = {} if detour is None else {"detour": detour}
     nominal = fly(False, mode=mode, steps=steps, disturbance=disturbance, **mpc)
     safe = fly(True, mode=mode, steps=steps, disturbance=disturbance, **mpc)
     figure(nominal, out / "fig1_nominal.png", "Nominal MPC (no shield)", elev=25, azim=-60)

@@ -34,7 +34,7 @@ class Canvas:
         self.size = img.shape[0]
         self.center, self.scale = center, self.size / (2 * half)
 
-    def px(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def px(self, u: np.ndarray | float, v: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         col = self.x0 + (np.asarray(u) - self.center[0]) * self.scale + self.size / 2
         row = self.size / 2 - (np.asarray(v) - self.center[1]) * self.scale
         return row.astype(int), col.astype(int)

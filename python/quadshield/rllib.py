@@ -270,7 +270,7 @@ def train_rllib(
                 eval_seconds += time.perf_counter() - t
         seconds = time.perf_counter() - t0 - eval_seconds
         policy = snapshot()
-        counts = totals()
+        counts: dict[str, Any] = totals()
         if checkpoint:
             algo.save_to_path(str((out / "rllib_checkpoint").resolve()))
     finally:

@@ -144,7 +144,7 @@ def settings_class(
         """The dict the engine reads (every key)."""
         return {k: _thawed(getattr(self, k)) for k in keys}
 
-    @classmethod
+    @classmethod  # type: ignore[misc]  # (attached to the class made below)
     def from_dict(cls, d: Mapping[str, Any]):
         """Settings from a dict of the engine's keys (absent keys keep their defaults); an
         unknown key raises :class:`UnknownSettingError`."""
@@ -155,7 +155,7 @@ def settings_class(
             )
         return cls(**{k: _frozen(v) for k, v in d.items()})
 
-    @classmethod
+    @classmethod  # type: ignore[misc]  # (attached to the class made below)
     def preset(cls, preset: str):
         """The engine's preset of that name (see ``_core.settings_presets()``)."""
         return cls.from_dict(_core.settings_defaults(name, preset))

@@ -15,12 +15,15 @@ Angles are in radians, lengths in metres, inputs in the engine's input units (N 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from quadshield import _core
 from quadshield.settings import ShieldSettings, shield_dict
+
+if TYPE_CHECKING:
+    from quadshield._core import _EnvDict, _ShieldDict
 
 __all__ = [
     "MANOEUVRE_NAMES",
@@ -87,7 +90,8 @@ class Shield:
         if d is None:
             raise ValueError("`settings` must not be False: a Shield always filters")
         world = {**dict(params or {}), **env, "obstacles": [] if obstacles is None else obstacles}
-        self._core = _core.Shield(settings=d, env=world)
+        # (The engine checks every key and value of the dicts it is given.)
+        self._core = _core.Shield(settings=cast("_ShieldDict", d), env=cast("_EnvDict", world))
 
     @property
     def settings(self) -> ShieldSettings:

@@ -123,8 +123,8 @@ def _trial(config: dict[str, Any], sweep_dir: str, opts: dict[str, Any]) -> None
     done = folder / "result.json"
     if done.exists():
         # Finished before (Tune's state lost or not yet written): reported again, not redone.
-        row = json.loads(done.read_text())
-        tune.report(row, checkpoint=tune.Checkpoint.from_directory(str(folder / "run")))
+        earlier = json.loads(done.read_text())
+        tune.report(earlier, checkpoint=tune.Checkpoint.from_directory(str(folder / "run")))
         return
     run = folder / "run"
     algo = cfg.pop("algo", "ppo")
@@ -150,7 +150,7 @@ def _trial(config: dict[str, Any], sweep_dir: str, opts: dict[str, Any]) -> None
     if trained is None:
         with open(log, "a") as f:
             f.write(f"train {time.time():.3f}\n")
-        common = dict(
+        common: dict[str, Any] = dict(
             shield=shield,
             timesteps=timesteps,
             seed=seed,
@@ -230,7 +230,7 @@ def aggregate(rows: Sequence[Mapping[str, Any]], grid_keys: Sequence[str]) -> li
             mean = float(vals.mean()) if n else math.nan
             ci = float(t_quantile(n - 1) * vals.std(ddof=1) / math.sqrt(n)) if n >= 2 else math.nan
             cols[k] = {"mean": mean, "ci95": ci, "n": n}
-        seeds = sorted(m.get("seed") for m in members)
+        seeds = sorted(int(m["seed"]) for m in members)
         out.append({"config": configs[name], "seeds": seeds, "columns": cols})
     return out
 

@@ -140,11 +140,11 @@ class SafetyCounter(BaseCallback):
         self.totals = new_totals()
 
     def _on_step(self) -> bool:
-        add_step(self.totals, self.training_env.unwrapped.last_columns)
+        add_step(self.totals, self.training_env.unwrapped.last_columns)  # type: ignore[attr-defined]
         return True
 
     def summary(self) -> dict[str, Any]:
-        t = dict(self.totals)
+        t: dict[str, Any] = dict(self.totals)
         t["unsafe_steps_per_1000"] = 1000.0 * t["unsafe_steps"] / max(t["vehicle_steps"], 1)
         return t
 
@@ -502,7 +502,7 @@ def _run(
         meta["resumes"] = state["resumes"] + 1
 
     def snapshot() -> TrainedPolicy:
-        rms = venv.obs_rms
+        rms: Any = venv.obs_rms  # one RunningMeanStd: the observation space is a Box
         stats = {"mean": rms.mean, "var": rms.var, "epsilon": venv.epsilon, "clip": venv.clip_obs}
         return TrainedPolicy(model, meta, stats)
 

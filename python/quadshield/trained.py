@@ -93,9 +93,9 @@ def algorithms(backend: str) -> dict[str, Any]:
         return {"ppo": PPO, "ppo-lag": PPOLagrangian, "sac": SAC}
     if backend == "sbx":
         require("the sbx backend", "sbx", ("sbx",))
-        from sbx import PPO, SAC
+        import sbx
 
-        return {"ppo": PPO, "sac": SAC}
+        return {"ppo": sbx.PPO, "sac": sbx.SAC}
     raise ValueError(f"`backend` must be one of {BACKENDS}, got {backend!r}")
 
 

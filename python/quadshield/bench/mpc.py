@@ -22,15 +22,18 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from quadshield import _core
 
+if TYPE_CHECKING:
+    from quadshield._core import _EnvDict, _MpcDict
+
 __all__ = ["bench_mpc", "format_summary"]
 
-SCENARIO = {"obstacles": [], "terminate_on_collision": False, "start_noise": 0.1}
+SCENARIO: _EnvDict = {"obstacles": [], "terminate_on_collision": False, "start_noise": 0.1}
 
 
 def _batch(n: int, seed: int, num_threads: int | None = 1) -> _core.Batch:
@@ -74,7 +77,7 @@ class _Osqp:
 
 def _single(horizon: int, steps: int, seed: int, mode: str) -> dict[str, Any]:
     core = _batch(1, seed)
-    settings = {"mode": mode, "horizon": horizon}
+    settings = cast("_MpcDict", {"mode": mode, "horizon": horizon})
     engine = _core.Mpc(settings, num_threads=1)
     clarabel = _core.Mpc({**settings, "unconstrained_first": False}, num_threads=1)
     exporter = _core.Mpc(settings, num_threads=1)
@@ -136,9 +139,10 @@ def _throughput(horizon: int, n: int, steps: int, seed: int, mode: str) -> dict[
         core = _batch(n, seed, None)
         if phase == "tracking":
             core.reset(states=on_circle)
-        mpc = _core.Mpc(
-            {"mode": mode, "horizon": horizon, "unconstrained_first": uf}, num_threads=threads
+        mpc_settings = cast(
+            "_MpcDict", {"mode": mode, "horizon": horizon, "unconstrained_first": uf}
         )
+        mpc = _core.Mpc(mpc_settings, num_threads=threads)
         total = 0.0
         for _ in range(steps):
             t0 = time.perf_counter()

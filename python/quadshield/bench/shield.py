@@ -11,17 +11,20 @@ Rust-side counterparts are ``cargo bench -p quadshield --bench shield_cost`` (an
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from quadshield import _core, evaluation
 from quadshield.shield import STATUS_NAMES, Shield, ShieldSettings
 
+if TYPE_CHECKING:
+    from quadshield._core import _EnvDict, _ShieldDict
+
 __all__ = ["THROUGHPUT_SHIELDS", "bench_shield", "format_summary", "throughput_table"]
 
-FIELD_8 = {"obstacle_field": {"count_min": 8, "count_max": 8}}
-FIELD_1_8 = {"obstacle_field": {"count_min": 1, "count_max": 8}}
+FIELD_8: _EnvDict = {"obstacle_field": {"count_min": 8, "count_max": 8}}
+FIELD_1_8: _EnvDict = {"obstacle_field": {"count_min": 1, "count_max": 8}}
 #: Below this many rows `Shield.filter` runs on the calling thread (one QP after another).
 SEQUENTIAL_ROWS = 255
 
@@ -32,11 +35,16 @@ def _record(num: int, seed: int) -> tuple[list, np.ndarray, np.ndarray]:
     probe.reset(seeds=np.array([seed], dtype=np.uint64))
     spheres = probe.obstacles(0)
     n = 512
-    settings = {"obstacles": spheres, "start_position": [1.0, 0.0, 2.0], "start_noise": 0.3}
+    settings: _EnvDict = {
+        "obstacles": spheres,
+        "start_position": [1.0, 0.0, 2.0],
+        "start_noise": 0.3,
+    }
     b = _core.Batch(n, "paper", settings, shield={})
     b.reset(seeds=np.arange(n, dtype=np.uint64) + seed)
     rng = np.random.default_rng(seed)
-    states, actions = [], []
+    states: list[np.ndarray] = []
+    actions: list[np.ndarray] = []
     while sum(len(s) for s in states) < num:
         a = rng.uniform(-1, 1, (n, 4))
         states.append(b.states)
@@ -59,7 +67,7 @@ def _time_filter(shield: Shield, states: np.ndarray, actions: np.ndarray, repeat
 #: The shield configurations of the throughput figures: the default shield, and the speed
 #: benchmark configuration (8 spheres, the ground and the tilt limit: no ceiling, walls or rate
 #: rows).
-THROUGHPUT_SHIELDS: dict[str, dict[str, Any]] = {
+THROUGHPUT_SHIELDS: dict[str, _ShieldDict] = {
     "default": {},
     "spheres_ground_tilt": {
         "ceiling": False,
@@ -76,7 +84,7 @@ def _throughput(
     policy: str,
     seed: int,
     num_threads: int | None,
-    shield: dict[str, Any] | None = None,
+    shield: _ShieldDict | None = None,
     repeats: int = 3,
 ) -> dict[str, Any]:
     params = _core.resolve_params()
@@ -91,7 +99,7 @@ def _throughput(
         acts = rng.uniform(-1, 1, (steps, num_envs, 4)).astype(np.float32)
     else:
         acts = np.full((steps, num_envs, 4), hover, dtype=np.float32)
-    settings = dict(FIELD_8, start_position=[1.0, 0.0, 2.0], start_noise=0.3)
+    settings: _EnvDict = {**FIELD_8, "start_position": [1.0, 0.0, 2.0], "start_noise": 0.3}
     rates: dict[str, list[float]] = {"off": [], "on": []}
     for _ in range(repeats):
         for key, sh in (("off", None), ("on", shield if shield is not None else {})):
@@ -162,7 +170,7 @@ class _Uniform:
         return self.rng.uniform(-1, 1, (len(obs), 4)).astype(np.float32), None
 
 
-def _long_run(num_envs: int, total: int, seed: int, shield: dict | None) -> dict[str, Any]:
+def _long_run(num_envs: int, total: int, seed: int, shield: _ShieldDict | None) -> dict[str, Any]:
     b = _core.Batch(num_envs, "obstacle_field", FIELD_1_8, shield=shield)
     obs = b.reset(seeds=np.arange(num_envs, dtype=np.uint64) + 10_000 + seed)
     t0 = time.perf_counter()
