@@ -35,7 +35,7 @@ def test_no_file_cites_a_path_outside_the_repo():
 def test_links_between_documents_resolve():
     broken = []
     docs = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").glob("*.md"))]
-    for doc in docs:
+    for doc in [*docs, ROOT / "results" / "README.md"]:
         for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", doc.read_text()):
             if "://" in target:
                 continue
@@ -96,3 +96,18 @@ def test_the_version_is_declared_once():
     except importlib.metadata.PackageNotFoundError:  # found through PYTHONPATH, not installed
         return
     assert installed == cargo.group(1)
+
+
+def test_every_result_is_in_the_results_index():
+    # results/README.md names every file and folder under results/ (down to the entries of its
+    # subfolders) with the command that regenerates it and the page that cites it.
+    index = (ROOT / "results" / "README.md").read_text()
+    missing = []
+    for entry in sorted((ROOT / "results").iterdir()):
+        if entry.name == "README.md":
+            continue
+        nested = entry.is_dir() and entry.name in ("disturbance", "shield_envelope", "training")
+        for e in sorted(entry.iterdir()) if nested else [entry]:
+            if not re.search(rf"[`/ ]{re.escape(e.name)}[`/,]", index):
+                missing.append(str(e.relative_to(ROOT)))
+    assert not missing, missing
