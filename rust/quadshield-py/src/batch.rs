@@ -3,25 +3,34 @@
 use numpy::{
     PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList, PyTuple, PyType};
 
-use quadshield::{Autoreset, Batch, StepReport, INPUT_DIM, STATE_DIM};
+use quadshield::{Autoreset, Batch, Error, StepReport, INPUT_DIM, STATE_DIM};
 
-use crate::errors::to_py;
+use crate::errors::BindResult;
 use crate::settings::{env_settings, params as params_of, shield_settings};
 use crate::shield::shield_info;
 
-fn autoreset_of(name: &str) -> PyResult<Autoreset> {
+fn autoreset_of(name: &str) -> BindResult<Autoreset> {
     match name {
         "next_step" => Ok(Autoreset::NextStep),
         "same_step" => Ok(Autoreset::SameStep),
         "disabled" => Ok(Autoreset::Disabled),
-        other => Err(PyValueError::new_err(format!(
-            "`autoreset_mode` must be 'next_step', 'same_step' or 'disabled', got '{other}'"
-        ))),
+        other => Err(Error::invalid(
+            "autoreset_mode",
+            format!("expected 'next_step', 'same_step' or 'disabled', got '{other}'"),
+        )
+        .into()),
     }
+}
+
+/// The error of an `index` past the last vehicle.
+fn no_vehicle(index: usize, len: usize) -> Error {
+    Error::invalid(
+        "index",
+        format!("expected an index below {len}, got {index}"),
+    )
 }
 
 /// N vehicles stepped in parallel. See `quadshield._core.pyi` for the documented surface.
@@ -88,14 +97,11 @@ impl PyBatch {
         autoreset_mode: &str,
         num_threads: Option<usize>,
         shield: Option<&Bound<'_, PyDict>>,
-    ) -> PyResult<Self> {
+    ) -> BindResult<Self> {
         let s = env_settings(scenario, Some(settings.as_any()))?;
-        let mut inner =
-            Batch::new(s, num_envs, autoreset_of(autoreset_mode)?, num_threads).map_err(to_py)?;
+        let mut inner = Batch::new(s, num_envs, autoreset_of(autoreset_mode)?, num_threads)?;
         if let Some(d) = shield {
-            inner
-                .set_shield(Some(shield_settings(Some(d.as_any()))?))
-                .map_err(to_py)?;
+            inner.set_shield(Some(shield_settings(Some(d.as_any()))?))?;
         }
         Ok(PyBatch::wrap(inner))
     }
@@ -110,8 +116,12 @@ impl PyBatch {
     /// The batch of bytes from `snapshot()`; a blob of another format version or layout, or a
     /// damaged one, raises ValueError saying what is wrong.
     #[classmethod]
-    fn from_snapshot(_cls: &Bound<'_, PyType>, py: Python<'_>, snapshot: &[u8]) -> PyResult<Self> {
-        let inner = py.detach(|| Batch::from_bytes(snapshot)).map_err(to_py)?;
+    fn from_snapshot(
+        _cls: &Bound<'_, PyType>,
+        py: Python<'_>,
+        snapshot: &[u8],
+    ) -> BindResult<Self> {
+        let inner = py.detach(|| Batch::from_bytes(snapshot))?;
         Ok(PyBatch::wrap(inner))
     }
 
@@ -124,13 +134,11 @@ impl PyBatch {
 
     /// A copy that continues as the batch would (a batch has nothing to share: a shallow copy
     /// is a full one).
-    fn __copy__(&self) -> PyResult<Self> {
-        Batch::from_snapshot(self.inner.snapshot())
-            .map(PyBatch::wrap)
-            .map_err(to_py)
+    fn __copy__(&self) -> BindResult<Self> {
+        Ok(PyBatch::wrap(Batch::from_snapshot(self.inner.snapshot())?))
     }
 
-    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> BindResult<Self> {
         self.__copy__()
     }
 
@@ -174,7 +182,7 @@ impl PyBatch {
         seeds: Option<PyReadonlyArray1<'py, u64>>,
         states: Option<PyReadonlyArray2<'py, f64>>,
         mask: Option<PyReadonlyArray1<'py, bool>>,
-    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    ) -> BindResult<Bound<'py, PyArray2<f32>>> {
         let n = self.inner.len();
         let obs = PyArray2::<f32>::zeros(py, [n, self.inner.obs_dim()], false);
         {
@@ -184,8 +192,7 @@ impl PyBatch {
             let states_s = states.as_ref().map(|s| s.as_slice()).transpose()?;
             let mask_s = mask.as_ref().map(|s| s.as_slice()).transpose()?;
             let inner = &mut self.inner;
-            py.detach(|| inner.reset(seeds_s, states_s, mask_s, obs_s))
-                .map_err(to_py)?;
+            py.detach(|| inner.reset(seeds_s, states_s, mask_s, obs_s))?;
         }
         Ok(obs)
     }
@@ -195,14 +202,17 @@ impl PyBatch {
         &mut self,
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, f32>,
-    ) -> PyResult<Bound<'py, PyAny>> {
+    ) -> BindResult<Bound<'py, PyAny>> {
         let n = self.inner.len();
         let d = self.inner.obs_dim();
         let shape = actions.shape();
         if shape != [n, INPUT_DIM] {
-            return Err(PyValueError::new_err(format!(
-                "`action` must have shape ({n}, {INPUT_DIM}), got {shape:?}"
-            )));
+            return Err(Error::shape(
+                "action",
+                format!("({n}, {INPUT_DIM})"),
+                format!("{shape:?}"),
+            )
+            .into());
         }
         // SAFETY: the engine writes every entry of `obs` before it is returned (and on an error
         // the array is dropped unseen).
@@ -214,8 +224,7 @@ impl PyBatch {
             let inner = &mut self.inner;
             let reports = &mut self.reports;
             let final_obs = &mut self.final_obs;
-            py.detach(|| inner.step(act, obs_s, reports, final_obs))
-                .map_err(to_py)?;
+            py.detach(|| inner.step(act, obs_s, reports, final_obs))?;
         }
         let r = &self.reports;
         let info = PyDict::new(py);
@@ -272,37 +281,37 @@ impl PyBatch {
     }
 
     /// Vehicle `index`'s obstacles this episode: a list of `(center, radius)`.
-    fn obstacles<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyList>> {
-        let v = self.inner.vehicles().get(index).ok_or_else(|| {
-            PyValueError::new_err(format!(
-                "`index` must be below {}, got {index}",
-                self.inner.len()
-            ))
-        })?;
-        PyList::new(
+    fn obstacles<'py>(&self, py: Python<'py>, index: usize) -> BindResult<Bound<'py, PyList>> {
+        let len = self.inner.len();
+        let v = self
+            .inner
+            .vehicles()
+            .get(index)
+            .ok_or_else(|| no_vehicle(index, len))?;
+        Ok(PyList::new(
             py,
             v.obstacles
                 .iter()
                 .map(|s| ((s.center[0], s.center[1], s.center[2]), s.radius)),
-        )
+        )?)
     }
 
     /// Vehicle `index`'s physical parameters as a dict.
-    fn params<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
-        let v = self.inner.vehicles().get(index).ok_or_else(|| {
-            PyValueError::new_err(format!(
-                "`index` must be below {}, got {index}",
-                self.inner.len()
-            ))
-        })?;
-        crate::settings::to_dict(py, &v.params)
+    fn params<'py>(&self, py: Python<'py>, index: usize) -> BindResult<Bound<'py, PyDict>> {
+        let len = self.inner.len();
+        let v = self
+            .inner
+            .vehicles()
+            .get(index)
+            .ok_or_else(|| no_vehicle(index, len))?;
+        Ok(crate::settings::to_dict(py, &v.params)?)
     }
 
     /// Gives vehicle `index` its own parameters (a dict as for `params=`; absent keys are the
     /// paper's, motor limits follow the mass unless given). Kept across resets.
-    fn set_params(&mut self, index: usize, params: &Bound<'_, PyDict>) -> PyResult<()> {
+    fn set_params(&mut self, index: usize, params: &Bound<'_, PyDict>) -> BindResult<()> {
         let p = params_of(Some(params.as_any()))?;
-        self.inner.set_params(index, p).map_err(to_py)
+        Ok(self.inner.set_params(index, p)?)
     }
 
     /// Reference position and velocity (world frame) at time `t` (s): two tuples of 3.

@@ -37,8 +37,50 @@ pub fn unknown_setting_type(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
     Ok(t.bind(py))
 }
 
+/// An error of a binding on its way to Python: the engine's, mapped by the rule above, or one
+/// Python raised (a failed conversion). `?` turns either into it and it into the `PyErr` pyo3
+/// raises, so the bindings propagate both with `?` (`From<quadshield::Error> for PyErr` itself
+/// is not ours to write: both types are foreign here).
+#[derive(Debug)]
+pub enum BindError {
+    /// An engine error.
+    Engine(Error),
+    /// A Python exception.
+    Python(PyErr),
+}
+
+/// What a binding returns.
+pub type BindResult<T> = Result<T, BindError>;
+
+impl From<Error> for BindError {
+    fn from(e: Error) -> Self {
+        BindError::Engine(e)
+    }
+}
+
+impl From<PyErr> for BindError {
+    fn from(e: PyErr) -> Self {
+        BindError::Python(e)
+    }
+}
+
+impl From<numpy::AsSliceError> for BindError {
+    fn from(e: numpy::AsSliceError) -> Self {
+        BindError::Python(e.into())
+    }
+}
+
+impl From<BindError> for PyErr {
+    fn from(e: BindError) -> Self {
+        match e {
+            BindError::Engine(e) => to_py(e),
+            BindError::Python(e) => e,
+        }
+    }
+}
+
 /// Maps an engine error to its Python exception.
-pub fn to_py(e: Error) -> PyErr {
+fn to_py(e: Error) -> PyErr {
     let msg = e.to_string();
     match e {
         Error::Type { .. } => PyTypeError::new_err(msg),

@@ -2,56 +2,64 @@
 //! control-affine split.
 
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayMethods, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use quadshield::model::Forcing;
-use quadshield::{model, State, INPUT_DIM, STATE_DIM};
+use quadshield::{
+    model, DisturbanceSettings, EnvSettings, Error, Settings, State, Value, INPUT_DIM, STATE_DIM,
+};
+
+use crate::errors::BindResult;
 
 use crate::settings::{params as params_of, to_dict};
 
-fn state_of(x: &PyReadonlyArray1<'_, f64>) -> PyResult<State> {
+fn state_of(x: &PyReadonlyArray1<'_, f64>) -> BindResult<State> {
     let s = x.as_slice()?;
-    s.try_into().map_err(|_| {
-        PyValueError::new_err(format!("`state` must have shape (13,), got ({},)", s.len()))
-    })
+    Ok(s.try_into()
+        .map_err(|_| Error::shape("state", "(13,)", format!("({},)", s.len())))?)
 }
 
-fn input_of(u: &PyReadonlyArray1<'_, f64>) -> PyResult<[f64; INPUT_DIM]> {
+fn input_of(u: &PyReadonlyArray1<'_, f64>) -> BindResult<[f64; INPUT_DIM]> {
     let s = u.as_slice()?;
-    s.try_into().map_err(|_| {
-        PyValueError::new_err(format!("`input` must have shape (4,), got ({},)", s.len()))
-    })
+    Ok(s.try_into()
+        .map_err(|_| Error::shape("input", "(4,)", format!("({},)", s.len())))?)
 }
 
 /// The entries of the argument `name`, which must have shape (N,) and finite entries.
-fn finite_vector<const N: usize>(name: &str, s: &[f64]) -> PyResult<[f64; N]> {
-    let v: [f64; N] = s.try_into().map_err(|_| {
-        PyValueError::new_err(format!(
-            "`{name}` must have shape ({N},), got ({},)",
-            s.len()
-        ))
-    })?;
+fn finite_vector<const N: usize>(name: &str, s: &[f64]) -> BindResult<[f64; N]> {
+    let v: [f64; N] = s
+        .try_into()
+        .map_err(|_| Error::shape(name, format!("({N},)"), format!("({},)", s.len())))?;
     if let Some(bad) = v.iter().find(|e| !e.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "`{name}` must be finite, got {bad}"
-        )));
+        return Err(Error::invalid(name, format!("expected finite entries, got {bad}")).into());
     }
     Ok(v)
 }
 
-/// `dt` and `substeps` checked as for every step.
-fn period(dt: f64, substeps: i64) -> PyResult<(f64, usize)> {
-    if !(dt.is_finite() && dt > 0.0) {
-        return Err(PyValueError::new_err(format!("`dt` must be > 0, got {dt}")));
-    }
-    if !(1..=1000).contains(&substeps) {
-        return Err(PyValueError::new_err(format!(
-            "`substeps` must be an integer in 1..=1000, got {substeps}"
-        )));
-    }
-    Ok((dt, substeps as usize))
+/// `dt` and `substeps`, checked by the environment's declarations (as for every batch).
+fn period(dt: f64, substeps: i64) -> BindResult<(f64, usize)> {
+    let mut s = EnvSettings::default();
+    s.set("", "dt", &Value::Float(dt))?;
+    s.set("", "substeps", &Value::Int(substeps))?;
+    s.validate()?;
+    Ok((s.dt, s.substeps))
+}
+
+/// The drag and the motors' time constant, checked by the disturbance's declarations.
+fn plant(drag: [f64; 3], motor_time_constant: f64) -> BindResult<()> {
+    let mut d = DisturbanceSettings::default();
+    d.set(
+        "",
+        "drag",
+        &Value::List(drag.iter().map(|x| Value::Float(*x)).collect()),
+    )?;
+    d.set(
+        "",
+        "motor_time_constant",
+        &Value::Float(motor_time_constant),
+    )?;
+    Ok(d.validate()?)
 }
 
 /// The parameters the engine uses for `params` (defaults filled in, limits derived).
@@ -122,20 +130,10 @@ pub fn step_forced<'py>(
             *field = finite_vector(name, a.as_slice()?)?;
         }
     }
-    if f.drag.iter().any(|d| *d < 0.0) {
-        return Err(PyValueError::new_err(format!(
-            "`drag` must be >= 0 on every axis, got {:?}",
-            f.drag
-        )));
-    }
     if let Some(a) = &thrust_gain {
         f.thrust_gain = finite_vector("thrust_gain", a.as_slice()?)?;
     }
-    if !(motor_time_constant.is_finite() && motor_time_constant >= 0.0) {
-        return Err(PyValueError::new_err(format!(
-            "`motor_time_constant` must be >= 0, got {motor_time_constant}"
-        )));
-    }
+    plant(f.drag, motor_time_constant)?;
     f.motor_time_constant = motor_time_constant;
     let (y, m) = model::step_forced(&p, &x, &m, &u, &f, dt, substeps);
     Ok((PyArray1::from_slice(py, &y), PyArray1::from_slice(py, &m)))

@@ -2,14 +2,13 @@
 //! releases the GIL, maps errors; the controller itself lives in `quadshield::mpc`.
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use quadshield::{Mpc, MpcOutput, QpExport, SparseCsc, INPUT_DIM, STATE_DIM};
+use quadshield::{Error, Mpc, MpcOutput, QpExport, SparseCsc, INPUT_DIM, STATE_DIM};
 
 use crate::batch::PyBatch;
-use crate::errors::to_py;
+use crate::errors::BindResult;
 use crate::settings::{mpc_settings, to_dict};
 
 fn put_csc(d: &Bound<'_, PyDict>, name: &str, m: &SparseCsc) -> PyResult<()> {
@@ -60,10 +59,10 @@ pub struct PyMpc {
 impl PyMpc {
     #[new]
     #[pyo3(signature = (settings=None, num_threads=None))]
-    fn new(settings: Option<&Bound<'_, PyDict>>, num_threads: Option<usize>) -> PyResult<Self> {
+    fn new(settings: Option<&Bound<'_, PyDict>>, num_threads: Option<usize>) -> BindResult<Self> {
         let s = mpc_settings(settings.map(|d| d.as_any()))?;
         Ok(PyMpc {
-            inner: Mpc::new(s, num_threads).map_err(to_py)?,
+            inner: Mpc::new(s, num_threads)?,
             out: Vec::new(),
         })
     }
@@ -75,7 +74,7 @@ impl PyMpc {
         &mut self,
         py: Python<'py>,
         batch: PyRef<'py, PyBatch>,
-    ) -> PyResult<(
+    ) -> BindResult<(
         Bound<'py, PyArray2<f64>>,
         Bound<'py, PyArray2<f32>>,
         Bound<'py, PyArray1<u8>>,
@@ -84,7 +83,7 @@ impl PyMpc {
         let n = b.len();
         self.out.resize(n, MpcOutput::default());
         let (inner, out) = (&mut self.inner, &mut self.out);
-        py.detach(|| inner.compute(b, out)).map_err(to_py)?;
+        py.detach(|| inner.compute(b, out))?;
         let mut inputs = Vec::with_capacity(n * INPUT_DIM);
         let mut actions = Vec::with_capacity(n * INPUT_DIM);
         for (o, v) in self.out.iter().zip(b.vehicles()) {
@@ -108,15 +107,16 @@ impl PyMpc {
         index: usize,
         state: Option<PyReadonlyArray1<'py, f64>>,
         time: Option<f64>,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> BindResult<Bound<'py, PyDict>> {
         let x = match &state {
             Some(s) => {
                 let s = s.as_slice()?;
                 let x: [f64; STATE_DIM] = s.try_into().map_err(|_| {
-                    PyValueError::new_err(format!(
-                        "`state` must have shape ({STATE_DIM},), got ({},)",
-                        s.len()
-                    ))
+                    Error::shape(
+                        "state",
+                        format!("({STATE_DIM},)"),
+                        format!("({},)", s.len()),
+                    )
                 })?;
                 Some(x)
             }
@@ -124,10 +124,8 @@ impl PyMpc {
         };
         let b = batch.inner();
         let inner = &mut self.inner;
-        let e = py
-            .detach(|| inner.export_qp(b, index, x.as_ref(), time))
-            .map_err(to_py)?;
-        export_to_dict(py, &e, self.inner.settings().horizon)
+        let e = py.detach(|| inner.export_qp(b, index, x.as_ref(), time))?;
+        Ok(export_to_dict(py, &e, self.inner.settings().horizon)?)
     }
 
     /// The resolved settings.

@@ -2,17 +2,16 @@
 //! engine's declarations), and the declarations themselves for the Python side (schemas, key
 //! lists and defaults dicts), so that nothing about a setting is written twice.
 
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use quadshield::schema::dict_type_name;
 use quadshield::{
-    DisturbanceSettings, EnvSettings, FieldSpec, MpcSettings, QuadParams, Settings, ShieldSettings,
-    Value,
+    DisturbanceSettings, EnvSettings, Error, FieldSpec, MpcSettings, QuadParams, Settings,
+    ShieldSettings, Value,
 };
 
-use crate::errors::to_py;
+use crate::errors::BindResult;
 use crate::value::{to_object, value_of};
 
 /// The dict as a value (`None`: an empty dict).
@@ -24,24 +23,28 @@ pub fn map_value(d: Option<&Bound<'_, PyAny>>) -> PyResult<Value> {
 }
 
 /// Engine settings of `scenario` ("paper" or "obstacle_field") from a dict of keywords.
-pub fn env_settings(scenario: &str, d: Option<&Bound<'_, PyAny>>) -> PyResult<EnvSettings> {
-    EnvSettings::from_value(scenario, &map_value(d)?).map_err(to_py)
+pub fn env_settings(scenario: &str, d: Option<&Bound<'_, PyAny>>) -> BindResult<EnvSettings> {
+    Ok(EnvSettings::from_value(scenario, &map_value(d)?)?)
 }
 
 /// Shield settings from a dict; errors name the keys as `shield.<key>`.
-pub fn shield_settings(d: Option<&Bound<'_, PyAny>>) -> PyResult<ShieldSettings> {
-    ShieldSettings::from_value("shield.", &map_value(d)?).map_err(to_py)
+pub fn shield_settings(d: Option<&Bound<'_, PyAny>>) -> BindResult<ShieldSettings> {
+    Ok(ShieldSettings::from_value("shield.", &map_value(d)?)?)
 }
 
 /// MPC settings from a dict (the preset of its `mode`, then its keys).
-pub fn mpc_settings(d: Option<&Bound<'_, PyAny>>) -> PyResult<MpcSettings> {
-    MpcSettings::from_value(&map_value(d)?).map_err(to_py)
+pub fn mpc_settings(d: Option<&Bound<'_, PyAny>>) -> BindResult<MpcSettings> {
+    Ok(MpcSettings::from_value(&map_value(d)?)?)
 }
 
 /// A vehicle's parameters from a dict (the paper's vehicle, then its keys; the motor limits
 /// follow the mass unless given).
-pub fn params(d: Option<&Bound<'_, PyAny>>) -> PyResult<QuadParams> {
-    QuadParams::from_value_on(QuadParams::default(), "", &map_value(d)?).map_err(to_py)
+pub fn params(d: Option<&Bound<'_, PyAny>>) -> BindResult<QuadParams> {
+    Ok(QuadParams::from_value_on(
+        QuadParams::default(),
+        "",
+        &map_value(d)?,
+    )?)
 }
 
 /// A settings struct as a dict.
@@ -97,33 +100,35 @@ const NAMES: &[(&str, &[&str])] = &[
 
 impl Declared {
     /// The settings `name` at `preset` (its default preset when `None`).
-    fn of(name: &str, preset: Option<&str>) -> PyResult<Self> {
+    fn of(name: &str, preset: Option<&str>) -> BindResult<Self> {
         let presets = NAMES
             .iter()
             .find(|(n, _)| *n == name)
             .map(|(_, p)| *p)
             .ok_or_else(|| {
                 let names: Vec<&str> = NAMES.iter().map(|(n, _)| *n).collect();
-                PyValueError::new_err(format!(
-                    "`name` must be one of {}, got '{name}'",
-                    names.join(", ")
-                ))
+                Error::invalid(
+                    "name",
+                    format!("expected one of {}, got '{name}'", names.join(", ")),
+                )
             })?;
         let preset = preset.unwrap_or(presets[0]);
         if !presets.contains(&preset) {
-            return Err(PyValueError::new_err(format!(
-                "`preset` of {name} must be one of {}, got '{preset}'",
-                presets.join(", ")
-            )));
+            return Err(Error::invalid(
+                "preset",
+                format!(
+                    "the presets of {name} are {}, got '{preset}'",
+                    presets.join(", ")
+                ),
+            )
+            .into());
         }
         Ok(match name {
-            "env" => Declared::Env(Box::new(EnvSettings::preset(preset).map_err(to_py)?)),
+            "env" => Declared::Env(Box::new(EnvSettings::preset(preset)?)),
             "params" => Declared::Params(QuadParams::default()),
-            "shield" => Declared::Shield(ShieldSettings::preset(preset).map_err(to_py)?),
-            "disturbance" => {
-                Declared::Disturbance(DisturbanceSettings::preset(preset).map_err(to_py)?)
-            }
-            _ => Declared::Mpc(MpcSettings::preset(preset).map_err(to_py)?),
+            "shield" => Declared::Shield(ShieldSettings::preset(preset)?),
+            "disturbance" => Declared::Disturbance(DisturbanceSettings::preset(preset)?),
+            _ => Declared::Mpc(MpcSettings::preset(preset)?),
         })
     }
 
@@ -216,9 +221,9 @@ pub fn resolve_settings<'py>(
     name: &str,
     settings: Option<&Bound<'py, PyAny>>,
     preset: Option<&str>,
-) -> PyResult<Bound<'py, PyAny>> {
-    let resolved = Declared::of(name, preset)?.resolve(&map_value(settings)?);
-    to_object(py, &resolved.map_err(to_py)?)
+) -> BindResult<Bound<'py, PyAny>> {
+    let resolved = Declared::of(name, preset)?.resolve(&map_value(settings)?)?;
+    Ok(to_object(py, &resolved)?)
 }
 
 /// `_core.settings_presets()`: every declared settings name and its presets (default first).

@@ -3,17 +3,17 @@
 //! the GIL and maps errors; the math lives in `quadshield::shield`.
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use quadshield::{
-    EnvSettings, Obstacles, Shield, ShieldReport, ShieldStatus, Sphere, World, INPUT_DIM, STATE_DIM,
+    EnvSettings, Error, Obstacles, Shield, ShieldReport, ShieldStatus, Sphere, World, INPUT_DIM,
+    STATE_DIM,
 };
 
 use quadshield::shield::{Manoeuvre, SLACKS};
 
-use crate::errors::to_py;
+use crate::errors::BindResult;
 use crate::settings::{map_value, shield_settings, to_dict};
 
 /// The info keys of the relaxed problem's slacks, in `quadshield::shield::RowClass` order.
@@ -142,9 +142,12 @@ impl PyShield {
     /// `vehicle_radius` and the vehicle's parameters; the environments' defaults, no obstacles).
     #[new]
     #[pyo3(signature = (settings=None, env=None))]
-    fn new(settings: Option<&Bound<'_, PyAny>>, env: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        let shield = Shield::new(shield_settings(settings)?).map_err(to_py)?;
-        let env = World::settings_from_value(&map_value(env)?).map_err(to_py)?;
+    fn new(
+        settings: Option<&Bound<'_, PyAny>>,
+        env: Option<&Bound<'_, PyAny>>,
+    ) -> BindResult<Self> {
+        let shield = Shield::new(shield_settings(settings)?)?;
+        let env = World::settings_from_value(&map_value(env)?)?;
         Ok(PyShield { shield, env })
     }
 
@@ -154,19 +157,16 @@ impl PyShield {
         py: Python<'py>,
         states: PyReadonlyArray2<'py, f64>,
         actions: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>)> {
+    ) -> BindResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>)> {
         let n = states.shape()[0];
+        let shape = |a: &[usize]| format!("{a:?}");
         if states.shape()[1] != STATE_DIM {
-            return Err(PyValueError::new_err(format!(
-                "`state` must have shape (N, {STATE_DIM}), got {:?}",
-                states.shape()
-            )));
+            let got = shape(states.shape());
+            return Err(Error::shape("state", format!("(N, {STATE_DIM})"), got).into());
         }
         if actions.shape() != [n, INPUT_DIM] {
-            return Err(PyValueError::new_err(format!(
-                "`action` must have shape ({n}, {INPUT_DIM}), got {:?}",
-                actions.shape()
-            )));
+            let got = shape(actions.shape());
+            return Err(Error::shape("action", format!("({n}, {INPUT_DIM})"), got).into());
         }
         let safe = PyArray2::<f64>::zeros(py, [n, INPUT_DIM], false);
         let inputs = PyArray2::<f64>::zeros(py, [n, INPUT_DIM], false);
@@ -180,8 +180,7 @@ impl PyShield {
             let inp = iw.as_slice_mut()?;
             let (shield, params, world) = (&self.shield, &self.env.params, self.world());
             let reports = &mut reports;
-            py.detach(|| shield.filter_actions(params, &world, st, ac, out, inp, reports))
-                .map_err(to_py)?;
+            py.detach(|| shield.filter_actions(params, &world, st, ac, out, inp, reports))?;
         }
         let info = PyDict::new(py);
         shield_info(py, &info, &reports, |r| r)?;
