@@ -14,19 +14,19 @@
 //!   envelope by approach speed. `adversarial-quick`: the same on fewer vehicles.
 //! - `disturbed`: under `disturbance="realistic"`, the robust shield, the plain one and none, with
 //!   the MPC, PD tracking and random actions, in fields of 1–8 spheres and on the paper scenario
-//!   (`docs/disturbance.md`); `QS_SEED=k` flies other vehicles (seeds `i + 100 000 k`, 1 unless
-//!   set). `disturbed-quick`: the shielded runs on 1/8 of the vehicles.
-//! - `effects`: each effect of the realistic preset alone, behind each shield (`QS_EFFECTS`,
-//!   comma-separated parts of the effects' names, runs only some; `QS_SHIELDS` likewise the
+//!   (`docs/disturbance.md`); `--seed k` flies other vehicles (seeds `i + 100 000 k`, 1 unless
+//!   given). `disturbed-quick`: the shielded runs on 1/8 of the vehicles.
+//! - `effects`: each effect of the realistic preset alone, behind each shield (`--effects`,
+//!   comma-separated parts of the effects' names, runs only some; `--shields` likewise the
 //!   shields of every disturbed mode).
 //! - `envelope`: the shields by wind speed, by delay, and by delay under the realistic preset
-//!   (`QS_EFFECTS` likewise picks its cells, e.g. `delay`).
+//!   (`--effects` likewise picks its cells, e.g. `delay`).
 //! - `ablation`: the robust shield's elements defeated one at a time, under the realistic preset.
 //! - `margins`: the robust margin swept, under the realistic preset.
 //! - `pushes`: the robust push (its acceleration and its duration) swept, likewise.
 //! - `circle`: the MPC on the paper scenario under the realistic preset, with and without its
 //!   detour, behind the robust shield and without a shield (and without disturbance): how many
-//!   of 100 vehicles (`QS_CIRCLE_N`) go round the circle.
+//!   of 100 vehicles (`--circle-n`) go round the circle.
 
 use std::time::Instant;
 
@@ -338,8 +338,8 @@ fn disturbed_cases(
 /// Flies every case of [`disturbed_cases`] behind each shield; prints one line per case and the
 /// totals per shield.
 fn disturbed_runs(d: DisturbanceSettings, shields: &[(&str, Option<ShieldSettings>)], scale: f64) {
-    // `QS_SEED` flies other vehicles than the documented run (a held-out check of it).
-    let seed = std::env::var("QS_SEED").map_or(1, |v| v.parse().expect("QS_SEED: an integer"));
+    // `--seed k` flies other vehicles than the documented run (a held-out check of it).
+    let seed: u64 = BenchModes::current().number("--seed", 1);
     for (name, shield) in shields {
         let (mut steps, mut unsafe_events) = (0u64, 0u64);
         let t0 = Instant::now();
@@ -366,14 +366,16 @@ fn disturbed_runs(d: DisturbanceSettings, shields: &[(&str, Option<ShieldSetting
     }
 }
 
-/// Whether `name` contains one of the comma-separated parts in the environment variable `var`
-/// (all names when it is not set): `QS_EFFECTS` and `QS_SHIELDS` run parts of the benches.
-fn only(var: &str, name: &str) -> bool {
-    std::env::var(var).map_or(true, |v| v.split(',').any(|part| name.contains(part)))
+/// Whether `name` contains one of the comma-separated parts given to option `option` (all
+/// names when it is not given): `--effects` and `--shields` run parts of the benches.
+fn only(option: &str, name: &str) -> bool {
+    BenchModes::current()
+        .option(option)
+        .map_or(true, |v| v.split(',').any(|part| name.contains(part)))
 }
 
 /// The shields of the disturbed runs: the robust one (the default), the plain one, none (those
-/// named in `QS_SHIELDS` when it is set; `push-off`, the robust one without its push, and
+/// named in `--shields` when it is given; `push-off`, the robust one without its push, and
 /// `push-by-speed`, the robust one with `robust_push_speed = 1`, and `no-attitude-bound`, the
 /// robust one without `robust_tilt_max` and `robust_rate_max`, only when named).
 fn disturbed_shields() -> Vec<(&'static str, Option<ShieldSettings>)> {
@@ -401,14 +403,15 @@ fn disturbed_shields() -> Vec<(&'static str, Option<ShieldSettings>)> {
     .into_iter()
     .filter(|(n, _)| {
         let named_only = matches!(*n, "push-off" | "push-by-speed" | "no-attitude-bound");
-        only("QS_SHIELDS", n) && (!named_only || std::env::var("QS_SHIELDS").is_ok())
+        let named = BenchModes::current().option("--shields").is_some();
+        only("--shields", n) && (!named_only || named)
     })
     .collect()
 }
 
 /// Each effect of the realistic preset alone: PD tracking and random actions in fields, behind
-/// the robust shield, the plain one and none. `QS_EFFECTS=name,...` runs only the effects whose
-/// names contain one of the given parts (and `QS_SHIELDS` only those shields).
+/// the robust shield, the plain one and none. `--effects name,...` runs only the effects whose
+/// names contain one of the given parts (and `--shields` only those shields).
 fn effects() {
     let r = DisturbanceSettings::realistic();
     let none = DisturbanceSettings::default();
@@ -495,7 +498,7 @@ fn effects() {
             },
         ),
     ];
-    for (name, d) in cases.into_iter().filter(|(n, _)| only("QS_EFFECTS", n)) {
+    for (name, d) in cases.into_iter().filter(|(n, _)| only("--effects", n)) {
         let field = EnvSettings {
             disturbance: d,
             ..testing::field(1, 8)
@@ -543,7 +546,7 @@ fn envelope() {
             DisturbanceSettings { delay: k, ..r },
         )
     }));
-    for (name, d) in cases.into_iter().filter(|(n, _)| only("QS_EFFECTS", n)) {
+    for (name, d) in cases.into_iter().filter(|(n, _)| only("--effects", n)) {
         let field = EnvSettings {
             disturbance: d,
             ..testing::field(1, 8)
@@ -599,7 +602,7 @@ fn ablation(variants: &[(&str, ShieldSettings)]) {
     }
 }
 
-/// The MPC on the paper scenario (`QS_CIRCLE_N` vehicles, 100 unless set, seeds 0..N, one
+/// The MPC on the paper scenario (`--circle-n` vehicles, 100 unless given, seeds 0..N, one
 /// period), with and without its detour of 1 m, behind the robust shield (and the one whose push
 /// lasts in proportion to the start speed below 1 m/s), without a shield, and without
 /// disturbance (one vehicle: without it they are all the same): how many go round the circle
@@ -607,7 +610,7 @@ fn ablation(variants: &[(&str, ShieldSettings)]) {
 /// lighter than 0.85 of the nominal mass, how many episodes a contact or an exit ended, how many
 /// touched the sphere, and the median tracking RMSE after 10 s.
 fn circle() {
-    let n: u64 = std::env::var("QS_CIRCLE_N").map_or(100, |v| v.parse().expect("an integer"));
+    let n: u64 = BenchModes::current().number("--circle-n", 100);
     let seeds: Vec<u64> = (0..n).collect();
     let realistic = EnvSettings {
         disturbance: DisturbanceSettings::realistic(),

@@ -4,6 +4,7 @@
 //!
 //! ```text
 //! cargo run --release -p quadshield --example trace_events -- CASE [VEHICLES] [STEPS] [EVENTS]
+//!     [--bench-seed K] [--vehicle S] [--history K] [--summary] [--set KEY=VALUE]...
 //! ```
 //!
 //! CASE is `field-random`, `field-pd`, `field-mpc`, `paper-random`, `paper-pd` or `paper-mpc`
@@ -11,23 +12,23 @@
 //! position, world velocity, tilt (deg), thrust over the true weight, the clearance, the
 //! shield's status and manoeuvre, the true and observed barriers, the believed and true masses,
 //! the acceleration estimate, the applied inputs (shares of the upper limit) and the air's velocity
-//! (wind and gusts). Environment: `QS_BENCH_SEED=k` traces the bench's run under `QS_SEED=k`;
-//! `QS_VEHICLE=s` flies the one vehicle of seed `s` and prints
-//! every step (PD and MPC replay it exactly; random actions come from another draw of the
-//! stream); `QS_SUMMARY=1` prints one line per event (kind, height, mass ratio); `QS_HISTORY=k`
-//! prints the last k steps before each (25 unless set); `QS_PRIV=1`
-//! makes the controllers privileged; `QS_MARGIN`, `QS_PUSH`, `QS_PUSH_T`, `QS_PUSH_V`, `QS_BRAKE` set
-//! the shield's `robust_margin`, `robust_push`, `robust_push_time`, `robust_push_speed`,
-//! `backup_brake_rate`.
-use quadshield::testing::{Pilot, Policy, Ready};
+//! (wind and gusts). `--bench-seed k` traces the bench's run under `--seed k`; `--vehicle s` flies
+//! the one vehicle of seed `s` and prints every step (PD and MPC replay it exactly; random
+//! actions come from another draw of the stream); `--summary` prints one line per event (kind,
+//! height, mass ratio); `--history k` prints the last k steps before each (25 unless given).
+//! `--set key=value` changes an environment setting (`--set privileged=true`) or, as
+//! `shield.<key>`, a shield setting (`--set shield.robust_margin=0.3`,
+//! `--set shield.backup_brake_rate=3`), read and checked by the settings' declarations.
+use quadshield::testing::{BenchModes, Pilot, Policy, Ready};
 use quadshield::*;
 use std::collections::VecDeque;
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let case = args.get(1).map_or("field-pd", String::as_str);
+    let cli = BenchModes::from_args("field-pd");
+    let args = cli.positional();
+    let case = args[0].as_str();
     let arg = |i: usize, d: usize| args.get(i).and_then(|s| s.parse().ok()).unwrap_or(d);
-    let (n, steps, max_events) = (arg(2, 1024), arg(3, 500), arg(4, 10));
+    let (n, steps, max_events) = (arg(1, 1024), arg(2, 500), arg(3, 10));
     let disturbance = DisturbanceSettings::realistic();
     let mut s = if case.starts_with("field") {
         EnvSettings {
@@ -40,27 +41,30 @@ fn main() {
             ..EnvSettings::default()
         }
     };
-    s.privileged = std::env::var("QS_PRIV").is_ok();
+    let mut shield = ShieldSettings::default();
+    if let Err(e) = cli.apply_sets(&mut s, &mut shield) {
+        eprintln!("trace_events: {e}");
+        std::process::exit(2);
+    }
     let policy = match case.split('-').nth(1) {
         Some("random") => Policy::Random,
         Some("pd") => Policy::Pd(16.0, 8.0),
         _ => Policy::Mpc,
     };
     // The bench's seeds (`i + 100 000 k`) and action stream (`Rng::new(k + 77)`), k = 1 or
-    // `QS_BENCH_SEED`.
-    let k: u64 = std::env::var("QS_BENCH_SEED").map_or(1, |v| v.parse().expect("an integer"));
-    let seeds: Vec<u64> = match std::env::var("QS_VEHICLE") {
-        Ok(v) => vec![v.parse().expect("QS_VEHICLE: an integer")],
-        Err(_) => (0..n as u64).map(|i| i + 100_000 * k).collect(),
+    // `--bench-seed`.
+    let k: u64 = cli.number("--bench-seed", 1);
+    let seeds: Vec<u64> = match cli.option("--vehicle") {
+        Some(_) => vec![cli.number("--vehicle", 0)],
+        None => (0..n as u64).map(|i| i + 100_000 * k).collect(),
     };
     let n = seeds.len();
-    let mut r = Ready::new(&s, &seeds, Autoreset::NextStep, None, Some(shield()));
+    let mut r = Ready::new(&s, &seeds, Autoreset::NextStep, None, Some(shield));
     let mut acts = vec![0.0f32; n * INPUT_DIM];
     let mut pilot = Pilot::new(policy, n, k + 77);
     let mut hist: Vec<VecDeque<String>> = vec![VecDeque::new(); n];
     let (mut events, mut contacts, mut out) = (0, 0, 0);
-    let history: usize =
-        std::env::var("QS_HISTORY").map_or(25, |v| v.parse().expect("QS_HISTORY: an integer"));
+    let history: usize = cli.number("--history", 25);
     for k in 0..steps {
         pilot.actions(&r.b, &mut acts);
         r.step(&acts);
@@ -80,7 +84,7 @@ fn main() {
             let bad = rep.collision || rep.ground_contact || rep.out_of_bounds;
             contacts += (rep.collision || rep.ground_contact) as usize;
             out += rep.out_of_bounds as usize;
-            if bad && std::env::var("QS_SUMMARY").is_ok() {
+            if bad && cli.flag("--summary") {
                 let kind = if rep.collision {
                     "collision"
                 } else if rep.ground_contact {
@@ -158,19 +162,4 @@ fn trace_line(k: usize, rep: &StepReport, v: &Vehicle) -> String {
         air[1],
         air[2],
     )
-}
-
-/// The default shield, `QS_MARGIN`, `QS_PUSH`, `QS_PUSH_T`, `QS_PUSH_V` and `QS_BRAKE` overriding
-/// its robust margin, push and backup brake rate.
-fn shield() -> ShieldSettings {
-    let f = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
-    let d = ShieldSettings::default();
-    ShieldSettings {
-        robust_margin: f("QS_MARGIN").or(d.robust_margin),
-        robust_push: f("QS_PUSH").or(d.robust_push),
-        robust_push_time: f("QS_PUSH_T").unwrap_or(d.robust_push_time),
-        robust_push_speed: f("QS_PUSH_V").unwrap_or(d.robust_push_speed),
-        backup_brake_rate: f("QS_BRAKE").unwrap_or(d.backup_brake_rate),
-        ..d
-    }
 }

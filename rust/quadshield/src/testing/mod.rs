@@ -17,26 +17,155 @@ use crate::shield::{ShieldSettings, ShieldStatus};
 
 pub use crate::shield::{RowBuilder, ShieldQp};
 
-/// The modes a bench was asked for on its command line (`cargo bench ... -- MODE...`; cargo's
-/// own flags left out), or the default one: `want(mode)` says whether to run one.
-pub struct BenchModes(Vec<String>);
+/// The command line of a bench or an example (`cargo bench ... -- MODE... [--OPTION VALUE]...`;
+/// cargo's own flags left out): the modes (the positional arguments, or the default one), the
+/// options that take a value ([`BenchModes::VALUED`]), the flags, and the settings given as
+/// `--set key=value`, read by the settings' own declarations ([`BenchModes::apply_sets`]).
+#[derive(Debug, Clone, Default)]
+pub struct BenchModes {
+    modes: Vec<String>,
+    options: Vec<(String, String)>,
+    flags: Vec<String>,
+}
 
 impl BenchModes {
+    /// The options that take a value (any other argument starting with `-` is a flag).
+    pub const VALUED: &'static [&'static str] = &[
+        "--set",
+        "--seed",
+        "--effects",
+        "--shields",
+        "--circle-n",
+        "--vehicle",
+        "--history",
+        "--bench-seed",
+    ];
+
     /// The modes of this process's command line; `default` when none is given.
     pub fn from_args(default: &str) -> Self {
-        let mut args: Vec<String> = std::env::args()
-            .skip(1)
-            .filter(|a| !a.starts_with('-'))
-            .collect();
-        if args.is_empty() {
-            args.push(default.to_string());
+        Self::parse(std::env::args().skip(1), default)
+    }
+
+    /// This process's command line, parsed once (for the benches' helpers).
+    pub fn current() -> &'static BenchModes {
+        static ARGS: std::sync::OnceLock<BenchModes> = std::sync::OnceLock::new();
+        ARGS.get_or_init(|| Self::from_args(""))
+    }
+
+    /// The arguments `args` (without the program's name); `default` when no mode is given.
+    pub fn parse(args: impl IntoIterator<Item = String>, default: &str) -> Self {
+        let mut out = BenchModes::default();
+        let mut args = args.into_iter();
+        while let Some(a) = args.next() {
+            if Self::VALUED.contains(&a.as_str()) {
+                let v = args.next().unwrap_or_else(|| panic!("{a} needs a value"));
+                out.options.push((a, v));
+            } else if a.starts_with('-') {
+                out.flags.push(a);
+            } else {
+                out.modes.push(a);
+            }
         }
-        BenchModes(args)
+        if out.modes.is_empty() && !default.is_empty() {
+            out.modes.push(default.to_string());
+        }
+        out
     }
 
     /// Whether `mode` was asked for.
     pub fn want(&self, mode: &str) -> bool {
-        self.0.iter().any(|a| a == mode)
+        self.modes.iter().any(|a| a == mode)
+    }
+
+    /// The positional arguments, in order.
+    pub fn positional(&self) -> &[String] {
+        &self.modes
+    }
+
+    /// The last value given to option `name` (`--seed`, say).
+    pub fn option(&self, name: &str) -> Option<&str> {
+        self.options
+            .iter()
+            .rev()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
+    }
+
+    /// Option `name` as a number, `default` when it is not given (a value that is not one
+    /// stops the bench, naming the option).
+    pub fn number<T: std::str::FromStr>(&self, name: &str, default: T) -> T {
+        self.option(name).map_or(default, |v| {
+            v.parse()
+                .unwrap_or_else(|_| panic!("{name} must be a number, got {v:?}"))
+        })
+    }
+
+    /// Whether flag `name` (`--summary`, say) was given.
+    pub fn flag(&self, name: &str) -> bool {
+        self.flags.iter().any(|f| f == name)
+    }
+
+    /// Applies every `--set key=value` onto `env` and `shield`: `shield.<key>` sets a shield
+    /// setting, `<dict>.<key>` a key of a nested dict of the environment (`disturbance.delay`),
+    /// anything else an environment setting (`privileged`, `dt`, `mass`); values are numbers,
+    /// `true`/`false`, `none` or lists `[a,b,c]`. Read and checked by the same declarations,
+    /// with the same errors, as the Python keywords.
+    pub fn apply_sets(
+        &self,
+        env: &mut EnvSettings,
+        shield: &mut ShieldSettings,
+    ) -> crate::error::Result<()> {
+        use crate::schema::{Settings, Value};
+        for (k, text) in &self.options {
+            if k != "--set" {
+                continue;
+            }
+            let (key, value) = text.split_once('=').ok_or_else(|| {
+                crate::error::Error::invalid("--set", format!("expected key=value, got {text:?}"))
+            })?;
+            let v = parse_value(value);
+            let known = match key.split_once('.') {
+                Some(("shield", rest)) => shield.set("shield.", rest, &v)?,
+                Some((dict, rest)) => {
+                    env.set("", dict, &Value::Map(vec![(rest.to_string(), v)]))?
+                }
+                None => env.set("", key, &v)?,
+            };
+            if !known {
+                let (noun, keys) = if key.starts_with("shield.") {
+                    (ShieldSettings::NOUN, ShieldSettings::keys())
+                } else {
+                    (EnvSettings::NOUN, EnvSettings::keys())
+                };
+                return Err(crate::error::Error::UnknownKey {
+                    noun: noun.to_string(),
+                    name: key.to_string(),
+                    expected: keys.join(", "),
+                });
+            }
+        }
+        env.validate()?;
+        shield.validate()
+    }
+}
+
+/// A `--set` value: a number, `true`/`false`, `none`, a list `[a,b,c]`, else a string.
+fn parse_value(text: &str) -> crate::schema::Value {
+    use crate::schema::Value;
+    let t = text.trim();
+    if let Some(inner) = t.strip_prefix('[').and_then(|r| r.strip_suffix(']')) {
+        let items = inner.split(',').filter(|s| !s.trim().is_empty());
+        return Value::List(items.map(parse_value).collect());
+    }
+    match t {
+        "true" | "True" => Value::Bool(true),
+        "false" | "False" => Value::Bool(false),
+        "none" | "None" | "null" => Value::Null,
+        _ => t
+            .parse::<i64>()
+            .map(Value::Int)
+            .or_else(|_| t.parse::<f64>().map(Value::Float))
+            .unwrap_or_else(|_| Value::Str(t.to_string())),
     }
 }
 
