@@ -1,5 +1,5 @@
 //! Diagnostic: the last steps before each unsafe event of one case of the disturbed benchmark
-//! (`benches/shield_safety.rs`, mode `disturbed`: the realistic preset, the default shield, the
+//! (`benches/shield_safety/`, mode `disturbed`: the realistic preset, the default shield, the
 //! same seeds), to see why a vehicle met a sphere, the ground or the edge of the arena.
 //!
 //! ```text
