@@ -21,7 +21,7 @@
 
 use nalgebra::Vector3;
 
-use crate::controllers::mix;
+use crate::tracking::mix;
 use crate::error::{Error, Result};
 use crate::model::{rate_body, Input, State, INPUT_DIM};
 use crate::params::QuadParams;

@@ -12,7 +12,7 @@
 //! - [`barrier`]: the barrier functions and their exact Lie derivatives;
 //! - [`qp`]: the shield's small QPs, the dense solver and the Clarabel glue;
 //! - [`shield`]: the safety filter;
-//! - `controllers`: the motor mixer and the acceleration tracker the shield's backup flies;
+//! - `tracking`: the motor mixer and the acceleration tracker the shield's backup flies;
 //! - [`mpc`]: the MPC baseline;
 //! - [`schema`]: how every settings struct is declared once (keys, types, defaults, ranges, docs);
 //! - [`snapshot`]: a batch as plain data and bytes, restored bit for bit (pickling, resuming);
@@ -26,7 +26,7 @@
 pub mod action;
 pub mod barrier;
 mod batch;
-mod controllers;
+mod tracking;
 pub mod disturbance;
 mod error;
 pub mod model;
@@ -48,7 +48,7 @@ mod threads;
 pub use action::{Action, ActionMode, ActionSettings};
 pub use barrier::{Barrier, BarrierEval, Kinematics};
 pub use batch::{Batch, StepReport, Vehicle, MAX_ENVS};
-pub use controllers::{mix, track_acceleration};
+pub use tracking::{mix, track_acceleration};
 pub use disturbance::{DisturbanceSettings, Plant};
 pub use error::{Error, Result};
 pub use model::{Input, State, INPUT_DIM, STATE_DIM};

@@ -2,7 +2,7 @@
 
 use std::cell::RefCell;
 
-use crate::controllers::clip_input;
+use crate::tracking::clip_input;
 use crate::disturbance::DisturbanceSettings;
 use crate::error::{Error, Result};
 use crate::model::{self, Forcing, Input, State, INPUT_DIM, STATE_DIM};

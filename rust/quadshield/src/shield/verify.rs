@@ -26,7 +26,7 @@
 
 use nalgebra::Vector3;
 
-use crate::controllers::track_acceleration_lagged;
+use crate::tracking::track_acceleration_lagged;
 use crate::error::Error;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;

@@ -546,7 +546,7 @@ impl Other {
                 side * 20.0 - along * (4.0 * w.dot(&along))
             }
         };
-        crate::controllers::track_acceleration(p, x, &acc, world.env.dt, 1.2)
+        crate::tracking::track_acceleration(p, x, &acc, world.env.dt, 1.2)
     }
 }
 

@@ -8,7 +8,7 @@ pub mod adversarial;
 use nalgebra::Vector3;
 
 use crate::batch::{Batch, StepReport};
-use crate::controllers::track_acceleration;
+use crate::tracking::track_acceleration;
 use crate::model::{self, INPUT_DIM};
 use crate::rng::Rng;
 use crate::scenario::{ObstacleField, Obstacles};
