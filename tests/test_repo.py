@@ -111,3 +111,15 @@ def test_every_result_is_in_the_results_index():
             if not re.search(rf"[`/ ]{re.escape(e.name)}[`/,]", index):
                 missing.append(str(e.relative_to(ROOT)))
     assert not missing, missing
+
+
+def test_docs_pages_stay_reference_sized():
+    # A page of docs/ is a reference of the current release (history goes to CHANGELOG.md): at
+    # most 16 000 bytes, the disturbance page 12 000; the generated settings tables are exempt.
+    limits = {"disturbance.md": 12_000, "settings.md": None}
+    over = []
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        limit = limits.get(page.name, 16_000)
+        if limit is not None and len(page.read_bytes()) > limit:
+            over.append(f"{page.name}: {len(page.read_bytes())} > {limit}")
+    assert not over, over
