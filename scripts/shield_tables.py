@@ -1,4 +1,5 @@
-"""The shield's envelope and ablation tables of ``docs/shield.md``, from the bench outputs.
+"""The shield's envelope and ablation tables of ``docs/benchmarks.md`` (the ablation's compact one
+also in ``docs/shield.md``), from the bench outputs.
 
     python scripts/shield_tables.py [--results results/shield_envelope]
 
