@@ -21,11 +21,11 @@
 
 use nalgebra::Vector3;
 
-use crate::tracking::mix;
 use crate::error::{Error, Result};
 use crate::model::{rate_body, Input, State, INPUT_DIM};
 use crate::params::QuadParams;
 use crate::schema::{choice, settings, Range, SettingsCheck};
+use crate::tracking::mix;
 
 /// An action: four numbers in [−1, 1].
 pub type Action = [f64; INPUT_DIM];

@@ -26,7 +26,6 @@
 pub mod action;
 pub mod barrier;
 mod batch;
-mod tracking;
 pub mod disturbance;
 mod error;
 pub mod model;
@@ -44,11 +43,11 @@ pub mod snapshot;
 #[cfg(feature = "testing")]
 pub mod testing;
 mod threads;
+mod tracking;
 
 pub use action::{Action, ActionMode, ActionSettings};
 pub use barrier::{Barrier, BarrierEval, Kinematics};
 pub use batch::{Batch, StepReport, Vehicle, MAX_ENVS};
-pub use tracking::{mix, track_acceleration};
 pub use disturbance::{DisturbanceSettings, Plant};
 pub use error::{Error, Result};
 pub use model::{Input, State, INPUT_DIM, STATE_DIM};
@@ -65,3 +64,4 @@ pub use shield::{
     InfeasibleMode, Shield, ShieldReport, ShieldSettings, ShieldSolver, ShieldStatus, World,
 };
 pub use snapshot::{Snapshot, FORMAT_VERSION as SNAPSHOT_FORMAT_VERSION};
+pub use tracking::{mix, track_acceleration};

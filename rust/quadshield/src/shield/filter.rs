@@ -2,7 +2,6 @@
 
 use std::cell::RefCell;
 
-use crate::tracking::clip_input;
 use crate::disturbance::DisturbanceSettings;
 use crate::error::{Error, Result};
 use crate::model::{self, Forcing, Input, State, INPUT_DIM, STATE_DIM};
@@ -10,6 +9,7 @@ use crate::params::QuadParams;
 use crate::qp::QpStatus;
 use crate::schema::Settings;
 use crate::settings::EnvSettings;
+use crate::tracking::clip_input;
 
 use super::problem::{RowClass, ShieldQp, SLACKS};
 use super::report::{ShieldReport, ShieldStatus};

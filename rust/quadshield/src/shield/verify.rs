@@ -26,10 +26,10 @@
 
 use nalgebra::Vector3;
 
-use crate::tracking::track_acceleration_lagged;
 use crate::error::Error;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
+use crate::tracking::track_acceleration_lagged;
 
 use super::estimate::Estimates;
 use super::settings::ShieldSettings;

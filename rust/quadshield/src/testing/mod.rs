@@ -8,12 +8,12 @@ pub mod adversarial;
 use nalgebra::Vector3;
 
 use crate::batch::{Batch, StepReport};
-use crate::tracking::track_acceleration;
 use crate::model::{self, INPUT_DIM};
 use crate::rng::Rng;
 use crate::scenario::{ObstacleField, Obstacles};
 use crate::settings::{Autoreset, EnvSettings};
 use crate::shield::{ShieldSettings, ShieldStatus};
+use crate::tracking::track_acceleration;
 
 pub use crate::shield::{RowBuilder, ShieldQp};
 
