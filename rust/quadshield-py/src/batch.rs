@@ -25,14 +25,6 @@ fn autoreset_of(name: &str) -> BindResult<Autoreset> {
     }
 }
 
-/// The error of an `index` past the last vehicle.
-fn no_vehicle(index: usize, len: usize) -> Error {
-    Error::invalid(
-        "index",
-        format!("expected an index below {len}, got {index}"),
-    )
-}
-
 /// N vehicles stepped in parallel. See `quadshield._core.pyi` for the documented surface.
 #[pyclass(module = "quadshield._core", name = "Batch")]
 pub struct PyBatch {
@@ -83,6 +75,20 @@ impl PyBatch {
             reports: vec![StepReport::default(); n],
             final_obs,
         }
+    }
+}
+
+impl PyBatch {
+    /// Vehicle `index`, or the error of an index past the last one.
+    fn vehicle(&self, index: usize) -> BindResult<&quadshield::Vehicle> {
+        let len = self.inner.len();
+        self.inner.vehicles().get(index).ok_or_else(|| {
+            Error::invalid(
+                "index",
+                format!("expected an index below {len}, got {index}"),
+            )
+            .into()
+        })
     }
 }
 
@@ -282,12 +288,7 @@ impl PyBatch {
 
     /// Vehicle `index`'s obstacles this episode: a list of `(center, radius)`.
     fn obstacles<'py>(&self, py: Python<'py>, index: usize) -> BindResult<Bound<'py, PyList>> {
-        let len = self.inner.len();
-        let v = self
-            .inner
-            .vehicles()
-            .get(index)
-            .ok_or_else(|| no_vehicle(index, len))?;
+        let v = self.vehicle(index)?;
         Ok(PyList::new(
             py,
             v.obstacles
@@ -298,13 +299,7 @@ impl PyBatch {
 
     /// Vehicle `index`'s physical parameters as a dict.
     fn params<'py>(&self, py: Python<'py>, index: usize) -> BindResult<Bound<'py, PyDict>> {
-        let len = self.inner.len();
-        let v = self
-            .inner
-            .vehicles()
-            .get(index)
-            .ok_or_else(|| no_vehicle(index, len))?;
-        Ok(crate::settings::to_dict(py, &v.params)?)
+        Ok(crate::settings::to_dict(py, &self.vehicle(index)?.params)?)
     }
 
     /// Gives vehicle `index` its own parameters (a dict as for `params=`; absent keys are the

@@ -44,6 +44,32 @@ fn rest_state(rng: &mut Rng, speed: f64, sin_tilt: f64, rate: f64) -> State {
     state(rng, nalgebra::Vector3::zeros(), w, om, tilt)
 }
 
+/// Flies manoeuvre `m` from `x0` for `steps` control steps: the farthest it drifts from `x0`
+/// (m), the fastest it turns (rad/s) and its speed at the end (m/s).
+fn fly_from(
+    v: &Verifier,
+    m: Manoeuvre,
+    p: &QuadParams,
+    world: &World<'_>,
+    s: &EnvSettings,
+    x0: &State,
+    steps: usize,
+) -> (f64, f64, f64) {
+    let (mut x, mut plan, mut drift, mut peak) = (*x0, Plan::start(m), 0.0f64, 0.0f64);
+    for _ in 0..steps {
+        let (u, next) = v.input(plan, p, world, &x);
+        plan = next;
+        x = model::step(p, &x, &u, s.dt, s.substeps);
+        drift = drift.max((0..3).map(|i| (x[i] - x0[i]).powi(2)).sum::<f64>().sqrt());
+        peak = peak.max(model::rate_body(&x).norm());
+    }
+    (
+        drift,
+        peak,
+        (model::rotation(&x) * model::vel_body(&x)).norm(),
+    )
+}
+
 #[test]
 fn from_rest_the_manoeuvres_drift_less_than_the_tail_bound() {
     let mut rng = Rng::new(17);
@@ -62,18 +88,8 @@ fn from_rest_the_manoeuvres_drift_less_than_the_tail_bound() {
             let st = (1.0 - n_z * n_z).max(0.0).sqrt();
             let bound = Verifier::tail(w0, st, model::rate_body(&x0).norm());
             for m in Manoeuvre::ALL {
-                let mut x = x0;
-                let mut plan = Plan::start(m);
-                let mut drift = 0.0f64;
-                for _ in 0..steps {
-                    let (u, next) = v.input(plan, &p, &world, &x);
-                    plan = next;
-                    x = model::step(&p, &x, &u, s.dt, s.substeps);
-                    let d = (0..3).map(|i| (x[i] - x0[i]).powi(2)).sum::<f64>().sqrt();
-                    drift = drift.max(d);
-                }
+                let (drift, _, w) = fly_from(&v, m, &p, &world, &s, &x0, steps);
                 // It came to rest.
-                let w = (model::rotation(&x) * model::vel_body(&x)).norm();
                 assert!(w < 1e-3, "{m:?} dt {} did not settle: {w}", s.dt);
                 if bound > 1e-6 && drift / bound > worst {
                     worst = drift / bound;
@@ -248,16 +264,8 @@ fn over_the_whole_envelope_the_rest_set_drifts_within_the_tail_bound() {
             let st = (1.0 - n_z * n_z).max(0.0).sqrt();
             let bound = Verifier::tail(w0, st, model::rate_body(&x0).norm());
             for m in Manoeuvre::ALL {
-                let (mut x, mut plan, mut drift) = (x0, Plan::start(m), 0.0f64);
-                for _ in 0..steps {
-                    let (u, next) = v.input(plan, &p, &world, &x);
-                    plan = next;
-                    x = model::step(&p, &x, &u, s.dt, s.substeps);
-                    let d = (0..3).map(|i| (x[i] - x0[i]).powi(2)).sum::<f64>().sqrt();
-                    drift = drift.max(d);
-                    peak = peak.max(model::rate_body(&x).norm());
-                }
-                let w = (model::rotation(&x) * model::vel_body(&x)).norm();
+                let (drift, turn, w) = fly_from(&v, m, &p, &world, &s, &x0, steps);
+                peak = peak.max(turn);
                 assert!(w < 1e-3, "{m:?} did not settle ({w}) at {s:?}");
                 if bound > 1e-6 {
                     worst = worst.max(drift / bound);

@@ -70,7 +70,7 @@ impl Shield {
                 "max_body_rate",
                 format!(
                     "the verified shield's envelope needs max_body_rate >= {least} rad/s (its \
-                     backup manoeuvres turn at up to 0.9 rad/s from rest), got {}; pass \
+                     backup manoeuvres turn at up to 0.75 rad/s from rest), got {}; pass \
                      verify=False in the shield settings to use the unverified barrier QP alone",
                     env.max_body_rate
                 ),

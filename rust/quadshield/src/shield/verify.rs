@@ -239,7 +239,7 @@ impl Verifier {
     /// times its inertia 49.8; thirty times (5) does not settle from the rest set.
     pub const AUTHORITY_ENVELOPE: (f64, f64) = (45.0, 1500.0);
     /// The least `max_body_rate` (rad/s) the verified shield accepts: from the rest set the
-    /// manoeuvres turn at up to 0.9 rad/s over the envelope, and a state of the rest set is
+    /// manoeuvres turn at up to 0.75 rad/s over the envelope, and a state of the rest set is
     /// saved without a rollout that would see a lower limit.
     pub const MIN_BODY_RATE_LIMIT: f64 = 2.0;
 
