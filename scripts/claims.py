@@ -83,7 +83,7 @@ CLAIMS = [
           100, 0, "traps", _trap("ground", "steps")),
     Claim("trap: sphere ends", "docs/training.md", "sphere | current | 578 | off track", 578, 0,
           "traps", _trap("sphere", "steps")),
-    Claim("sweep: mean circle RMSE", "docs/training.md", "0.0185 ± 0.0094", 0.0185, 0.0094,
+    Claim("sweep: mean circle RMSE", "docs/training.md", "0.0183 ± 0.0071", 0.0183, 0.0071,
           "sweep", _sweep_mean("circle_tracking_rmse_after_10s")),
     Claim("sweep: unsafe training steps", "docs/training.md", "per 1000: 0 on every seed", 0, 0,
           "sweep", _sweep_max("train_unsafe_steps_per_1000")),
