@@ -44,6 +44,14 @@ fn rest_state(rng: &mut Rng, speed: f64, sin_tilt: f64, rate: f64) -> State {
     state(rng, nalgebra::Vector3::zeros(), w, om, tilt)
 }
 
+/// The speed, the sine of the tilt and the drift bound `Verifier::tail` of a start `x0`.
+fn tail_of(x0: &State) -> (f64, f64, f64) {
+    let w0 = (model::rotation(x0) * model::vel_body(x0)).norm();
+    let n_z = model::rotation(x0)[(2, 2)];
+    let st = (1.0 - n_z * n_z).max(0.0).sqrt();
+    (w0, st, Verifier::tail(w0, st, model::rate_body(x0).norm()))
+}
+
 /// Flies manoeuvre `m` from `x0` for `steps` control steps: the farthest it drifts from `x0`
 /// (m), the fastest it turns (rad/s) and its speed at the end (m/s).
 fn fly_from(
@@ -83,10 +91,7 @@ fn from_rest_the_manoeuvres_drift_less_than_the_tail_bound() {
         let steps = (20.0 / s.dt) as usize;
         for _ in 0..40 {
             let x0 = rest_state(&mut rng, speed, sin_tilt, rate);
-            let w0 = (model::rotation(&x0) * model::vel_body(&x0)).norm();
-            let n_z = model::rotation(&x0)[(2, 2)];
-            let st = (1.0 - n_z * n_z).max(0.0).sqrt();
-            let bound = Verifier::tail(w0, st, model::rate_body(&x0).norm());
+            let (w0, st, bound) = tail_of(&x0);
             for m in Manoeuvre::ALL {
                 let (drift, _, w) = fly_from(&v, m, &p, &world, &s, &x0, steps);
                 // It came to rest.
@@ -259,10 +264,7 @@ fn over_the_whole_envelope_the_rest_set_drifts_within_the_tail_bound() {
         let steps = (15.0 / s.dt) as usize;
         for _ in 0..6 {
             let x0 = rest_state(&mut rng, speed, sin_tilt, rate);
-            let w0 = (model::rotation(&x0) * model::vel_body(&x0)).norm();
-            let n_z = model::rotation(&x0)[(2, 2)];
-            let st = (1.0 - n_z * n_z).max(0.0).sqrt();
-            let bound = Verifier::tail(w0, st, model::rate_body(&x0).norm());
+            let (_, _, bound) = tail_of(&x0);
             for m in Manoeuvre::ALL {
                 let (drift, turn, w) = fly_from(&v, m, &p, &world, &s, &x0, steps);
                 peak = peak.max(turn);
