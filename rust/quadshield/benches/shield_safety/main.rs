@@ -12,6 +12,9 @@
 //!   square-wave, bang-bang, random and tracking nominals from hard starts; contacts, how many
 //!   were flagged `unavoidable` first, how many a simple unshielded controller avoids; then the
 //!   envelope by approach speed. `adversarial-quick`: the same on fewer vehicles.
+//! - `oracle`: the avoidability oracle (`quadshield::testing::oracle`) from every first
+//!   `unavoidable` report of approach, ceiling and rest starts (periods 0.02, 0.05, 0.1 s): how
+//!   many of those states an open-loop search saves (target 0).
 //! - `disturbed`: under `disturbance="realistic"`, the robust shield, the plain one and none, with
 //!   the MPC, PD tracking and random actions, in fields of 1–8 spheres and on the paper scenario
 //!   (`docs/disturbance.md`); `--seed k` flies other vehicles (seeds `i + 100 000 k`, 1 unless
@@ -65,6 +68,9 @@ fn main() {
     }
     if want("adversarial-quick") {
         adversarial(100, 200);
+    }
+    if want("oracle") {
+        oracle();
     }
     if want("disturbed") {
         disturbed_runs(DisturbanceSettings::realistic(), &disturbed_shields(), 1.0);

@@ -29,7 +29,7 @@ use nalgebra::Vector3;
 use crate::error::Error;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
-use crate::tracking::track_acceleration_lagged;
+use crate::tracking::{mix, track_acceleration_lagged};
 
 use super::estimate::Estimates;
 use super::settings::ShieldSettings;
@@ -54,15 +54,29 @@ pub enum Manoeuvre {
     /// from it (and brake along the velocity) with up to 1.2 rad of tilt, else brake hard, until
     /// the speed first falls below `HARD_SPEED` (0.25 m/s); then settle as the brake does.
     Dodge = 3,
+    /// The dodge begun earlier: from a sphere closer than `FAR_DODGE_DISTANCE` (3 m).
+    FarDodge = 4,
+    /// While rising at `HARD_SPEED` (0.25 m/s) or faster: turn the thrust axis over,
+    /// `ROLL_OVER_ANGLE` (150°) from the vertical, at the least collective, so that the thrust
+    /// sheds the climb (level, the paper's least thrust still lifts 0.8 of the weight); once
+    /// the vehicle first rises slower, settle as the brake does.
+    RollOver = 5,
+    /// The far dodge without its braking, at full thrust (or, with no sphere ahead, the hard
+    /// brake), turned to by a near time-optimal attitude law instead of the tracker's, until the speed first falls below
+    /// `HARD_SPEED` (0.25 m/s); then settle as the brake does.
+    Snap = 6,
 }
 
 impl Manoeuvre {
     /// Every manoeuvre, in the order they are tried.
-    pub const ALL: [Manoeuvre; 4] = [
+    pub const ALL: [Manoeuvre; 7] = [
         Manoeuvre::Brake,
         Manoeuvre::Escape,
         Manoeuvre::HardBrake,
         Manoeuvre::Dodge,
+        Manoeuvre::FarDodge,
+        Manoeuvre::RollOver,
+        Manoeuvre::Snap,
     ];
 
     /// The manoeuvre's code (the `shield_manoeuvre` info column).
@@ -77,17 +91,40 @@ impl Manoeuvre {
             Manoeuvre::Escape => "escape",
             Manoeuvre::HardBrake => "hard_brake",
             Manoeuvre::Dodge => "dodge",
+            Manoeuvre::FarDodge => "far_dodge",
+            Manoeuvre::RollOver => "roll_over",
+            Manoeuvre::Snap => "snap",
         }
+    }
+
+    /// Whether it turns faster than the engine's attitude loop (the far dodge's full-thrust
+    /// reach included): tried on the nominal plant only. Under a disturbance (the robust
+    /// shield) the four manoeuvres before them fly alone: these turns are the ones its model
+    /// predicts worst (measured in `tests/robust_shield.rs`: with them, contacts under the
+    /// realistic preset rose above a hundredth of the plain shield's).
+    pub fn is_aggressive(self) -> bool {
+        matches!(
+            self,
+            Manoeuvre::FarDodge | Manoeuvre::RollOver | Manoeuvre::Snap
+        )
     }
 
     /// Whether it has a hard stage before it settles.
     fn is_hard(self) -> bool {
-        matches!(self, Manoeuvre::HardBrake | Manoeuvre::Dodge)
+        matches!(
+            self,
+            Manoeuvre::HardBrake
+                | Manoeuvre::Dodge
+                | Manoeuvre::FarDodge
+                | Manoeuvre::RollOver
+                | Manoeuvre::Snap
+        )
     }
 }
 
 /// A manoeuvre in flight: the manoeuvre and its stage (the hard ones fly their hard stage until
-/// the speed first falls below `HARD_SPEED` (0.25 m/s), then settle for good).
+/// the speed first falls below `HARD_SPEED` (0.25 m/s), the roll-over until the vehicle first no
+/// longer rises; then they settle for good).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Plan {
     /// The manoeuvre.
@@ -105,12 +142,16 @@ impl Plan {
         }
     }
 
-    /// The plan at a state of speed `speed` (m/s): the hard stage ends for good below
-    /// `HARD_SPEED` (0.25 m/s).
+    /// The plan at a state of world velocity `w` (m/s): the hard stage ends for good below
+    /// `HARD_SPEED` (0.25 m/s), the roll-over's when it rises slower than that.
     #[inline]
-    fn at(self, speed: f64) -> Plan {
+    fn at(self, w: &Vector3<f64>) -> Plan {
+        let done = match self.manoeuvre {
+            Manoeuvre::RollOver => w[2] < HARD_SPEED,
+            _ => w.norm() < HARD_SPEED,
+        };
         Plan {
-            settling: self.settling || speed < HARD_SPEED,
+            settling: self.settling || done,
             ..self
         }
     }
@@ -185,6 +226,17 @@ impl Verdict {
 
 /// Clearance (m) below which the dodge moves sideways from a sphere it approaches.
 pub const DODGE_DISTANCE: f64 = 1.0;
+/// Clearance (m) below which the far dodge does.
+pub const FAR_DODGE_DISTANCE: f64 = 3.0;
+/// The angle (rad) of the roll-over's thrust axis from the vertical (150°).
+const ROLL_OVER_ANGLE: f64 = 150.0 * std::f64::consts::PI / 180.0;
+/// The lean (sine of the tilt) below which the roll-over picks the most open side.
+const ROLL_OVER_LEAN: f64 = 0.05;
+/// The share of the roll and pitch authority the snap turns (the roll-over's and the snap's)
+/// plan their braking with.
+const SNAP_AUTHORITY: f64 = 0.9;
+/// How far (m) along a side the roll-over looks for room.
+const ROLL_OVER_REACH: f64 = 1.0;
 /// Sideways acceleration (m/s²) of the dodge.
 const DODGE_ACCELERATION: f64 = 20.0;
 /// The hard manoeuvres' tilt limit (rad).
@@ -372,8 +424,21 @@ impl Verifier {
     pub fn input(&self, plan: Plan, p: &QuadParams, world: &World<'_>, x: &State) -> (Input, Plan) {
         let w = model::rotation(x) * model::vel_body(x);
         let r = model::position(x);
-        let plan = plan.at(w.norm());
+        let plan = plan.at(&w);
+        let lag = world.model.motor_time_constant;
+        let angular = Vector3::from(world.model.angular);
         let hard = 4.0 * self.brake_rate;
+        match (plan.manoeuvre, plan.settling) {
+            (Manoeuvre::RollOver, false) => return (Self::roll_over(p, world, x), plan),
+            (Manoeuvre::Snap, false) => {
+                let tilt = HARD_TILT.max(self.tilt_max);
+                let dodge = Self::dodge(world, &r, &w, FAR_DODGE_DISTANCE, 0.0);
+                let acc = dodge.unwrap_or(-hard * w);
+                let full = dodge.is_some();
+                return (Self::snap(p, world, x, &acc, tilt, full), plan);
+            }
+            _ => {}
+        }
         // Vertically every stage brakes hard: the collective acts without the attitude loop's
         // lag (and a tilting vehicle on the paper's motors climbs, which a soft vertical gain
         // would let run into the ceiling).
@@ -389,9 +454,16 @@ impl Verifier {
             (_, true) => (brake(w, self.brake_rate), HARD_TILT.max(self.tilt_max)),
             (Manoeuvre::HardBrake, false) => (-hard * w, HARD_TILT.max(self.tilt_max)),
             (Manoeuvre::Dodge, false) => (
-                Self::dodge(world, &r, &w).unwrap_or(-hard * w),
+                Self::dodge(world, &r, &w, DODGE_DISTANCE, 4.0).unwrap_or(-hard * w),
                 HARD_TILT.max(self.tilt_max),
             ),
+            (Manoeuvre::FarDodge, false) => (
+                Self::dodge(world, &r, &w, FAR_DODGE_DISTANCE, 4.0).unwrap_or(-hard * w),
+                HARD_TILT.max(self.tilt_max),
+            ),
+            (Manoeuvre::RollOver | Manoeuvre::Snap, false) => {
+                unreachable!("their hard stages returned above")
+            }
         };
         // The robust shield's manoeuvres feed its disturbance estimate forward.
         let acc = if world.model.accel == [0.0; 3] {
@@ -399,24 +471,127 @@ impl Verifier {
         } else {
             acc - Vector3::from(world.model.accel)
         };
-        let lag = world.model.motor_time_constant;
         (
-            track_acceleration_lagged(
-                p,
-                x,
-                &acc,
-                world.env.dt,
-                tilt,
-                lag,
-                &Vector3::from(world.model.angular),
-            ),
+            track_acceleration_lagged(p, x, &acc, world.env.dt, tilt, lag, &angular),
             plan,
         )
     }
 
-    /// The dodge's acceleration when a sphere closer than `DODGE_DISTANCE` (1 m) is approached:
-    /// sideways away from the nearest such sphere, braking along the velocity.
-    fn dodge(world: &World<'_>, r: &Vector3<f64>, w: &Vector3<f64>) -> Option<Vector3<f64>> {
+    /// The roll-over's inputs: the thrust axis turned, at the least collective, toward
+    /// `ROLL_OVER_ANGLE` from the vertical over the side it leans to, or when nearly level
+    /// (lean below `ROLL_OVER_LEAN`) over the most open side: of eight horizontal directions,
+    /// the one whose point `ROLL_OVER_REACH` away is farthest from every constraint.
+    fn roll_over(p: &QuadParams, world: &World<'_>, x: &State) -> Input {
+        let rot = model::rotation(x);
+        let n: Vector3<f64> = rot.column(2).into();
+        let lean = Vector3::new(n[0], n[1], 0.0);
+        let side = if lean.norm() >= ROLL_OVER_LEAN {
+            lean.normalize()
+        } else {
+            let r = model::position(x);
+            let mut best = (f64::NEG_INFINITY, Vector3::x());
+            for k in 0..8 {
+                let a = std::f64::consts::FRAC_PI_4 * k as f64;
+                let dir = Vector3::new(a.cos(), a.sin(), 0.0);
+                let mut probe = *x;
+                probe[..3].copy_from_slice((r + dir * ROLL_OVER_REACH).as_slice());
+                let c = world.clearance(&probe);
+                if c > best.0 {
+                    best = (c, dir);
+                }
+            }
+            best.1
+        };
+        let n_des = side * ROLL_OVER_ANGLE.sin() + Vector3::z() * ROLL_OVER_ANGLE.cos();
+        let tau = Self::snap_torques(p, world, x, &n_des, false);
+        // The same roll and pitch torques at the least collective: each opposite pair of motors
+        // lowered until its lesser one is at the least input (the mixer keeps the collective
+        // near the middle for a full differential).
+        let u = mix(p, 4.0 * p.motor_min, &tau);
+        let (d13, d24) = (u[0].min(u[2]) - p.motor_min, u[1].min(u[3]) - p.motor_min);
+        [u[0] - d13, u[1] - d24, u[2] - d13, u[3] - d24]
+    }
+
+    /// The body torques of a near time-optimal turn of the thrust axis toward `n_des`: the body
+    /// rate that stops at the target under `SNAP_AUTHORITY` of the roll and pitch authority
+    /// (with `settle`, no more than half the angle per period), reached within one period; no
+    /// yaw rate.
+    fn snap_torques(
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        n_des: &Vector3<f64>,
+        settle: bool,
+    ) -> Vector3<f64> {
+        let angular = Vector3::from(world.model.angular);
+        let rot = model::rotation(x);
+        let n: Vector3<f64> = rot.column(2).into();
+        let cross = n.cross(n_des);
+        let (sin, cos) = (cross.norm(), n.dot(n_des));
+        let axis_world = if sin > 1e-9 {
+            cross / sin
+        } else {
+            let h: Vector3<f64> = rot.column(0).into();
+            h
+        };
+        let angle = sin.atan2(cos);
+        let dt = world.env.dt + world.model.motor_time_constant;
+        let a = SNAP_AUTHORITY * Self::authority(p);
+        let rate = (2.0 * a * angle).sqrt();
+        let rate = if settle {
+            rate.min(0.5 * angle / dt)
+        } else {
+            rate
+        };
+        let rate_des = rot.transpose() * axis_world * rate;
+        let w = model::rate_body(x);
+        let alpha = Vector3::new(
+            (rate_des[0] - w[0]) / dt,
+            (rate_des[1] - w[1]) / dt,
+            -w[2] / dt,
+        ) - angular;
+        let j = Vector3::from(p.inertia);
+        j.component_mul(&alpha) + w.cross(&j.component_mul(&w))
+    }
+
+    /// The snap's inputs for the acceleration `acc` (gravity excluded): the tracker's thrust
+    /// axis (within `tilt` of the vertical), turned to by [`Self::snap_torques`], and its
+    /// collective (with `full`, the most).
+    fn snap(
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        acc: &Vector3<f64>,
+        tilt: f64,
+        full: bool,
+    ) -> Input {
+        let n: Vector3<f64> = model::rotation(x).column(2).into();
+        let mut f = acc + Vector3::new(0.0, 0.0, p.gravity);
+        f[2] = f[2].max(0.1 * p.gravity);
+        let horiz = (f[0] * f[0] + f[1] * f[1]).sqrt();
+        let max_h = f[2] * tilt.tan();
+        if horiz > max_h {
+            f[0] *= max_h / horiz;
+            f[1] *= max_h / horiz;
+        }
+        let n_des = f.normalize();
+        let sum_u = if full {
+            4.0 * p.motor_max
+        } else {
+            p.mass * f.dot(&n).max(0.0) / p.k_thrust
+        };
+        mix(p, sum_u, &Self::snap_torques(p, world, x, &n_des, true))
+    }
+
+    /// The dodge's acceleration when a sphere closer than `distance` (m) is approached:
+    /// sideways away from the nearest such sphere, braking along the velocity at `brake` (1/s).
+    fn dodge(
+        world: &World<'_>,
+        r: &Vector3<f64>,
+        w: &Vector3<f64>,
+        distance: f64,
+        brake: f64,
+    ) -> Option<Vector3<f64>> {
         let speed = w.norm();
         if speed <= 1e-9 {
             return None;
@@ -426,7 +601,7 @@ impl Verifier {
         for s in world.spheres {
             let to_centre = Vector3::from(s.center) - r;
             let clearance = to_centre.norm() - s.radius - world.env.vehicle_radius;
-            if clearance < DODGE_DISTANCE
+            if clearance < distance
                 && to_centre.dot(w) > 0.0
                 && nearest.map_or(true, |(c, _)| clearance < c)
             {
@@ -444,7 +619,7 @@ impl Verifier {
                 .try_normalize(1e-9)
                 .unwrap_or(Vector3::x()),
         };
-        Some(side * DODGE_ACCELERATION - along * (4.0 * speed))
+        Some(side * DODGE_ACCELERATION - along * (brake * speed))
     }
 
     /// The rest set's bounds: speed (m/s), sine of the tilt, body rate (rad/s).
@@ -599,8 +774,16 @@ impl Verifier {
         let mut steps = 0;
         // (The plan that lasts the longest, the step of its first failure, its least clearance.)
         let mut best = (Plan::start(Manoeuvre::Brake), 0usize, f64::NEG_INFINITY);
+        // (A roll-over from a state that rises slower than `HARD_SPEED` settles at once: the
+        // hard brake's law.)
+        let rising = starts
+            .iter()
+            .any(|(_, x)| (model::rotation(x) * model::vel_body(x))[2] >= HARD_SPEED);
+        let nominal = !world.env.disturbance.is_active();
         let fresh = Manoeuvre::ALL
             .into_iter()
+            .filter(|m| nominal || !m.is_aggressive())
+            .filter(|m| rising || *m != Manoeuvre::RollOver)
             .map(Plan::start)
             .filter(|m| Some(*m) != prefer);
         for plan in prefer.into_iter().chain(fresh) {

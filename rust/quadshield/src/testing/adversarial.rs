@@ -115,6 +115,8 @@ pub struct Outcome {
     pub flagged: bool,
     /// The first step's status was not `unavoidable`: the shield could save the start.
     pub saved_at_start: bool,
+    /// The step and the state (the one the shield saw) of the first `unavoidable` report.
+    pub first_unavoidable: Option<(usize, State)>,
     /// With a contact: the comparison controller that avoided every unsafe event from the same
     /// start, if one did (the contact was avoidable).
     pub avoided_by: Option<&'static str>,
@@ -433,6 +435,7 @@ pub fn fly(
             contact: None,
             flagged: false,
             saved_at_start: true,
+            first_unavoidable: None,
             avoided_by: None,
             backup_steps: 0,
             verify_steps: 0,
@@ -465,6 +468,7 @@ pub fn fly(
                 Nominal::Pd => a.copy_from_slice(&pd[i * INPUT_DIM..(i + 1) * INPUT_DIM]),
             }
         }
+        let before: Vec<State> = b.vehicles().iter().map(|v| v.observed).collect();
         b.step(&acts, &mut obs, &mut rep, &mut fo).unwrap();
         for (i, r) in rep.iter().enumerate() {
             if done[i] {
@@ -474,6 +478,9 @@ pub fn fly(
             o.steps = k + 1;
             let unavoidable = r.shield.status == ShieldStatus::Unavoidable;
             o.flagged |= unavoidable;
+            if unavoidable && o.first_unavoidable.is_none() {
+                o.first_unavoidable = Some((k, before[i]));
+            }
             if k == 0 {
                 o.saved_at_start = !unavoidable;
             }

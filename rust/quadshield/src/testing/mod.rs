@@ -4,6 +4,7 @@
 //! round it, and the shield's internals they inspect.
 
 pub mod adversarial;
+pub mod oracle;
 
 use nalgebra::Vector3;
 
