@@ -82,6 +82,24 @@ fn attitude_pole(dt: f64) -> f64 {
 /// loop tuned for instant motors oscillates against a 30 ms lag; measured in `docs/shield.md`).
 const LAG_SLOWDOWN: f64 = 3.0;
 
+/// The specific thrust (m/s², world) that asks the acceleration `acc_des` (gravity excluded),
+/// kept pointing up and within `tilt_limit` of the vertical (its horizontal part scaled down).
+pub(crate) fn specific_thrust(
+    p: &QuadParams,
+    acc_des: &Vector3<f64>,
+    tilt_limit: f64,
+) -> Vector3<f64> {
+    let mut f = acc_des + Vector3::new(0.0, 0.0, p.gravity);
+    f[2] = f[2].max(0.1 * p.gravity);
+    let horiz = (f[0] * f[0] + f[1] * f[1]).sqrt();
+    let max_h = f[2] * tilt_limit.tan();
+    if horiz > max_h {
+        f[0] *= max_h / horiz;
+        f[1] *= max_h / horiz;
+    }
+    f
+}
+
 /// Motor inputs that track a desired world acceleration `acc_des` (m/s², gravity excluded, i.e.
 /// `r̈ = acc_des` is asked), with the thrust axis kept within `tilt_limit` of the vertical and no
 /// yaw rate. A geometric attitude loop tuned for the sampled rate `dt`; always within limits.
@@ -110,15 +128,7 @@ pub fn track_acceleration_lagged(
     let rot = model::rotation(x);
     let n = rot.column(2).into_owned();
     let w = model::rate_body(x);
-    let mut f = acc_des + Vector3::new(0.0, 0.0, p.gravity);
-    // Keep the requested thrust within the tilt cone (and pointing up).
-    f[2] = f[2].max(0.1 * p.gravity);
-    let horiz = (f[0] * f[0] + f[1] * f[1]).sqrt();
-    let max_h = f[2] * tilt_limit.tan();
-    if horiz > max_h {
-        f[0] *= max_h / horiz;
-        f[1] *= max_h / horiz;
-    }
+    let f = specific_thrust(p, acc_des, tilt_limit);
     let fnorm = f.norm();
     let n_des = f / fnorm;
     // Collective: the projection of the requested specific force on the current axis.

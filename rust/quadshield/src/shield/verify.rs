@@ -29,7 +29,7 @@ use nalgebra::Vector3;
 use crate::error::Error;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
-use crate::tracking::{mix, track_acceleration_lagged};
+use crate::tracking::{mix, specific_thrust, track_acceleration_lagged};
 
 use super::estimate::Estimates;
 use super::settings::ShieldSettings;
@@ -566,14 +566,7 @@ impl Verifier {
         full: bool,
     ) -> Input {
         let n: Vector3<f64> = model::rotation(x).column(2).into();
-        let mut f = acc + Vector3::new(0.0, 0.0, p.gravity);
-        f[2] = f[2].max(0.1 * p.gravity);
-        let horiz = (f[0] * f[0] + f[1] * f[1]).sqrt();
-        let max_h = f[2] * tilt.tan();
-        if horiz > max_h {
-            f[0] *= max_h / horiz;
-            f[1] *= max_h / horiz;
-        }
+        let f = specific_thrust(p, acc, tilt);
         let n_des = f.normalize();
         let sum_u = if full {
             4.0 * p.motor_max
