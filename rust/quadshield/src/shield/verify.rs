@@ -22,7 +22,9 @@
 //! drifts less than [`Verifier::tail`] (tested over the settings' envelope in
 //! `rust/quadshield/tests/verify.rs`), and that the manoeuvres save the states other brake,
 //! dodge or climb controllers save (measured by the adversarial search,
-//! `cargo bench -p quadshield --bench shield_safety -- adversarial`).
+//! `cargo bench -p quadshield --bench shield_safety -- adversarial`); how many of the states
+//! reported `unavoidable` an open-loop search still saves is counted by the avoidability oracle
+//! (`crate::testing::oracle`, `... -- oracle`).
 
 use nalgebra::Vector3;
 
@@ -62,8 +64,8 @@ pub enum Manoeuvre {
     /// the vehicle first rises slower, settle as the brake does.
     RollOver = 5,
     /// The far dodge without its braking, at full thrust (or, with no sphere ahead, the hard
-    /// brake), turned to by a near time-optimal attitude law instead of the tracker's, until the speed first falls below
-    /// `HARD_SPEED` (0.25 m/s); then settle as the brake does.
+    /// brake), turned to by a near time-optimal attitude law instead of the tracker's, until
+    /// the speed first falls below `HARD_SPEED` (0.25 m/s); then settle as the brake does.
     Snap = 6,
 }
 
@@ -123,8 +125,8 @@ impl Manoeuvre {
 }
 
 /// A manoeuvre in flight: the manoeuvre and its stage (the hard ones fly their hard stage until
-/// the speed first falls below `HARD_SPEED` (0.25 m/s), the roll-over until the vehicle first no
-/// longer rises; then they settle for good).
+/// the speed first falls below `HARD_SPEED` (0.25 m/s), the roll-over until the vehicle first
+/// rises slower than that; then they settle for good).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Plan {
     /// The manoeuvre.
@@ -232,8 +234,8 @@ pub const FAR_DODGE_DISTANCE: f64 = 3.0;
 const ROLL_OVER_ANGLE: f64 = 150.0 * std::f64::consts::PI / 180.0;
 /// The lean (sine of the tilt) below which the roll-over picks the most open side.
 const ROLL_OVER_LEAN: f64 = 0.05;
-/// The share of the roll and pitch authority the snap turns (the roll-over's and the snap's)
-/// plan their braking with.
+/// The share of the roll and pitch authority with which the fast turns (the roll-over's and
+/// the snap's) plan to stop at their target.
 const SNAP_AUTHORITY: f64 = 0.9;
 /// How far (m) along a side the roll-over looks for room.
 const ROLL_OVER_REACH: f64 = 1.0;
