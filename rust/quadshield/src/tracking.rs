@@ -100,6 +100,13 @@ pub(crate) fn specific_thrust(
     f
 }
 
+/// The body torques that give the body angular acceleration `alpha` at body rate `w` (Euler's
+/// equation: `J α + ω × J ω`).
+pub(crate) fn torques_for(p: &QuadParams, w: &Vector3<f64>, alpha: &Vector3<f64>) -> Vector3<f64> {
+    let j = Vector3::from(p.inertia);
+    j.component_mul(alpha) + w.cross(&j.component_mul(w))
+}
+
 /// Motor inputs that track a desired world acceleration `acc_des` (m/s², gravity excluded, i.e.
 /// `r̈ = acc_des` is asked), with the thrust axis kept within `tilt_limit` of the vertical and no
 /// yaw rate. A geometric attitude loop tuned for the sampled rate `dt`; always within limits.
@@ -159,7 +166,5 @@ pub fn track_acceleration_lagged(
         k_att * err_body[1] - k_rate * w[1],
         -k_rate * w[2],
     ) - angular;
-    let j = Vector3::new(p.inertia[0], p.inertia[1], p.inertia[2]);
-    let tau = j.component_mul(&alpha) + w.cross(&j.component_mul(&w));
-    mix(p, sum_u, &tau)
+    mix(p, sum_u, &torques_for(p, &w, &alpha))
 }

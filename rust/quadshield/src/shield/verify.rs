@@ -31,7 +31,7 @@ use nalgebra::Vector3;
 use crate::error::Error;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
-use crate::tracking::{mix, specific_thrust, track_acceleration_lagged};
+use crate::tracking::{mix, specific_thrust, torques_for, track_acceleration_lagged};
 
 use super::estimate::Estimates;
 use super::settings::ShieldSettings;
@@ -552,8 +552,7 @@ impl Verifier {
             (rate_des[1] - w[1]) / dt,
             -w[2] / dt,
         ) - angular;
-        let j = Vector3::from(p.inertia);
-        j.component_mul(&alpha) + w.cross(&j.component_mul(&w))
+        torques_for(p, &w, &alpha)
     }
 
     /// The snap's inputs for the acceleration `acc` (gravity excluded): the tracker's thrust
@@ -770,15 +769,18 @@ impl Verifier {
         // (The plan that lasts the longest, the step of its first failure, its least clearance.)
         let mut best = (Plan::start(Manoeuvre::Brake), 0usize, f64::NEG_INFINITY);
         // (A roll-over from a state that rises slower than `HARD_SPEED` settles at once: the
-        // hard brake's law.)
-        let rising = starts
-            .iter()
-            .any(|(_, x)| (model::rotation(x) * model::vel_body(x))[2] >= HARD_SPEED);
+        // hard brake's law. Asked only when the roll-over's turn comes: most verifications end
+        // at the first manoeuvre.)
+        let rising = || {
+            starts
+                .iter()
+                .any(|(_, x)| (model::rotation(x) * model::vel_body(x))[2] >= HARD_SPEED)
+        };
         let nominal = !world.env.disturbance.is_active();
         let fresh = Manoeuvre::ALL
             .into_iter()
             .filter(|m| nominal || !m.is_aggressive())
-            .filter(|m| rising || *m != Manoeuvre::RollOver)
+            .filter(|m| *m != Manoeuvre::RollOver || rising())
             .map(Plan::start)
             .filter(|m| Some(*m) != prefer);
         for plan in prefer.into_iter().chain(fresh) {

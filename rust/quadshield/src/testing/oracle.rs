@@ -69,11 +69,9 @@ pub struct Escape {
     pub closest: f64,
 }
 
-/// How one sequence fared.
+/// How a sequence that no knot's state saves fared.
 #[derive(Debug, Clone, Copy)]
 struct Score {
-    /// The knot whose state the verifier saves, if one does.
-    saved_at: Option<usize>,
     /// Control steps flown without an unsafe state.
     safe_steps: usize,
     /// The least clearance on the way (m).
@@ -85,10 +83,7 @@ struct Score {
 impl Score {
     /// Larger is better.
     fn value(&self) -> f64 {
-        match self.saved_at {
-            Some(k) => 1e9 - k as f64,
-            None => 1e3 * self.safe_steps as f64 + 10.0 * self.closest.min(1.0) - self.end_speed,
-        }
+        1e3 * self.safe_steps as f64 + 10.0 * self.closest.min(1.0) - self.end_speed
     }
 }
 
@@ -166,12 +161,11 @@ fn fly(
     let mut closest = world.clearance(&x);
     let mut flown = Vec::with_capacity(knots.len() * knot_steps);
     let mut score = Score {
-        saved_at: None,
         safe_steps: 0,
         closest,
         end_speed: 0.0,
     };
-    for (i, u) in knots.iter().enumerate() {
+    for u in knots {
         for _ in 0..knot_steps {
             x = model::step(p, &x, u, env.dt, env.substeps);
             flown.push(*u);
@@ -184,7 +178,6 @@ fn fly(
             score.safe_steps += 1;
         }
         if let Verdict::Saved { .. } = verifier.saving(p, world, &x, None) {
-            score.saved_at = Some(i);
             return (
                 score,
                 Some(Escape {
