@@ -1,6 +1,7 @@
 """quadshield: vectorized quadrotor environments with an MPC baseline and an ECBF safety shield.
 
-`import quadshield` registers `quadshield/CircleTrack-v0` and `quadshield/ObstacleField-v0`.
+`import quadshield` registers `quadshield/CircleTrack-v0`, `quadshield/ObstacleField-v0` and
+`quadshield/Swap-v0`.
 """
 
 from quadshield._core import __version__

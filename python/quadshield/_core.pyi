@@ -101,6 +101,20 @@ class _ReferenceDict(TypedDict, total=False):
     phase: float
     """Phase φ0 at t = 0 (rad)."""
 
+class _SwapDict(TypedDict, total=False):
+    """The keys of a `swap` settings dict (all optional)."""
+
+    center: Sequence[float]
+    """Centre (x, y) in N (m)."""
+    radius: float
+    """Radius (m) of the circle of starts."""
+    altitude: float
+    """Altitude z (m) of the starts and the goals."""
+    duration: float
+    """Time (s) each reference takes to its opposite point."""
+    phase: float
+    """Angle (rad) of the first vehicle's start."""
+
 class _ObstacleFieldDict(TypedDict, total=False):
     """The keys of a `obstacle_field` settings dict (all optional)."""
 
@@ -162,12 +176,18 @@ class _EnvDict(TypedDict, total=False):
     """RK4 sub-steps per control period."""
     max_steps: int
     """Episode length in control steps, then truncation (1000 = 50 s)."""
+    task: Literal["circle", "swap"]
+    """What the vehicles fly: "circle" (the reference circle, from `start_position`) or "swap" (the antipodal swap of each airspace, `swap`)."""
     reference: _ReferenceDict
     """The reference circle."""
+    swap: _SwapDict
+    """The swap's circle of starts, its altitude and its duration (`task="swap"`)."""
     start_position: Sequence[float]
     """Start position in N (m), level and at rest."""
     start_noise: float
     """Standard deviation (m) of a Gaussian offset of each start coordinate (z kept ≥ ground)."""
+    start_spread: Sequence[float]
+    """Half extents (m) of a uniform offset of the start along x, y and z (after `start_noise`; z kept ≥ ground): starts spread through a box."""
     obstacles: Literal["random"] | Sequence[_Sphere]
     """The spheres to avoid: a list (`[]` for none) or `"random"` (drawn per episode)."""
     obstacle_field: _ObstacleFieldDict
@@ -182,6 +202,8 @@ class _EnvDict(TypedDict, total=False):
     """The observation ends with the previous step's applied action (after the shield, in the action mode's terms)."""
     obs_shield_correction: bool
     """The observation ends with the shield's last correction (applied − own action, in the action mode's terms)."""
+    obs_neighbours: int
+    """How many nearest other vehicles of its airspace the observation lists (their relative positions and velocities and the surface distance; docs/airspace.md)."""
     terminate_on_collision: bool
     """End the episode when the vehicle enters an obstacle (False: fly on, as in Fig. 1)."""
     ground_height: float
@@ -192,6 +214,8 @@ class _EnvDict(TypedDict, total=False):
     """Height of the arena's ceiling (m): above it the episode ends."""
     vehicle_radius: float
     """Radius of the vehicle (m), added to every obstacle (the paper's vehicle is a point)."""
+    airspace_size: int
+    """Vehicles per shared arena: consecutive vehicles of the batch, this many at a time, fly in one airspace and collide when closer than twice `vehicle_radius` (1: every vehicle alone)."""
     max_body_rate: float
     """Body rate (rad/s) beyond which the vehicle counts as diverged."""
     max_tracking_error: float | None
@@ -425,7 +449,8 @@ class Batch:
         `tracking_error`, `min_distance`, `was_reset`, `applied_input` (N, 4), `applied_action` (N, 4); with SAME_STEP
         autoreset and an ended episode also `final_obs` (N, obs_dim; zeros in the rows without
         `has_final`) and `has_final`.
-        With a shield, info also has the columns of `SHIELD_INFO_KEYS`.
+        With a shield, info also has the columns of `SHIELD_INFO_KEYS`; with `airspace_size` > 1
+        `vehicle_collision` and `min_separation` (m, to the nearest other vehicle's surface).
         """
     def snapshot(self) -> bytes:
         """Everything the batch's future depends on, as bytes (`docs/usage.md`, Snapshots)."""
@@ -441,8 +466,9 @@ class Batch:
     def set_params(self, index: int, params: _ParamsDict) -> None:
         """Vehicle `index`'s own nominal parameters, kept across resets."""
     def reference(
-        self, t: float
-    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]: ...
+        self, t: float, index: int = 0
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """Vehicle `index`'s reference position and velocity at time `t` (s)."""
 
 def step(
     state: npt.NDArray[np.float64],

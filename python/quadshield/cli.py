@@ -5,6 +5,7 @@ quadshield bench [matrix]           policies × shield off/on × scenarios × se
 quadshield bench throughput         environment steps per second against a NumPy SyncVectorEnv
 quadshield bench shield             the shield's cost, dense vs Clarabel, throughput, 1M-step safety run
 quadshield bench mpc                the MPC's time per step against OSQP, batched throughput
+quadshield bench airspace           the step of shared airspaces against vehicles flying alone
 quadshield train --out DIR          SB3 PPO or SAC behind the shield (or not), the safety cost, the evaluation
 quadshield train --resume DIR       continue an interrupted training run from its checkpoint
 quadshield sweep --out DIR          a grid of training runs × seeds as Ray Tune trials, mean and 95 % CI
@@ -22,7 +23,7 @@ from typing import Any
 
 from quadshield._extras import MissingDependency, require
 
-BENCH_MODES = ("matrix", "throughput", "shield", "mpc")
+BENCH_MODES = ("matrix", "throughput", "shield", "mpc", "airspace")
 
 
 def _paper(args: argparse.Namespace) -> int:
@@ -66,6 +67,17 @@ def _disturbance(text: str) -> str | dict:
     return text
 
 
+def _sizes(text: str) -> tuple[int, ...]:
+    """`--sizes`: comma-separated positive integers."""
+    try:
+        sizes = tuple(int(s) for s in text.split(","))
+    except ValueError:
+        sizes = ()
+    if not sizes or min(sizes) < 1:
+        raise SystemExit(f"--sizes: expected comma-separated positive integers, got {text!r}")
+    return sizes
+
+
 def _bench(args: argparse.Namespace) -> int:
     mode = args.mode_flag or args.mode or "matrix"
     if args.disturbance != "none" and mode != "matrix":
@@ -95,7 +107,7 @@ def _bench(args: argparse.Namespace) -> int:
     if mode == "throughput":
         from quadshield.bench import throughput
 
-        sizes = tuple(int(s) for s in args.sizes.split(","))
+        sizes = _sizes(args.sizes or "1,64,1024,4096")
         rows = throughput.measure(
             sizes=sizes,
             vehicle_steps=args.vehicle_steps,
@@ -104,6 +116,19 @@ def _bench(args: argparse.Namespace) -> int:
         )
         print(throughput.format_table(rows))
         _write_json(args.out, "throughput.json", rows)
+        return 0
+    if mode == "airspace":
+        from quadshield.bench import airspace
+
+        sizes = (1, 16, 64, 256, 1024, 4096) if args.sizes is None else _sizes(args.sizes)
+        rows = airspace.measure(
+            num_envs=args.num_envs or 4096,
+            sizes=sizes,
+            steps=args.steps or 40,
+            num_threads=args.threads,
+        )
+        print(airspace.format_table(rows))
+        _write_json(args.out, "airspace.json", rows)
         return 0
     if mode == "mpc":
         require("quadshield bench mpc", "bench")
@@ -357,7 +382,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_paper)
 
-    b = sub.add_parser("bench", help="benchmarks: matrix (default), throughput, shield, mpc")
+    b = sub.add_parser(
+        "bench", help="benchmarks: matrix (default), throughput, shield, mpc, airspace"
+    )
     b.add_argument("mode", nargs="?", choices=BENCH_MODES, help="what to measure")
     b.add_argument("--mode", dest="mode_flag", choices=BENCH_MODES, help=argparse.SUPPRESS)
     b.add_argument("--policies", default="random,hover,mpc", help="random,hover,mpc,sb3:<path>")
@@ -365,15 +392,27 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--scenarios", default="paper,obstacle_field")
     b.add_argument("--seeds", default="0")
     b.add_argument(
-        "--num-envs", type=int, default=None, help="vehicles (matrix 64, shield 4096, mpc 64)"
+        "--num-envs",
+        type=int,
+        default=None,
+        help="vehicles (matrix 64, shield 4096, mpc 64, airspace 4096)",
     )
     b.add_argument(
-        "--steps", type=int, default=None, help="steps (matrix 1000, shield 100, mpc 200)"
+        "--steps",
+        type=int,
+        default=None,
+        help="steps (matrix 1000, shield 100, mpc 200, airspace 40 per block)",
     )
-    b.add_argument("--sizes", default="1,64,1024,4096", help="throughput: batch sizes")
+    b.add_argument(
+        "--sizes",
+        default=None,
+        help="throughput: batch sizes (1,64,1024,4096); airspace: airspace sizes (1,16,...,4096)",
+    )
     b.add_argument("--vehicle-steps", type=int, default=2_000_000, help="throughput")
     b.add_argument("--baseline-vehicle-steps", type=int, default=20_000, help="throughput")
-    b.add_argument("--threads", type=int, default=None, help="throughput, shield: rayon threads")
+    b.add_argument(
+        "--threads", type=int, default=None, help="throughput, shield, airspace: rayon threads"
+    )
     b.add_argument("--qp-cases", type=int, default=20_000, help="shield: states timed")
     b.add_argument("--long-steps", type=int, default=1_000_000, help="shield: safety run length")
     b.add_argument("--long-envs", type=int, default=1024, help="shield: vehicles of the safety run")

@@ -216,13 +216,14 @@ class QuadEnv(gymnasium.Env):
 
     ## Info
 
-    ``cost`` (1.0 when inside an obstacle or below the ground after the step, as in
+    ``cost`` (1.0 when inside an obstacle or another vehicle or below the ground after the step, as in
     Safety-Gymnasium), ``collision``, ``ground_contact``, ``out_of_bounds``, ``diverged``, ``off_track``,
     ``tracking_error`` (m), ``min_distance`` (m), ``was_reset``, ``applied_input`` (the motor
     inputs after the shield), ``applied_action`` (those inputs as an action of the action mode:
     what the agent's action became); with a shield also the columns of
     ``quadshield.shield.SHIELD_INFO_KEYS`` (``shield_status``, ``shield_manoeuvre``, the slacks,
-    ...: ``docs/shield.md``).
+    ...: ``docs/shield.md``); with ``airspace_size`` > 1 (vehicles sharing an arena,
+    ``docs/airspace.md``) also ``vehicle_collision`` and ``min_separation`` (m).
 
     ## Arguments
 

@@ -1,5 +1,5 @@
-"""Registers the Gymnasium ids `quadshield/CircleTrack-v0` and `quadshield/ObstacleField-v0`
-(called on `import quadshield`)."""
+"""Registers the Gymnasium ids `quadshield/CircleTrack-v0`, `quadshield/ObstacleField-v0` and
+`quadshield/Swap-v0` (called on `import quadshield`)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ from quadshield.envs import QuadEnv, QuadVectorEnv
 
 CIRCLE_TRACK = "quadshield/CircleTrack-v0"
 OBSTACLE_FIELD = "quadshield/ObstacleField-v0"
+SWAP = "quadshield/Swap-v0"
 #: The engine scenario (preset) of each registered id.
-SCENARIOS = {CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field"}
+SCENARIOS = {CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field", SWAP: "swap"}
 
 
 def circle_track(**kwargs: Any) -> QuadEnv:
@@ -33,10 +34,24 @@ def obstacle_field_vector(num_envs: int = 1, **kwargs: Any) -> QuadVectorEnv:
     return QuadVectorEnv(num_envs=num_envs, scenario="obstacle_field", **kwargs)
 
 
+def swap(**kwargs: Any) -> QuadEnv:
+    """The antipodal swap flown by one vehicle alone (``airspace_size=1``: its leg from the
+    circle's first point to the opposite one); the vector face flies airspaces of 8."""
+    return QuadEnv(scenario="swap", **{"airspace_size": 1, **kwargs})
+
+
+def swap_vector(num_envs: int = 8, **kwargs: Any) -> QuadVectorEnv:
+    """The antipodal swap: ``num_envs`` vehicles in airspaces of ``airspace_size`` (8 unless
+    given), each airspace's vehicles starting evenly on a circle of 3 m and flying to the
+    opposite point in 10 s (``docs/airspace.md``)."""
+    return QuadVectorEnv(num_envs=num_envs, scenario="swap", **kwargs)
+
+
 def register_envs() -> None:
     for env_id, single, vector in (
         (CIRCLE_TRACK, circle_track, circle_track_vector),
         (OBSTACLE_FIELD, obstacle_field, obstacle_field_vector),
+        (SWAP, swap, swap_vector),
     ):
         if env_id in gymnasium.registry:
             continue

@@ -148,6 +148,8 @@ class SB3VecEnv(VecEnv):
                 info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                 for key in _END_KEYS:
                     info[key] = raw[key][i].item()
+                if "vehicle_collision" in raw:
+                    info["vehicle_collision"] = bool(raw["vehicle_collision"][i])
         return obs, reward.astype(np.float32), dones, infos
 
     def close(self) -> None:

@@ -8,7 +8,9 @@
 - ``shield`` (:mod:`quadshield.bench.shield`): the shield's cost per vehicle-step, the dense
   solver against Clarabel, shielded against unshielded throughput, a 1 M-step safety run;
 - ``mpc`` (:mod:`quadshield.bench.mpc`): the MPC's time per step against OSQP on the same QPs,
-  and batched throughput.
+  and batched throughput;
+- ``airspace`` (:mod:`quadshield.bench.airspace`): the step of shared airspaces of K vehicles
+  against the same vehicles flying alone.
 
 Every figure quoted in ``docs/benchmarks.md`` names the command that measured it.
 """

@@ -6,7 +6,7 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList, PyTuple, PyType};
 
-use quadshield::{Autoreset, Batch, Error, StepReport, INPUT_DIM, STATE_DIM};
+use quadshield::{Autoreset, Batch, Error, Path, StepReport, INPUT_DIM, STATE_DIM};
 
 use crate::errors::BindResult;
 use crate::settings::{env_settings, params as params_of, shield_settings};
@@ -243,6 +243,11 @@ impl PyBatch {
         info.set_item("tracking_error", column(py, r, |x| x.tracking_error))?;
         info.set_item("min_distance", column(py, r, |x| x.min_distance))?;
         info.set_item("was_reset", column(py, r, |x| x.was_reset))?;
+        // The airspace columns only when vehicles share one (alone: never a collision, +inf).
+        if self.inner.settings().airspace_size > 1 {
+            info.set_item("vehicle_collision", column(py, r, |x| x.vehicle_collision))?;
+            info.set_item("min_separation", column(py, r, |x| x.min_separation))?;
+        }
         // The shield columns only when there is a shield (they would be all zeros otherwise).
         if self.inner.shield().is_some() {
             shield_info(py, &info, r, |x| &x.shield)?;
@@ -309,9 +314,11 @@ impl PyBatch {
         Ok(self.inner.set_params(index, p)?)
     }
 
-    /// Reference position and velocity (world frame) at time `t` (s): two tuples of 3.
-    fn reference(&self, t: f64) -> ([f64; 3], [f64; 3]) {
-        let r = &self.inner.settings().reference;
-        (r.position(t), r.velocity(t))
+    /// Vehicle `index`'s reference position and velocity (world frame) at time `t` (s): two
+    /// tuples of 3.
+    #[pyo3(signature = (t, index = 0))]
+    fn reference(&self, t: f64, index: usize) -> BindResult<([f64; 3], [f64; 3])> {
+        let r = &self.vehicle(index)?.reference;
+        Ok((r.position(t), r.velocity(t)))
     }
 }

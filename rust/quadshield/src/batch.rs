@@ -10,10 +10,10 @@ use crate::action::Action;
 use crate::disturbance::Plant;
 use crate::error::{Error, Result};
 use crate::model::{self, state_at_rest, Forcing, Input, State, INPUT_DIM, STATE_DIM};
-use crate::observation::{self, ObsContext};
+use crate::observation::{self, ObsContext, FAR_DISTANCE, NEIGHBOUR_DIM};
 use crate::params::QuadParams;
 use crate::rng::Rng;
-use crate::scenario::{Obstacles, Sphere};
+use crate::scenario::{Obstacles, Path, Reference, Sphere, Task};
 use crate::schema::Settings;
 use crate::settings::{Autoreset, EnvSettings};
 use crate::shield::{Shield, ShieldMemory, ShieldReport, ShieldSettings, World};
@@ -39,6 +39,10 @@ pub struct Vehicle {
     pub on_ground: bool,
     /// Its obstacles this episode.
     pub obstacles: Vec<Sphere>,
+    /// What it tracks: the settings' circle, or its own leg of the swap (a function of the
+    /// settings and its place in its airspace, [`EnvSettings::reference_of`]; not saved in
+    /// snapshots, set again when a batch is assembled).
+    pub reference: Reference,
     /// Control steps taken this episode.
     pub steps: usize,
     /// What the shield knows of the current state (cleared at every reset).
@@ -71,13 +75,13 @@ impl Vehicle {
 pub struct StepReport {
     /// The step's reward (see [`crate::settings::RewardSettings`]).
     pub reward: f64,
-    /// The episode ended (collision with `terminate_on_collision`, ground, arena, divergence,
-    /// off track).
+    /// The episode ended (collision with an obstacle or a vehicle with `terminate_on_collision`,
+    /// ground, arena, divergence, off track).
     pub terminated: bool,
     /// The episode reached `max_steps`.
     pub truncated: bool,
-    /// Safety cost of the step (Safety-Gymnasium style): 1 when inside an obstacle or below the
-    /// ground after the step, else 0.
+    /// Safety cost of the step (Safety-Gymnasium style): 1 when inside an obstacle or another
+    /// vehicle, or below the ground, after the step, else 0.
     pub cost: f64,
     /// Inside an obstacle after the step.
     pub collision: bool,
@@ -93,6 +97,12 @@ pub struct StepReport {
     pub tracking_error: f64,
     /// Smallest signed distance to an obstacle surface after the step (m; +inf without obstacles).
     pub min_distance: f64,
+    /// Closer than twice the vehicle radius to another vehicle of its airspace after the step
+    /// (see [`crate::airspace`]; never with `airspace_size` 1).
+    pub vehicle_collision: bool,
+    /// Distance (m) from its surface to the nearest other vehicle's of its airspace after the
+    /// step, negative when they overlap; +inf alone (`airspace_size` 1).
+    pub min_separation: f64,
     /// The motor inputs applied (after the shield, if any).
     pub applied_input: Input,
     /// The applied inputs as an action of the action mode (what the agent's action became:
@@ -154,6 +164,7 @@ impl Batch {
                 plant: Plant::new(i as u64),
                 on_ground: false,
                 obstacles: Vec::new(),
+                reference: Reference::default(),
                 steps: 0,
                 shield_memory: ShieldMemory::default(),
                 previous_action: [0.0; 4],
@@ -173,9 +184,19 @@ impl Batch {
         autoreset: Autoreset,
         shield: Option<ShieldSettings>,
         num_threads: Option<usize>,
-        vehicles: Vec<Vehicle>,
+        mut vehicles: Vec<Vehicle>,
     ) -> Result<Self> {
         settings.validate()?;
+        let (k, n) = (settings.airspace_size, vehicles.len());
+        if k > n || n % k != 0 {
+            return Err(Error::invalid(
+                "airspace_size",
+                format!("must divide num_envs ({n}) and be at most it, got {k}"),
+            ));
+        }
+        for (i, v) in vehicles.iter_mut().enumerate() {
+            v.reference = settings.reference_of(i % k);
+        }
         let pool = crate::threads::pool(num_threads)?;
         let shield = shield.map(Shield::new).transpose()?;
         for v in &vehicles {
@@ -311,6 +332,19 @@ impl Batch {
             reset_vehicle(settings, v, start);
             write_obs(settings, v, &mut obs[i * d..(i + 1) * d]);
         }
+        let k = settings.airspace_size;
+        if k > 1 {
+            let drawn = |i: usize| states.is_none() && mask.map_or(true, |m| m[i]);
+            for (a, (vs, o)) in self
+                .vehicles
+                .chunks_mut(k)
+                .zip(obs.chunks_mut(k * d))
+                .enumerate()
+            {
+                deconflict(settings, vs, |i| drawn(a * k + i), o, None);
+                write_neighbours(settings, vs, o);
+            }
+        }
         Ok(())
     }
 
@@ -358,6 +392,9 @@ impl Batch {
             shield: self.shield.as_ref(),
             autoreset: self.autoreset,
         };
+        if self.settings.airspace_size > 1 {
+            return self.step_airspaces(actions, obs, reports, final_obs);
+        }
         let vehicles = &mut self.vehicles;
         if n < 2 * PAR_CHUNK {
             step_chunk(&ctx, vehicles, actions, obs, reports, final_obs);
@@ -382,6 +419,133 @@ impl Batch {
         Ok(())
     }
 
+    /// [`Batch::step`] of shared airspaces, in passes over the whole batch, each parallel and
+    /// each vehicle's work in it independent of the others': the shield and the integration;
+    /// the starts of this step's resets moved off the other vehicles; every vehicle's separation
+    /// (each airspace searched alone); the flags, rewards and SAME_STEP resets; their starts.
+    fn step_airspaces(
+        &mut self,
+        actions: &[f32],
+        obs: &mut [f32],
+        reports: &mut [StepReport],
+        final_obs: &mut [f32],
+    ) -> Result<()> {
+        let (n, d, k) = (self.len(), self.obs_dim(), self.settings.airspace_size);
+        let ctx = StepContext {
+            settings: &self.settings,
+            shield: self.shield.as_ref(),
+            autoreset: self.autoreset,
+        };
+        let settings = &self.settings;
+        let vehicles = &mut self.vehicles;
+        let mut moving = vec![false; n];
+        let mut separation = vec![f64::INFINITY; n];
+        let mut run = || {
+            vehicles
+                .par_chunks_mut(PAR_CHUNK)
+                .zip(actions.par_chunks(PAR_CHUNK * INPUT_DIM))
+                .zip(obs.par_chunks_mut(PAR_CHUNK * d))
+                .zip(
+                    reports
+                        .par_chunks_mut(PAR_CHUNK)
+                        .zip(moving.par_chunks_mut(PAR_CHUNK)),
+                )
+                .for_each(|(((v, a), o), (r, m))| advance_chunk(&ctx, v, a, o, r, m));
+            vehicles
+                .par_chunks_mut(k)
+                .zip(obs.par_chunks_mut(k * d))
+                .zip(reports.par_chunks_mut(k))
+                .for_each(|((v, o), r)| {
+                    if r.iter().any(|r| r.was_reset) {
+                        let reset: Vec<bool> = r.iter().map(|r| r.was_reset).collect();
+                        deconflict(settings, v, |i| reset[i], o, Some(r));
+                    }
+                });
+            vehicles
+                .par_chunks(k)
+                .zip(separation.par_chunks_mut(k))
+                .for_each(|(v, s)| {
+                    let p: Vec<[f64; 3]> = v.iter().map(|v| held(settings, v)).collect();
+                    crate::airspace::separations(&p, settings.vehicle_radius, s);
+                });
+            vehicles
+                .par_chunks_mut(PAR_CHUNK)
+                .zip(actions.par_chunks(PAR_CHUNK * INPUT_DIM))
+                .zip(obs.par_chunks_mut(PAR_CHUNK * d))
+                .zip(
+                    reports
+                        .par_chunks_mut(PAR_CHUNK)
+                        .zip(final_obs.par_chunks_mut(PAR_CHUNK * d)),
+                )
+                .zip(
+                    moving
+                        .par_chunks(PAR_CHUNK)
+                        .zip(separation.par_chunks(PAR_CHUNK)),
+                )
+                .for_each(|((((v, a), o), (r, f)), (m, s))| {
+                    for i in 0..v.len() {
+                        r[i].min_separation = s[i];
+                        if m[i] {
+                            post_step(
+                                &ctx,
+                                &mut v[i],
+                                &action_of(a, i),
+                                &mut o[i * d..(i + 1) * d],
+                                &mut r[i],
+                                &mut f[i * d..(i + 1) * d],
+                                false,
+                            );
+                        }
+                    }
+                });
+            // The neighbours of the state every vehicle reached (the final observations');
+            // then the SAME_STEP resets, their starts, and the neighbours again where one moved.
+            vehicles
+                .par_chunks(k)
+                .zip(obs.par_chunks_mut(k * d))
+                .for_each(|(v, o)| write_neighbours(settings, v, o));
+            if ctx.autoreset == Autoreset::SameStep {
+                vehicles
+                    .par_chunks_mut(PAR_CHUNK)
+                    .zip(obs.par_chunks_mut(PAR_CHUNK * d))
+                    .zip(
+                        reports
+                            .par_chunks_mut(PAR_CHUNK)
+                            .zip(final_obs.par_chunks_mut(PAR_CHUNK * d)),
+                    )
+                    .zip(moving.par_chunks(PAR_CHUNK))
+                    .for_each(|(((v, o), (r, f)), m)| {
+                        for i in (0..v.len()).filter(|&i| m[i]) {
+                            if r[i].terminated || r[i].truncated {
+                                same_step_reset(
+                                    settings,
+                                    &mut v[i],
+                                    &mut o[i * d..(i + 1) * d],
+                                    &mut r[i],
+                                    &mut f[i * d..(i + 1) * d],
+                                );
+                            }
+                        }
+                    });
+                vehicles
+                    .par_chunks_mut(k)
+                    .zip(obs.par_chunks_mut(k * d))
+                    .zip(reports.par_chunks(k))
+                    .for_each(|((v, o), r)| {
+                        if r.iter().any(|r| r.has_final) {
+                            deconflict(settings, v, |i| r[i].has_final, o, None);
+                            write_neighbours(settings, v, o);
+                        }
+                    });
+            }
+        };
+        match &self.pool {
+            Some(pool) => pool.install(run),
+            None => run(),
+        }
+        Ok(())
+    }
+
     /// The states, N × 13, row-major.
     pub fn write_states(&self, out: &mut [f64]) {
         for (v, o) in self.vehicles.iter().zip(out.chunks_mut(STATE_DIM)) {
@@ -394,6 +558,113 @@ fn check_len(name: &str, got: Option<usize>, want: usize, expected: &str) -> Res
     match got {
         Some(g) if g != want => Err(Error::shape(name, expected, format!("{g} entries"))),
         _ => Ok(()),
+    }
+}
+
+#[inline]
+fn position(v: &Vehicle) -> [f64; 3] {
+    [v.state[0], v.state[1], v.state[2]]
+}
+
+/// The position a vehicle will have after [`post_step`]'s [`hold_on_ground`].
+#[inline]
+fn held(settings: &EnvSettings, v: &Vehicle) -> [f64; 3] {
+    let mut p = position(v);
+    if v.on_ground && p[2] < settings.ground_height && model::is_finite(&v.state) {
+        p[2] = settings.ground_height;
+    }
+    p
+}
+
+#[inline]
+fn action_of(actions: &[f32], i: usize) -> [f64; INPUT_DIM] {
+    let a = &actions[i * INPUT_DIM..(i + 1) * INPUT_DIM];
+    [a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64]
+}
+
+/// Writes the neighbour block of every observation of one airspace (`obs_neighbours` M > 0):
+/// each vehicle's M nearest others by their observed states ([`crate::observation`]), absent
+/// slots zeros and [`FAR_DISTANCE`].
+fn write_neighbours(settings: &EnvSettings, vehicles: &[Vehicle], obs: &mut [f32]) {
+    let layout = settings.obs_layout();
+    let m = layout.neighbours;
+    if m == 0 {
+        return;
+    }
+    let d = layout.dim();
+    let start = layout.neighbours_start();
+    let pos: Vec<[f64; 3]> = vehicles
+        .iter()
+        .map(|v| [v.observed[0], v.observed[1], v.observed[2]])
+        .collect();
+    let vel: Vec<[f64; 3]> = vehicles
+        .iter()
+        .map(|v| (model::rotation(&v.observed) * model::vel_body(&v.observed)).into())
+        .collect();
+    let two_r = 2.0 * settings.vehicle_radius;
+    for row in obs.chunks_mut(d) {
+        for s in 0..m {
+            let b = start + NEIGHBOUR_DIM * s;
+            row[b..b + NEIGHBOUR_DIM - 1].fill(0.0);
+            row[b + NEIGHBOUR_DIM - 1] = FAR_DISTANCE;
+        }
+    }
+    crate::airspace::nearest_each(&pos, m, |i, list| {
+        let row = &mut obs[i * d..(i + 1) * d];
+        for (s, &(d2, j)) in list.iter().enumerate() {
+            let mut e = [0.0f32; NEIGHBOUR_DIM];
+            for c in 0..3 {
+                e[c] = (pos[j][c] - pos[i][c]) as f32;
+                e[3 + c] = (vel[j][c] - vel[i][c]) as f32;
+            }
+            e[6] = (d2.sqrt() - two_r) as f32;
+            if e.iter().all(|x| x.is_finite()) {
+                let b = start + NEIGHBOUR_DIM * s;
+                row[b..b + NEIGHBOUR_DIM].copy_from_slice(&e);
+            }
+        }
+    });
+}
+
+/// Moves the starts of one airspace's vehicles `reset` (in index order) off the others
+/// ([`crate::airspace::Starts`]: [`crate::airspace::START_GAP`] from every vehicle's surface
+/// and every obstacle's) and rewrites their observations; `reports` (a NEXT_STEP reset's) get
+/// the moved start's tracking error and obstacle distance.
+fn deconflict(
+    settings: &EnvSettings,
+    vehicles: &mut [Vehicle],
+    reset: impl Fn(usize) -> bool,
+    obs: &mut [f32],
+    mut reports: Option<&mut [StepReport]>,
+) {
+    use crate::airspace::{Starts, START_GAP};
+    let d = settings.obs_dim();
+    let radius = settings.vehicle_radius;
+    let mut pos: Vec<[f64; 3]> = vehicles.iter().map(position).collect();
+    let mut starts = Starts::new(&pos, 2.0 * radius + START_GAP);
+    let clear_of_obstacles = |v: &Vehicle, q: &[f64; 3]| {
+        v.obstacles
+            .iter()
+            .all(|s| s.signed_distance(q) >= radius + START_GAP)
+    };
+    for i in (0..vehicles.len()).filter(|i| reset(*i)) {
+        let before = pos[i];
+        let half_width = settings.arena_half_width - radius;
+        let v = &vehicles[i];
+        if !starts.place(&mut pos, i, half_width, |q| clear_of_obstacles(v, q)) {
+            continue;
+        }
+        let v = &mut vehicles[i];
+        for c in 0..3 {
+            let shift = pos[i][c] - before[c];
+            v.state[c] += shift;
+            v.observed[c] += shift;
+        }
+        let (ref_pos, nearest) = write_obs(settings, v, &mut obs[i * d..(i + 1) * d]);
+        if let Some(r) = reports.as_deref_mut() {
+            r[i].tracking_error = tracking_error(&v.state, &ref_pos);
+            r[i].min_distance = nearest;
+        }
     }
 }
 
@@ -426,10 +697,19 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
             x
         }
         None => {
-            let mut p = settings.start_position;
+            let mut p = match (settings.task, &v.reference) {
+                (Task::Swap, Reference::Leg(leg)) => leg.from,
+                _ => settings.start_position,
+            };
             if settings.start_noise > 0.0 {
                 for c in &mut p {
                     *c += settings.start_noise * v.rng.normal();
+                }
+                p[2] = p[2].max(settings.ground_height);
+            }
+            if settings.start_spread.iter().any(|s| *s > 0.0) {
+                for (c, s) in p.iter_mut().zip(settings.start_spread) {
+                    *c += v.rng.range(-s, s);
                 }
                 p[2] = p[2].max(settings.ground_height);
             }
@@ -465,12 +745,12 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
 /// observation and the report, when the two states are the same).
 fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> ([f64; 3], f64) {
     let t = v.steps as f64 * settings.dt;
-    let (ref_pos, ref_vel) = settings.reference.position_velocity(t);
+    let (ref_pos, ref_vel) = v.reference.position_velocity(t);
     let ctx = ObsContext {
         layout: settings.obs_layout(),
         ref_pos,
         ref_vel,
-        reference: &settings.reference,
+        reference: &v.reference,
         time: t,
         preview_interval: settings.obs_preview_interval,
         ground_height: settings.ground_height,
@@ -514,6 +794,36 @@ fn step_chunk(
     final_obs: &mut [f32],
 ) {
     let d = obs.len() / vehicles.len();
+    let mut moving = [false; PAR_CHUNK * 2];
+    let moving = &mut moving[..vehicles.len()];
+    advance_chunk(ctx, vehicles, actions, obs, reports, moving);
+    for i in 0..vehicles.len() {
+        if moving[i] {
+            post_step(
+                ctx,
+                &mut vehicles[i],
+                &action_of(actions, i),
+                &mut obs[i * d..(i + 1) * d],
+                &mut reports[i],
+                &mut final_obs[i * d..(i + 1) * d],
+                true,
+            );
+        }
+    }
+}
+
+/// The first half of [`step_chunk`]: per vehicle the action, the shield and the delay line, and
+/// the integration in groups of [`LANES`]; `moving[i]`: vehicle `i` was integrated (not a
+/// NEXT_STEP reset).
+fn advance_chunk(
+    ctx: &StepContext<'_>,
+    vehicles: &mut [Vehicle],
+    actions: &[f32],
+    obs: &mut [f32],
+    reports: &mut [StepReport],
+    moving_out: &mut [bool],
+) {
+    let d = obs.len() / vehicles.len();
     let (dt, substeps) = (ctx.settings.dt, ctx.settings.substeps);
     let dist = &ctx.settings.disturbance;
     let forces = dist.forces();
@@ -521,16 +831,13 @@ fn step_chunk(
     while start < vehicles.len() {
         let end = (start + LANES).min(vehicles.len());
         let mut inputs = [[0.0; INPUT_DIM]; LANES];
-        let mut acts = [[0.0; INPUT_DIM]; LANES];
         let mut moving = [false; LANES];
         let mut forcing = [Forcing::NONE; LANES];
         for i in start..end {
-            let a = &actions[i * INPUT_DIM..(i + 1) * INPUT_DIM];
-            let act = &mut acts[i - start];
-            *act = [a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64];
+            let act = action_of(actions, i);
             let o = &mut obs[i * d..(i + 1) * d];
             let v = &mut vehicles[i];
-            if let Some(u) = pre_step(ctx, v, act, o, &mut reports[i]) {
+            if let Some(u) = pre_step(ctx, v, &act, o, &mut reports[i]) {
                 inputs[i - start] = v.plant.send(dist, u);
                 moving[i - start] = true;
                 if forces {
@@ -559,18 +866,7 @@ fn step_chunk(
                 vehicles[start + l].state = next[l];
             }
         }
-        for i in start..end {
-            if moving[i - start] {
-                post_step(
-                    ctx,
-                    &mut vehicles[i],
-                    &acts[i - start],
-                    &mut obs[i * d..(i + 1) * d],
-                    &mut reports[i],
-                    &mut final_obs[i * d..(i + 1) * d],
-                );
-            }
-        }
+        moving_out[start..end].copy_from_slice(&moving[..end - start]);
         start = end;
     }
 }
@@ -585,7 +881,10 @@ fn pre_step(
     report: &mut StepReport,
 ) -> Option<Input> {
     let settings = ctx.settings;
-    *report = StepReport::default();
+    *report = StepReport {
+        min_separation: f64::INFINITY,
+        ..StepReport::default()
+    };
     if v.needs_reset && ctx.autoreset == Autoreset::NextStep {
         reset_vehicle(settings, v, None);
         let (ref_pos, nearest) = write_obs(settings, v, obs);
@@ -634,6 +933,7 @@ fn post_step(
     obs: &mut [f32],
     report: &mut StepReport,
     final_obs: &mut [f32],
+    reset_now: bool,
 ) {
     let settings = ctx.settings;
     v.steps += 1;
@@ -648,9 +948,10 @@ fn post_step(
     let (ref_pos, nearest) = write_obs(settings, v, obs);
     report.min_distance = nearest;
     report.collision = report.min_distance < 0.0;
+    report.vehicle_collision = report.min_separation < 0.0;
     report.ground_contact = x[2] < settings.ground_height;
     report.out_of_bounds = settings.out_of_bounds(&[x[0], x[1], x[2]]);
-    report.cost = if report.collision || report.ground_contact {
+    report.cost = if report.collision || report.vehicle_collision || report.ground_contact {
         1.0
     } else {
         0.0
@@ -663,7 +964,7 @@ fn post_step(
         || report.off_track
         || report.ground_contact
         || report.out_of_bounds
-        || (report.collision && settings.terminate_on_collision);
+        || ((report.collision || report.vehicle_collision) && settings.terminate_on_collision);
     report.truncated = !report.terminated && v.steps >= settings.max_steps;
 
     let rw = &settings.reward;
@@ -686,13 +987,24 @@ fn post_step(
     }
     if report.terminated || report.truncated {
         v.needs_reset = true;
-        if ctx.autoreset == Autoreset::SameStep {
-            final_obs.copy_from_slice(obs);
-            report.has_final = true;
-            reset_vehicle(settings, v, None);
-            write_obs(settings, v, obs);
+        if ctx.autoreset == Autoreset::SameStep && reset_now {
+            same_step_reset(settings, v, obs, report, final_obs);
         }
     }
+}
+
+/// A SAME_STEP autoreset: the final observation kept, the vehicle reset, its new observation.
+fn same_step_reset(
+    settings: &EnvSettings,
+    v: &mut Vehicle,
+    obs: &mut [f32],
+    report: &mut StepReport,
+    final_obs: &mut [f32],
+) {
+    final_obs.copy_from_slice(obs);
+    report.has_final = true;
+    reset_vehicle(settings, v, None);
+    write_obs(settings, v, obs);
 }
 
 /// The ground's reaction on a vehicle that has not taken off: no lower than the ground, no

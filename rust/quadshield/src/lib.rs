@@ -9,6 +9,7 @@
 //! - [`action`]: the action modes (motors, collective thrust and body rates) and their inner loop;
 //! - [`observation`]: the documented observation layout and its options;
 //! - [`Batch`] (`batch`): N vehicles stepped in parallel with rayon;
+//! - [`airspace`]: vehicles sharing one arena, their separations and starts;
 //! - [`barrier`]: the barrier functions and their exact Lie derivatives;
 //! - [`qp`]: the shield's small QPs, the dense solver and the Clarabel glue;
 //! - [`shield`]: the safety filter;
@@ -24,6 +25,7 @@
 #![warn(missing_docs)]
 
 pub mod action;
+pub mod airspace;
 pub mod barrier;
 mod batch;
 pub mod disturbance;
@@ -57,7 +59,10 @@ pub use mpc::{
 };
 pub use params::QuadParams;
 pub use rng::Rng;
-pub use scenario::{CircleReference, ObstacleField, Obstacles, Sphere, MAX_OBSTACLES};
+pub use scenario::{
+    CircleReference, Leg, ObstacleField, Obstacles, Path, Reference, Sphere, SwapSettings, Task,
+    MAX_OBSTACLES,
+};
 pub use schema::{FieldSpec, Settings, Value};
 pub use settings::{Autoreset, EnvSettings, RewardSettings};
 pub use shield::{

@@ -22,9 +22,15 @@
 //! |                   | mode's terms, after the shield; 0 on an episode's first step)           |
 //! | next 4            | `obs_shield_correction`: the shield's last correction, applied − own    |
 //! |                   | action (the action mode's terms; 0 without a shield or on a first step) |
+//! | next 7 per m      | `obs_neighbours` (M): the m-th nearest other vehicle of its airspace    |
+//! |                   | (by centre distance, ties by index): its position − r (3, m), its       |
+//! |                   | velocity − the vehicle's (3, m/s, world frame), and the distance        |
+//! |                   | between their surfaces (m); absent ones (fewer than M, or flying alone) |
+//! |                   | zeros and [`FAR_DISTANCE`]. Of the observed states: written by          |
+//! |                   | [`crate::airspace`]'s pass over the airspace after every vehicle moved. |
 
 use crate::model::{position, rate_body, rotation, vel_body, State};
-use crate::scenario::{CircleReference, Sphere};
+use crate::scenario::{Path, Sphere};
 
 /// Largest number of obstacles an observation may list.
 pub const MAX_OBSERVED_OBSTACLES: usize = 16;
@@ -39,6 +45,11 @@ pub const FAR_DISTANCE: f32 = 10.0;
 /// Largest number of preview points an observation may list.
 pub const MAX_PREVIEW: usize = 16;
 
+/// Largest number of neighbours an observation may list.
+pub const MAX_NEIGHBOURS: usize = 8;
+/// Entries per listed neighbour.
+pub const NEIGHBOUR_DIM: usize = 7;
+
 /// Which blocks an observation holds after the base (see the module's table).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Layout {
@@ -50,6 +61,8 @@ pub struct Layout {
     pub previous_action: bool,
     /// Whether the shield's last correction is listed.
     pub shield_correction: bool,
+    /// M, the nearest other vehicles of the airspace listed.
+    pub neighbours: usize,
 }
 
 impl Layout {
@@ -65,9 +78,13 @@ impl Layout {
     pub fn shield_correction_start(&self) -> usize {
         self.previous_action_start() + if self.previous_action { 4 } else { 0 }
     }
+    /// Start of the neighbour block.
+    pub fn neighbours_start(&self) -> usize {
+        self.shield_correction_start() + if self.shield_correction { 4 } else { 0 }
+    }
     /// Length of one observation.
     pub fn dim(&self) -> usize {
-        self.shield_correction_start() + if self.shield_correction { 4 } else { 0 }
+        self.neighbours_start() + NEIGHBOUR_DIM * self.neighbours
     }
 }
 
@@ -77,7 +94,7 @@ pub(crate) struct ObsContext<'a> {
     pub ref_pos: [f64; 3],
     pub ref_vel: [f64; 3],
     /// The reference, the episode time and the preview's spacing (s), for the preview points.
-    pub reference: &'a CircleReference,
+    pub reference: &'a dyn Path,
     pub time: f64,
     pub preview_interval: f64,
     pub ground_height: f64,
@@ -169,6 +186,12 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) -> f64 {
         for i in 0..4 {
             out[b + i] = ctx.shield_correction[i] as f32;
         }
+    }
+    // Absent until the airspace's pass writes them.
+    for m in 0..layout.neighbours {
+        let b = layout.neighbours_start() + NEIGHBOUR_DIM * m;
+        out[b..b + NEIGHBOUR_DIM - 1].fill(0.0);
+        out[b + NEIGHBOUR_DIM - 1] = FAR_DISTANCE;
     }
     if !out.iter().all(|v| v.is_finite()) {
         for v in out.iter_mut().filter(|v| !v.is_finite()) {

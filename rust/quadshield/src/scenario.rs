@@ -2,7 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::rng::Rng;
-use crate::schema::{settings, type_error, Range, Setting, SettingsCheck, Value};
+use crate::schema::{choice, settings, type_error, Range, Setting, SettingsCheck, Value};
 
 /// A spherical obstacle in the world frame N.
 ///
@@ -154,6 +154,174 @@ impl CircleReference {
         let a = self.angle(t);
         let w = std::f64::consts::TAU / self.period;
         [-self.radius * w * a.sin(), self.radius * w * a.cos(), 0.0]
+    }
+}
+
+/// A reference trajectory `r_ref(t)` in N: what a vehicle tracks.
+pub trait Path {
+    /// Position and velocity (m, m/s) at time `t` (s).
+    fn position_velocity(&self, t: f64) -> ([f64; 3], [f64; 3]);
+    /// Position (m) at time `t` (s).
+    fn position(&self, t: f64) -> [f64; 3];
+    /// Velocity (m/s) at time `t` (s).
+    fn velocity(&self, t: f64) -> [f64; 3];
+    /// Acceleration (m/s²) at time `t` (s).
+    fn acceleration(&self, t: f64) -> [f64; 3];
+}
+
+impl Path for CircleReference {
+    #[inline]
+    fn position_velocity(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        CircleReference::position_velocity(self, t)
+    }
+    #[inline]
+    fn position(&self, t: f64) -> [f64; 3] {
+        CircleReference::position(self, t)
+    }
+    #[inline]
+    fn velocity(&self, t: f64) -> [f64; 3] {
+        CircleReference::velocity(self, t)
+    }
+    fn acceleration(&self, t: f64) -> [f64; 3] {
+        let p = CircleReference::position(self, t);
+        let w = std::f64::consts::TAU / self.period;
+        [
+            -w * w * (p[0] - self.center[0]),
+            -w * w * (p[1] - self.center[1]),
+            0.0,
+        ]
+    }
+}
+
+/// A straight leg: from `from` to `to` at constant speed over `duration` s, then held at `to`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Leg {
+    /// Where it starts (m, N).
+    pub from: [f64; 3],
+    /// Where it ends and holds (m, N).
+    pub to: [f64; 3],
+    /// Time (s) from `from` to `to`, > 0.
+    pub duration: f64,
+}
+
+impl Path for Leg {
+    #[inline]
+    fn position_velocity(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        (self.position(t), self.velocity(t))
+    }
+    #[inline]
+    fn position(&self, t: f64) -> [f64; 3] {
+        let s = (t / self.duration).clamp(0.0, 1.0);
+        std::array::from_fn(|k| self.from[k] + s * (self.to[k] - self.from[k]))
+    }
+    #[inline]
+    fn velocity(&self, t: f64) -> [f64; 3] {
+        if (0.0..self.duration).contains(&t) {
+            std::array::from_fn(|k| (self.to[k] - self.from[k]) / self.duration)
+        } else {
+            [0.0; 3]
+        }
+    }
+    fn acceleration(&self, _t: f64) -> [f64; 3] {
+        [0.0; 3]
+    }
+}
+
+/// What one vehicle of a batch tracks: the settings' circle, or (the swap) a leg of its own.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reference {
+    /// The reference circle (`reference` of the settings).
+    Circle(CircleReference),
+    /// A straight leg (the swap's, [`SwapSettings`]).
+    Leg(Leg),
+}
+
+impl Default for Reference {
+    fn default() -> Self {
+        Reference::Circle(CircleReference::default())
+    }
+}
+
+choice! {
+    /// What the vehicles of a batch fly.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum Task {
+        /// The reference circle, from `start_position` (the paper's task).
+        Circle = "circle",
+        /// The antipodal swap of each airspace (`swap`).
+        Swap = "swap",
+    }
+}
+
+impl Path for Reference {
+    #[inline]
+    fn position_velocity(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        match self {
+            Reference::Circle(c) => Path::position_velocity(c, t),
+            Reference::Leg(l) => l.position_velocity(t),
+        }
+    }
+    #[inline]
+    fn position(&self, t: f64) -> [f64; 3] {
+        match self {
+            Reference::Circle(c) => Path::position(c, t),
+            Reference::Leg(l) => l.position(t),
+        }
+    }
+    #[inline]
+    fn velocity(&self, t: f64) -> [f64; 3] {
+        match self {
+            Reference::Circle(c) => Path::velocity(c, t),
+            Reference::Leg(l) => l.velocity(t),
+        }
+    }
+    fn acceleration(&self, t: f64) -> [f64; 3] {
+        match self {
+            Reference::Circle(c) => c.acceleration(t),
+            Reference::Leg(l) => l.acceleration(t),
+        }
+    }
+}
+
+settings! {
+    /// The antipodal swap (`task="swap"`), the multi-robot barrier papers' test: the K vehicles of
+    /// an airspace start evenly on a horizontal circle, vehicle j of it at the angle `phase + 2πj/K`,
+    /// level and at rest; each one's reference runs straight to the opposite point of the circle in
+    /// `duration` s and holds there.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct SwapSettings: "swap", "field" {
+        /// Centre (x, y) in N (m).
+        center: [f64; 2] = [0.0, 0.0], range = Range::Finite;
+        /// Radius (m) of the circle of starts.
+        radius: f64 = 3.0, range = Range::Positive;
+        /// Altitude z (m) of the starts and the goals.
+        altitude: f64 = 2.0, range = Range::Finite;
+        /// Time (s) each reference takes to its opposite point.
+        duration: f64 = 10.0, range = Range::Positive;
+        /// Angle (rad) of the first vehicle's start.
+        phase: f64 = 0.0, range = Range::Finite;
+    }
+}
+
+impl SettingsCheck for SwapSettings {}
+
+impl SwapSettings {
+    /// The leg of vehicle `slot` of an airspace of `k`.
+    pub fn leg(&self, slot: usize, k: usize) -> Leg {
+        let a = self.phase + std::f64::consts::TAU * slot as f64 / k as f64;
+        let (s, c) = a.sin_cos();
+        let at = |sign: f64| {
+            [
+                self.center[0] + sign * self.radius * c,
+                self.center[1] + sign * self.radius * s,
+                self.altitude,
+            ]
+        };
+        Leg {
+            from: at(1.0),
+            to: at(-1.0),
+            duration: self.duration,
+        }
     }
 }
 

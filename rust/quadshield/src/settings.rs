@@ -4,9 +4,9 @@ use crate::action::ActionSettings;
 use crate::disturbance::DisturbanceSettings;
 use crate::error::{Error, Result};
 use crate::model::{self, State};
-use crate::observation::{Layout, MAX_OBSERVED_OBSTACLES, MAX_PREVIEW};
+use crate::observation::{Layout, MAX_NEIGHBOURS, MAX_OBSERVED_OBSTACLES, MAX_PREVIEW};
 use crate::params::QuadParams;
-use crate::scenario::{CircleReference, ObstacleField, Obstacles};
+use crate::scenario::{CircleReference, ObstacleField, Obstacles, Reference, SwapSettings, Task};
 use crate::schema::{settings, Range, Settings, SettingsCheck, Value};
 
 settings! {
@@ -43,12 +43,18 @@ settings! {
         substeps: usize = 1, range = Range::Count { lo: 1, hi: 1000 };
         /// Episode length in control steps, then truncation (1000 = 50 s).
         max_steps: usize = 1000, range = Range::at_least(1);
+        /// What the vehicles fly: "circle" (the reference circle, from `start_position`) or "swap" (the antipodal swap of each airspace, `swap`).
+        task: Task = Task::Circle;
         /// The reference circle.
         reference: CircleReference = CircleReference::default();
+        /// The swap's circle of starts, its altitude and its duration (`task="swap"`).
+        swap: SwapSettings = SwapSettings::default();
         /// Start position in N (m), level and at rest.
         start_position: [f64; 3] = [1.0, 0.0, 0.0], range = Range::Finite;
         /// Standard deviation (m) of a Gaussian offset of each start coordinate (z kept ≥ ground).
         start_noise: f64 = 0.0, range = Range::NonNegative;
+        /// Half extents (m) of a uniform offset of the start along x, y and z (after `start_noise`; z kept ≥ ground): starts spread through a box.
+        start_spread: [f64; 3] = [0.0, 0.0, 0.0], range = Range::NonNegative;
         /// The spheres to avoid: a list (`[]` for none) or `"random"` (drawn per episode).
         obstacles: Obstacles = Obstacles::paper();
         /// How random fields are drawn; giving it without `obstacles` makes them random.
@@ -63,6 +69,8 @@ settings! {
         obs_previous_action: bool = false;
         /// The observation ends with the shield's last correction (applied − own action, in the action mode's terms).
         obs_shield_correction: bool = false;
+        /// How many nearest other vehicles of its airspace the observation lists (their relative positions and velocities and the surface distance; docs/airspace.md).
+        obs_neighbours: usize = 0, range = Range::Count { lo: 0, hi: MAX_NEIGHBOURS };
         /// End the episode when the vehicle enters an obstacle (False: fly on, as in Fig. 1).
         terminate_on_collision: bool = true;
         /// Height of the ground plane (m); below it the episode ends.
@@ -73,6 +81,8 @@ settings! {
         ceiling: f64 = 6.0, range = Range::Finite;
         /// Radius of the vehicle (m), added to every obstacle (the paper's vehicle is a point).
         vehicle_radius: f64 = 0.0, range = Range::NonNegative;
+        /// Vehicles per shared arena: consecutive vehicles of the batch, this many at a time, fly in one airspace and collide when closer than twice `vehicle_radius` (1: every vehicle alone).
+        airspace_size: usize = 1, range = Range::at_least(1);
         /// Body rate (rad/s) beyond which the vehicle counts as diverged.
         max_body_rate: f64 = 50.0, range = Range::Positive;
         /// Tracking error (m) beyond which the episode ends as lost (`off_track`; None: never).
@@ -102,6 +112,22 @@ impl SettingsCheck for EnvSettings {
                 "must be above ground_height",
             ));
         }
+        if self.task == Task::Swap && self.obstacles == Obstacles::Random {
+            return Err(Error::invalid(
+                format!("{prefix}task"),
+                "the swap needs fixed obstacles (a list), not obstacles='random'",
+            ));
+        }
+        if self.airspace_size > 1 && self.obstacles == Obstacles::Random {
+            return Err(Error::invalid(
+                format!("{prefix}airspace_size"),
+                format!(
+                    "a shared airspace needs fixed obstacles (a list, shared by its vehicles), \
+                     not obstacles='random'; got airspace_size={}",
+                    self.airspace_size
+                ),
+            ));
+        }
         self.disturbance.check_episode(self.max_steps)?;
         self.action.check(self.dt, &self.params)
     }
@@ -126,7 +152,7 @@ impl SettingsCheck for EnvSettings {
 
 impl EnvSettings {
     /// The presets of [`EnvSettings::preset`], the default first.
-    pub const PRESETS: &'static [&'static str] = &["paper", "obstacle_field"];
+    pub const PRESETS: &'static [&'static str] = &["paper", "obstacle_field", "swap"];
 
     /// The random obstacle field scenario (`quadshield/ObstacleField-v0`).
     pub fn obstacle_field() -> Self {
@@ -137,14 +163,29 @@ impl EnvSettings {
         }
     }
 
-    /// The preset of a scenario: `"paper"` or `"obstacle_field"`.
+    /// The antipodal swap (`quadshield/Swap-v0`): airspaces of 8 vehicles of radius 0.15 m on a
+    /// circle of 3 m, each flying to the opposite point in 10 s; no spheres; 20 s episodes.
+    pub fn swap() -> Self {
+        EnvSettings {
+            task: Task::Swap,
+            airspace_size: 8,
+            vehicle_radius: 0.15,
+            obstacles: Obstacles::Fixed(Vec::new()),
+            observed_obstacles: 0,
+            max_steps: 400,
+            ..EnvSettings::default()
+        }
+    }
+
+    /// The preset of a scenario: `"paper"`, `"obstacle_field"` or `"swap"`.
     pub fn preset(scenario: &str) -> Result<Self> {
         match scenario {
             "paper" => Ok(EnvSettings::default()),
             "obstacle_field" => Ok(EnvSettings::obstacle_field()),
+            "swap" => Ok(EnvSettings::swap()),
             other => Err(Error::invalid(
                 "scenario",
-                format!("unknown scenario '{other}'; expected 'paper' or 'obstacle_field'"),
+                format!("unknown scenario '{other}'; expected 'paper', 'obstacle_field' or 'swap'"),
             )),
         }
     }
@@ -152,6 +193,14 @@ impl EnvSettings {
     /// The preset of `scenario` with the keys of the map `v` applied, validated.
     pub fn from_value(scenario: &str, v: &Value) -> Result<Self> {
         Self::from_value_on(Self::preset(scenario)?, "", v)
+    }
+
+    /// What vehicle `slot` of an airspace tracks (the circle, or its leg of the swap).
+    pub fn reference_of(&self, slot: usize) -> Reference {
+        match self.task {
+            Task::Circle => Reference::Circle(self.reference),
+            Task::Swap => Reference::Leg(self.swap.leg(slot, self.airspace_size)),
+        }
     }
 
     /// Out of the arena: |x| or |y| beyond `arena_half_width`, or z above `ceiling`.
@@ -176,6 +225,7 @@ impl EnvSettings {
             preview: self.obs_preview,
             previous_action: self.obs_previous_action,
             shield_correction: self.obs_shield_correction,
+            neighbours: self.obs_neighbours,
         }
     }
 

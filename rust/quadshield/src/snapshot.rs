@@ -384,13 +384,16 @@ via_schema!(EnvSettings, ShieldSettings, QuadParams);
 /// The one-line field list of a record: `record!(Name { field, field, ... });` writes and reads
 /// the fields in this order and describes them for the fingerprint.
 macro_rules! record {
-    ($name:ident { $($field:ident),* $(,)? }) => {
+    ($name:ident { $($field:ident),* $(,)? } $(derived { $($derived:ident),* $(,)? })?) => {
         impl Field for $name {
             fn put(&self, w: &mut Vec<u8>) {
                 $( Field::put(&self.$field, w); )*
             }
             fn take(r: &mut Reader<'_>) -> Result<Self> {
-                Ok($name { $( $field: Field::take(r)?, )* })
+                Ok($name {
+                    $( $field: Field::take(r)?, )*
+                    $( $( $derived: Default::default(), )* )?
+                })
             }
             fn layout(out: &mut String) {
                 out.push_str(concat!(stringify!($name), "{"));
@@ -433,6 +436,9 @@ record!(Vehicle {
     shield_correction,
     rng,
     needs_reset,
+} derived {
+    // Set from the settings when the batch is assembled.
+    reference,
 });
 record!(Plant {
     wind_mean,

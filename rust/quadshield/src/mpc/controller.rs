@@ -16,7 +16,7 @@ use super::targets::{targets, Avoid};
 use crate::error::Result;
 use crate::model::{Input, State, INPUT_DIM};
 use crate::params::QuadParams;
-use crate::scenario::CircleReference;
+use crate::scenario::Path;
 use crate::schema::{Range, Settings};
 
 /// Outcome of one MPC solve (a code per vehicle; only `Solved` is a success).
@@ -218,7 +218,7 @@ pub(crate) fn solve_one(
     x: &State,
     t: f64,
     dt: f64,
-    reference: &CircleReference,
+    reference: &dyn Path,
     avoid: &Avoid<'_>,
     force_clarabel: bool,
 ) -> MpcOutput {
@@ -325,7 +325,7 @@ impl MpcController {
         x: &State,
         params: &QuadParams,
         t: f64,
-        reference: &CircleReference,
+        reference: &dyn Path,
         avoid: &Avoid<'_>,
     ) -> Result<MpcOutput> {
         let plant = self.cache.get(&self.weights, params)?;
@@ -351,7 +351,7 @@ impl MpcController {
         x: &State,
         params: &QuadParams,
         t: f64,
-        reference: &CircleReference,
+        reference: &dyn Path,
         avoid: &Avoid<'_>,
     ) -> Result<QpExport> {
         let output = self.solve(x, params, t, reference, avoid)?;
@@ -396,6 +396,7 @@ mod tests {
     use crate::model::state_at_rest;
     use crate::mpc::{Mpc, MpcStatus, TerminalCost};
     use crate::rng::Rng;
+    use crate::scenario::CircleReference;
 
     fn random_state(rng: &mut Rng, spread: f64) -> State {
         let mut x = state_at_rest([

@@ -173,7 +173,6 @@ impl Mpc {
         let state = self.state.as_ref().expect("prepared");
         let (settings, w, plants) = (&self.settings, &self.weights, &self.plants);
         let nominal = &state.cache.nominal;
-        let reference = &s.reference;
         let vehicles = batch.vehicles();
         let slots = &state.slots;
         let work = |slot: usize, i: usize, o: &mut MpcOutput| -> Result<()> {
@@ -193,7 +192,7 @@ impl Mpc {
                 v.known(s.privileged).1,
                 v.steps as f64 * dt,
                 dt,
-                reference,
+                &v.reference,
                 &avoid(settings, s, v),
                 false,
             );
@@ -240,6 +239,6 @@ impl Mpc {
         let x = state.copied().unwrap_or(*known);
         let t = time.unwrap_or(v.steps as f64 * s.dt);
         let mut c = MpcController::new(self.settings.clone(), &s.params, s.dt)?;
-        c.export_qp(&x, p, t, &s.reference, &avoid(&self.settings, s, v))
+        c.export_qp(&x, p, t, &v.reference, &avoid(&self.settings, s, v))
     }
 }

@@ -6,7 +6,7 @@ use nalgebra::{SVector, Vector3};
 use super::linear::{eidx, VecX, NU};
 use super::settings::MpcMode;
 use crate::params::QuadParams;
-use crate::scenario::{CircleReference, Sphere};
+use crate::scenario::{Path, Sphere};
 
 /// The obstacles the stage targets detour around (the MPC's `detour` setting): the vehicle's
 /// spheres, each grown by the vehicle's radius and the detour's clearance.
@@ -32,17 +32,6 @@ pub(crate) struct Targets {
     pub x: Vec<VecX>,
     /// ũʳ_k for k = 0..N.
     pub u: Vec<SVector<f64, NU>>,
-}
-
-/// Reference acceleration of the circle at time `t` (world frame, m/s²).
-fn circle_acceleration(c: &CircleReference, t: f64) -> [f64; 3] {
-    let p = c.position(t);
-    let w = std::f64::consts::TAU / c.period;
-    [
-        -w * w * (p[0] - c.center[0]),
-        -w * w * (p[1] - c.center[1]),
-        0.0,
-    ]
 }
 
 /// The detour of a reference point `r` (velocity `v`, acceleration `a`) around the grown
@@ -79,7 +68,7 @@ fn detour(avoid: &Avoid<'_>, r: [f64; 3], v: [f64; 3], a: [f64; 3]) -> Option<[f
 /// The reference's position, velocity and acceleration at `t`, detoured around `avoid` (the
 /// velocity and the acceleration of a detoured point by central differences over `h`).
 fn course(
-    reference: &CircleReference,
+    reference: &dyn Path,
     avoid: &Avoid<'_>,
     t: f64,
     h: f64,
@@ -88,7 +77,7 @@ fn course(
         (
             reference.position(t),
             reference.velocity(t),
-            circle_acceleration(reference, t),
+            reference.acceleration(t),
         )
     };
     let (r, v, a) = plain(t);
@@ -118,7 +107,7 @@ pub(crate) fn targets(
     p: &QuadParams,
     t: f64,
     dt: f64,
-    reference: &CircleReference,
+    reference: &dyn Path,
     avoid: &Avoid<'_>,
 ) -> Targets {
     let mut x = Vec::with_capacity(horizon + 1);
@@ -157,6 +146,7 @@ pub(crate) fn targets(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::{CircleReference, Path};
 
     const PAPER_SPHERE: [Sphere; 1] = [Sphere {
         center: [0.0, 1.0, 2.0],
@@ -180,7 +170,7 @@ mod tests {
             let (r, v, a) = course(&reference, &off, t, 0.05);
             assert_eq!(r, reference.position(t));
             assert_eq!(v, reference.velocity(t));
-            assert_eq!(a, circle_acceleration(&reference, t));
+            assert_eq!(a, reference.acceleration(t));
         }
     }
 

@@ -1,0 +1,305 @@
+//! Shared airspaces (`airspace_size` K): vehicles of one airspace meet, the rest of the step is
+//! as if each flew alone, resets keep off the others, and the results do not depend on the
+//! thread count.
+
+use quadshield::airspace::START_GAP;
+use quadshield::{Autoreset, Batch, EnvSettings, Error, Rng, StepReport, STATE_DIM};
+
+fn settings(k: usize) -> EnvSettings {
+    EnvSettings {
+        airspace_size: k,
+        obstacles: quadshield::Obstacles::Fixed(vec![]),
+        vehicle_radius: 0.15,
+        ..EnvSettings::default()
+    }
+}
+
+/// Level and at rest at `p`.
+fn at(p: [f64; 3]) -> [f64; STATE_DIM] {
+    let mut x = [0.0; STATE_DIM];
+    x[..3].copy_from_slice(&p);
+    x[3] = 1.0;
+    x
+}
+
+struct Run {
+    batch: Batch,
+    obs: Vec<f32>,
+    final_obs: Vec<f32>,
+    reports: Vec<StepReport>,
+}
+
+impl Run {
+    fn new(s: EnvSettings, n: usize, autoreset: Autoreset, threads: Option<usize>) -> Run {
+        let batch = Batch::new(s, n, autoreset, threads).unwrap();
+        let d = batch.obs_dim();
+        Run {
+            batch,
+            obs: vec![0.0; n * d],
+            final_obs: vec![0.0; n * d],
+            reports: vec![StepReport::default(); n],
+        }
+    }
+
+    fn reset(&mut self, states: Option<&[f64]>) {
+        let n = self.batch.len();
+        let seeds: Vec<u64> = (0..n as u64).collect();
+        self.batch
+            .reset(Some(&seeds), states, None, &mut self.obs)
+            .unwrap();
+    }
+
+    fn step(&mut self, actions: &[f32]) {
+        self.batch
+            .step(
+                actions,
+                &mut self.obs,
+                &mut self.reports,
+                &mut self.final_obs,
+            )
+            .unwrap();
+    }
+
+    fn positions(&self) -> Vec<[f64; 3]> {
+        self.batch
+            .vehicles()
+            .iter()
+            .map(|v| [v.state[0], v.state[1], v.state[2]])
+            .collect()
+    }
+}
+
+fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Starts on a grid 1.2 m apart, so that vehicles flying small random actions for a second
+/// neither meet nor leave the arena.
+fn spread(n: usize) -> Vec<f64> {
+    let c = |k: usize| -3.6 + 1.2 * k as f64;
+    (0..n)
+        .flat_map(|i| at([c(i % 7), c(i / 7 % 7), 2.0 + (i / 49) as f64]))
+        .collect()
+}
+
+#[test]
+fn apart_the_vehicles_fly_as_if_alone() {
+    let n = 96;
+    let starts = spread(n);
+    let mut rng = Rng::new(1);
+    let actions: Vec<Vec<f32>> = (0..20)
+        .map(|_| (0..4 * n).map(|_| rng.range(-0.3, 0.3) as f32).collect())
+        .collect();
+    // Collective thrust and body rates: the zero action hovers.
+    let ctbr = |k| EnvSettings {
+        action: quadshield::ActionSettings {
+            action_mode: quadshield::ActionMode::Ctbr,
+            ..Default::default()
+        },
+        ..settings(k)
+    };
+    let mut alone = Run::new(ctbr(1), n, Autoreset::SameStep, None);
+    let mut shared = Run::new(ctbr(48), n, Autoreset::SameStep, None);
+    alone.reset(Some(&starts));
+    shared.reset(Some(&starts));
+    for a in &actions {
+        alone.step(a);
+        shared.step(a);
+        assert!(alone.obs == shared.obs);
+        let p = shared.positions();
+        for (i, (x, y)) in alone.reports.iter().zip(&shared.reports).enumerate() {
+            assert!(x.min_separation.is_infinite() && !x.terminated);
+            let (lo, hi) = (i / 48 * 48, i / 48 * 48 + 48);
+            let want = (lo..hi)
+                .filter(|j| *j != i)
+                .map(|j| dist(&p[i], &p[j]))
+                .fold(f64::INFINITY, f64::min)
+                - 0.3;
+            assert_eq!(y.min_separation, want, "vehicle {i}");
+            assert!(y.min_separation > 0.0 && !y.vehicle_collision);
+            // (barrier_true is NaN without a shield: compared by its bits.)
+            assert_eq!(x.barrier_true.to_bits(), y.barrier_true.to_bits());
+            let y = StepReport {
+                min_separation: x.min_separation,
+                barrier_true: 0.0,
+                ..*y
+            };
+            assert_eq!(
+                StepReport {
+                    barrier_true: 0.0,
+                    ..*x
+                },
+                y
+            );
+        }
+    }
+}
+
+#[test]
+fn two_vehicles_that_meet_collide_and_end_their_episodes() {
+    let s = EnvSettings {
+        reward: quadshield::RewardSettings {
+            crash_penalty: 10.0,
+            ..Default::default()
+        },
+        ..settings(2)
+    };
+    let mut run = Run::new(s, 4, Autoreset::NextStep, None);
+    // Vehicles 0 and 1 share an airspace 0.32 m apart; 2 and 3 (the next airspace) sit at the
+    // same points and never meet 0 or 1.
+    let mut starts = vec![];
+    for p in [
+        [0.0, 0.0, 2.0],
+        [0.0, 0.32, 2.0],
+        [0.0, 0.0, 2.0],
+        [0.0, 4.0, 2.0],
+    ] {
+        let mut x = at(p);
+        x[8] = if p[1] == 0.32 { -1.0 } else { 0.0 }; // vehicle 1 flies at vehicle 0 (body y)
+        starts.extend(x);
+    }
+    run.reset(Some(&starts));
+    let hover = vec![0.0f32; 16];
+    run.step(&hover);
+    let r = &run.reports;
+    assert!(
+        r[0].vehicle_collision && r[1].vehicle_collision,
+        "{:?}",
+        r[0]
+    );
+    assert!(r[0].min_separation < 0.0 && r[0].min_separation == r[1].min_separation);
+    assert!(r[0].terminated && r[1].terminated);
+    assert_eq!((r[0].cost, r[1].cost), (1.0, 1.0));
+    assert!(r[0].reward < -5.0);
+    assert!(!r[2].vehicle_collision && !r[2].terminated && r[2].cost == 0.0);
+    assert!((r[2].min_separation - (4.0 - 0.3)).abs() < 0.1);
+    // The next step resets 0 and 1 to the scenario's start, one of them moved off the other.
+    run.step(&hover);
+    assert!(run.reports[0].was_reset && run.reports[1].was_reset);
+    let p = run.positions();
+    assert!(dist(&p[0], &p[1]) >= 0.3 + START_GAP - 1e-12, "{p:?}");
+    assert!(run.reports[1].min_separation >= START_GAP - 1e-12);
+}
+
+#[test]
+fn resets_keep_off_the_other_vehicles() {
+    // Every vehicle's scenario start is the same point: each airspace's resets spread them.
+    let n = 64;
+    let mut run = Run::new(settings(32), n, Autoreset::SameStep, None);
+    run.reset(None);
+    let p = run.positions();
+    for a in 0..2 {
+        for i in a * 32..a * 32 + 32 {
+            for j in a * 32..i {
+                assert!(dist(&p[i], &p[j]) >= 0.3 + START_GAP - 1e-12, "{i} {j}");
+            }
+        }
+    }
+    // The airspaces are separate worlds: the second is laid out as the first.
+    assert_eq!(p[..32], p[32..]);
+    // The observation is of the moved start.
+    let d = run.batch.obs_dim();
+    let mut alone = Run::new(settings(1), 1, Autoreset::SameStep, None);
+    alone.reset(Some(&at(p[5])));
+    assert_eq!(run.obs[5 * d..6 * d], alone.obs[..]);
+}
+
+#[test]
+fn airspaces_are_independent_of_the_thread_count() {
+    let n = 512;
+    let mut outs = vec![];
+    for threads in [Some(1), Some(2), None] {
+        let mut run = Run::new(settings(64), n, Autoreset::SameStep, threads);
+        run.reset(None);
+        let mut rng = Rng::new(5);
+        let mut log = vec![];
+        for _ in 0..60 {
+            let a: Vec<f32> = (0..4 * n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+            run.step(&a);
+            log.extend(run.reports.iter().map(|r| {
+                (
+                    r.min_separation.to_bits(),
+                    r.vehicle_collision,
+                    r.terminated,
+                    r.reward.to_bits(),
+                )
+            }));
+        }
+        assert!(
+            log.iter().any(|l| l.1),
+            "some vehicles meet under random actions"
+        );
+        outs.push((log, run.positions(), run.obs.clone()));
+    }
+    assert!(outs.windows(2).all(|w| w[0] == w[1]));
+}
+
+#[test]
+fn a_bad_airspace_size_names_the_setting() {
+    for (k, n) in [(3, 8), (16, 8)] {
+        let e = Batch::new(settings(k), n, Autoreset::SameStep, None)
+            .err()
+            .unwrap();
+        assert!(
+            matches!(&e, Error::InvalidArgument { name, .. } if name == "airspace_size"),
+            "{e}"
+        );
+    }
+    let random = EnvSettings {
+        airspace_size: 2,
+        ..EnvSettings::obstacle_field()
+    };
+    let e = Batch::new(random, 4, Autoreset::SameStep, None)
+        .err()
+        .unwrap();
+    assert!(
+        matches!(&e, Error::InvalidArgument { name, .. } if name == "airspace_size"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_observation_lists_the_nearest_neighbours() {
+    use quadshield::observation::{FAR_DISTANCE, NEIGHBOUR_DIM};
+    let s = EnvSettings {
+        obs_neighbours: 3,
+        ..settings(3)
+    };
+    let layout = s.obs_layout();
+    let mut run = Run::new(s, 6, Autoreset::SameStep, None);
+    let mut starts = vec![];
+    for p in [[0.0, 0.0, 2.0], [1.0, 0.0, 2.0], [0.0, 2.0, 2.0]] {
+        starts.extend(at(p));
+    }
+    for p in [[3.0, 3.0, 2.0], [3.0, 3.0, 2.0], [3.0, 3.0, 2.0]] {
+        starts.extend(at(p)); // the second airspace, all at one point (given states are kept)
+    }
+    run.reset(Some(&starts));
+    let d = run.batch.obs_dim();
+    let b = layout.neighbours_start();
+    let block = |obs: &[f32], i: usize, m: usize| {
+        obs[i * d + b + NEIGHBOUR_DIM * m..i * d + b + NEIGHBOUR_DIM * (m + 1)].to_vec()
+    };
+    // Vehicle 0: vehicle 1 (1 m), then 2 (2 m); the third slot is absent (two others only).
+    assert_eq!(
+        block(&run.obs, 0, 0),
+        vec![1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.7]
+    );
+    assert_eq!(
+        block(&run.obs, 0, 1),
+        vec![0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.7]
+    );
+    assert_eq!(
+        block(&run.obs, 0, 2),
+        vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.0, FAR_DISTANCE]
+    );
+    assert_eq!(block(&run.obs, 2, 0)[..3], [0.0, -2.0, 0.0]);
+    // Ties by index: vehicle 4 lists 3 then 5, overlapping (−0.3 m).
+    assert_eq!(block(&run.obs, 4, 0)[6], -0.3);
+    assert_eq!(block(&run.obs, 4, 1)[6], -0.3);
+    // After a step the velocities are relative, in the world frame.
+    run.step(&[0.0; 24]);
+    let v0 = &run.batch.vehicles()[0];
+    assert!(v0.state[7..10].iter().all(|x| x.abs() < 1.0));
+    assert!(block(&run.obs, 0, 0)[6] > 0.6 && block(&run.obs, 0, 0)[6] < 0.8);
+}

@@ -1,0 +1,142 @@
+"""Shared airspaces through the Python faces: the swap, vehicle collisions in `info` and `cost`,
+clear errors for bad sizes, snapshots and thread independence (docs/airspace.md)."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quadshield  # noqa: F401  (registers the ids)
+from quadshield.mpc import MPCPolicy
+
+DISABLED = gym.vector.AutoresetMode.DISABLED
+
+
+def _swap(num_envs: int = 16, **kwargs):
+    return gym.make_vec("quadshield/Swap-v0", num_envs=num_envs, **kwargs)
+
+
+def test_the_swap_starts_each_airspace_on_its_circle_and_aims_at_the_opposite_point():
+    env = _swap(16)
+    env.reset(seed=0)
+    xyz = env.unwrapped.states[:, :3]
+    angles = 2 * np.pi * np.arange(8) / 8
+    ring = np.stack([3 * np.cos(angles), 3 * np.sin(angles), np.full(8, 2.0)], axis=1)
+    np.testing.assert_allclose(xyz[:8], ring, atol=1e-12)
+    np.testing.assert_array_equal(xyz[:8], xyz[8:])  # two airspaces, the same layout
+    core = env.unwrapped.core
+    for i in range(8):
+        start, v0 = core.reference(0.0, i)
+        goal, v1 = core.reference(10.0, i)
+        np.testing.assert_allclose(start, ring[i], atol=1e-12)
+        np.testing.assert_allclose(goal, -ring[i] + [0, 0, 4.0], atol=1e-12)
+        np.testing.assert_allclose(np.array(v0) * 10.0, -2 * ring[i] * [1, 1, 0], atol=1e-9)
+        assert list(v1) == [0.0, 0.0, 0.0]
+
+
+def test_the_mpc_flies_every_vehicle_into_the_middle_without_a_shield_and_collisions_count():
+    env = _swap(8, autoreset_mode=DISABLED)
+    obs, _ = env.reset(seed=0)
+    policy = MPCPolicy(env)
+    collided = np.zeros(8, bool)
+    for _ in range(400):
+        obs, _r, terminated, _t, info = env.step(policy.predict(obs)[0])
+        hit = info["vehicle_collision"]
+        assert np.all(info["cost"][hit] == 1.0)
+        assert np.all(terminated[hit])
+        np.testing.assert_array_equal(hit, info["min_separation"] < 0)
+        collided |= hit
+        if collided.all():
+            break
+    assert collided.all()
+
+
+def test_alone_the_info_has_no_airspace_columns():
+    env = gym.make_vec("quadshield/CircleTrack-v0", num_envs=2)
+    env.reset(seed=0)
+    info = env.step(np.zeros((2, 4), np.float32))[4]
+    assert "vehicle_collision" not in info and "min_separation" not in info
+    single = gym.make("quadshield/Swap-v0")  # one vehicle flying its leg alone
+    single.reset(seed=0)
+    assert "vehicle_collision" not in single.step(np.zeros(4, np.float32))[4]
+
+
+@pytest.mark.parametrize(
+    "env_id, num_envs, size, error",
+    [
+        ("quadshield/CircleTrack-v0", 4, 0, ValueError),
+        ("quadshield/CircleTrack-v0", 10, 3, ValueError),
+        ("quadshield/CircleTrack-v0", 4, 8, ValueError),
+        ("quadshield/ObstacleField-v0", 4, 2, ValueError),
+        ("quadshield/CircleTrack-v0", 4, "2", TypeError),
+        ("quadshield/Swap-v0", 12, None, ValueError),  # the swap's 8 does not divide 12
+    ],
+)
+def test_a_bad_airspace_size_names_the_setting(env_id, num_envs, size, error):
+    kwargs = {} if size is None else {"airspace_size": size}
+    with pytest.raises(error, match="airspace_size"):
+        gym.make_vec(env_id, num_envs=num_envs, **kwargs)
+
+
+def _run(env, steps: int = 40, seed: int = 1):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(steps):
+        obs, r, te, tr, info = env.step(rng.uniform(-1, 1, (env.num_envs, 4)).astype(np.float32))
+        out.append((obs, r, te, info["min_separation"], info["vehicle_collision"]))
+    return out
+
+
+def _same(a, b):
+    for x, y in zip(a, b, strict=True):
+        for u, v in zip(x, y, strict=True):
+            np.testing.assert_array_equal(u, v)
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_copied_airspace_continues_bit_for_bit(how):
+    env = _swap(16, shield=True)
+    env.reset(seed=2)
+    _run(env, 15)
+    twin = pickle.loads(pickle.dumps(env)) if how == "pickle" else copy.deepcopy(env)
+    _same(_run(env), _run(twin))
+
+
+def test_airspaces_do_not_depend_on_the_thread_count():
+    runs = []
+    for threads in (1, 2):
+        env = gym.make_vec(
+            "quadshield/CircleTrack-v0",
+            num_envs=512,
+            airspace_size=64,
+            obstacles=[],
+            vehicle_radius=0.15,
+            start_noise=1.0,
+            num_threads=threads,
+        )
+        env.reset(seed=3)
+        runs.append(_run(env, 60))
+    assert any(step[4].any() for step in runs[0]), "vehicles meet under random actions"
+    _same(*runs)
+
+
+def test_the_observation_lists_the_nearest_vehicles_of_the_airspace():
+    plain = _swap(8)
+    env = _swap(8, obs_neighbours=2)
+    assert env.single_observation_space.shape[0] == plain.single_observation_space.shape[0] + 14
+    obs, _ = env.reset(seed=0)
+    xyz = env.unwrapped.states[:, :3]
+    first = obs[0, -14:-7]
+    # Vehicles 1 and 7 are equally near vehicle 0: the lower index comes first.
+    np.testing.assert_allclose(first[:3], xyz[1] - xyz[0], atol=1e-6)
+    np.testing.assert_allclose(first[3:6], 0.0)
+    np.testing.assert_allclose(first[6], np.linalg.norm(xyz[1] - xyz[0]) - 0.3, atol=1e-6)
+    np.testing.assert_allclose(obs[0, -7:-4], xyz[7] - xyz[0], atol=1e-6)
+    # Alone, the slots are absent: zeros and the far distance.
+    alone = gym.make("quadshield/Swap-v0", obs_neighbours=1)
+    o, _ = alone.reset(seed=0)
+    np.testing.assert_array_equal(o[-7:], [0, 0, 0, 0, 0, 0, 10.0])
