@@ -140,3 +140,51 @@ def test_the_observation_lists_the_nearest_vehicles_of_the_airspace():
     alone = gym.make("quadshield/Swap-v0", obs_neighbours=1)
     o, _ = alone.reset(seed=0)
     np.testing.assert_array_equal(o[-7:], [0, 0, 0, 0, 0, 0, 10.0])
+
+
+def test_the_pettingzoo_face_passes_the_parallel_api_test():
+    pytest.importorskip("pettingzoo")
+    from pettingzoo.test import parallel_api_test
+
+    from quadshield.airspace import parallel_env
+
+    parallel_api_test(parallel_env(num_vehicles=8), num_cycles=200)
+    parallel_api_test(
+        parallel_env(
+            num_vehicles=4,
+            scenario="paper",
+            obstacles=[],
+            vehicle_radius=0.15,
+            start_spread=[2.0, 2.0, 0.0],
+        )
+    )
+
+
+def test_the_pettingzoo_face_flies_the_engine_and_drops_ended_agents():
+    pytest.importorskip("pettingzoo")
+    from quadshield.airspace import parallel_env
+
+    env = parallel_env(num_vehicles=8, obs_neighbours=2)
+    obs, infos = env.reset(seed=0)
+    assert sorted(obs) == sorted(env.possible_agents) and obs["vehicle_0"].shape == (36,)
+    policy = MPCPolicy(env.core)
+    collided = set()
+    while env.agents:
+        # (The MPC reads the engine's states; the observation only fixes the shape.)
+        actions = policy.predict(np.zeros((8, env.core.obs_dim), np.float32))[0]
+        live = list(env.agents)
+        obs, rewards, terms, truncs, infos = env.step(
+            {a: actions[int(a.split("_")[1])] for a in live}
+        )
+        assert set(obs) == set(live) and set(env.agents) <= set(live)
+        collided |= {a for a in live if infos[a]["vehicle_collision"]}
+        for a in collided & set(live):
+            assert terms[a] and rewards[a] < 0 and infos[a]["cost"] == 1.0
+    assert len(collided) == 8  # the MPC flies every vehicle into the middle
+    with pytest.raises(ValueError, match="actions"):
+        env.step({"vehicle_0": np.zeros(4)})
+    for bad, error in ((0, ValueError), ("8", TypeError)):
+        with pytest.raises(error, match="num_vehicles"):
+            parallel_env(num_vehicles=bad)
+    with pytest.raises(ValueError, match="airspace_size"):
+        parallel_env(num_vehicles=8, airspace_size=4)

@@ -3,7 +3,8 @@
 ``pip install quadshield`` gives the environments, the shield and the MPC; the extras add what
 some commands need: ``plots`` (matplotlib: the paper's figures, the bench's PNGs), ``sb3``
 (stable-baselines3 and TensorBoard: ``quadshield train``, ``sb3:`` policies, ``quadshield.sb3``)
-``bench`` (OSQP and SciPy: ``quadshield bench mpc``) and ``sbx`` (sbx, SB3's JAX port: ``quadshield
+``bench`` (OSQP and SciPy: ``quadshield bench mpc``), ``pettingzoo`` (``quadshield.airspace``'s
+``ParallelEnv``) and ``sbx`` (sbx, SB3's JAX port: ``quadshield
 train --backend sbx``), ``ray`` (Ray Tune and RLlib: ``quadshield sweep``, ``quadshield train
 --backend rllib``). ``quadshield[all]`` has every one but ``sbx`` (JAX is a large download
 that the default backend does not need), nor ``ray`` (whose RLlib pins an older Gymnasium).
@@ -20,6 +21,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "bench": ("osqp", "scipy"),
     "sbx": ("sbx",),
     "ray": ("ray", "torch"),
+    "pettingzoo": ("pettingzoo",),
 }
 
 

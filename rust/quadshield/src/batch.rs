@@ -332,7 +332,7 @@ impl Batch {
             reset_vehicle(settings, v, start);
             write_obs(settings, v, &mut obs[i * d..(i + 1) * d]);
         }
-        let k = settings.airspace_size;
+        let (k, autoreset) = (settings.airspace_size, self.autoreset);
         if k > 1 {
             let drawn = |i: usize| states.is_none() && mask.map_or(true, |m| m[i]);
             for (a, (vs, o)) in self
@@ -341,8 +341,8 @@ impl Batch {
                 .zip(obs.chunks_mut(k * d))
                 .enumerate()
             {
-                deconflict(settings, vs, |i| drawn(a * k + i), o, None);
-                write_neighbours(settings, vs, o);
+                deconflict(settings, autoreset, vs, |i| drawn(a * k + i), o, None);
+                write_neighbours(settings, autoreset, vs, o);
             }
         }
         Ok(())
@@ -458,14 +458,15 @@ impl Batch {
                 .for_each(|((v, o), r)| {
                     if r.iter().any(|r| r.was_reset) {
                         let reset: Vec<bool> = r.iter().map(|r| r.was_reset).collect();
-                        deconflict(settings, v, |i| reset[i], o, Some(r));
+                        deconflict(settings, ctx.autoreset, v, |i| reset[i], o, Some(r));
                     }
                 });
             vehicles
                 .par_chunks(k)
                 .zip(separation.par_chunks_mut(k))
                 .for_each(|(v, s)| {
-                    let p: Vec<[f64; 3]> = v.iter().map(|v| held(settings, v)).collect();
+                    let p: Vec<[f64; 3]> =
+                        v.iter().map(|v| held(settings, ctx.autoreset, v)).collect();
                     crate::airspace::separations(&p, settings.vehicle_radius, s);
                 });
             vehicles
@@ -503,7 +504,7 @@ impl Batch {
             vehicles
                 .par_chunks(k)
                 .zip(obs.par_chunks_mut(k * d))
-                .for_each(|(v, o)| write_neighbours(settings, v, o));
+                .for_each(|(v, o)| write_neighbours(settings, ctx.autoreset, v, o));
             if ctx.autoreset == Autoreset::SameStep {
                 vehicles
                     .par_chunks_mut(PAR_CHUNK)
@@ -533,8 +534,8 @@ impl Batch {
                     .zip(reports.par_chunks(k))
                     .for_each(|((v, o), r)| {
                         if r.iter().any(|r| r.has_final) {
-                            deconflict(settings, v, |i| r[i].has_final, o, None);
-                            write_neighbours(settings, v, o);
+                            deconflict(settings, ctx.autoreset, v, |i| r[i].has_final, o, None);
+                            write_neighbours(settings, ctx.autoreset, v, o);
                         }
                     });
             }
@@ -566,9 +567,30 @@ fn position(v: &Vehicle) -> [f64; 3] {
     [v.state[0], v.state[1], v.state[2]]
 }
 
-/// The position a vehicle will have after [`post_step`]'s [`hold_on_ground`].
+/// Whether a vehicle has left its airspace: its episode ended and, without an autoreset, it
+/// waits for the caller's reset (no one's neighbour until then).
 #[inline]
-fn held(settings: &EnvSettings, v: &Vehicle) -> [f64; 3] {
+fn gone(autoreset: Autoreset, v: &Vehicle) -> bool {
+    autoreset == Autoreset::Disabled && v.needs_reset
+}
+
+/// Where a vehicle is for its airspace's searches: NaN when [`gone`].
+#[inline]
+fn present(autoreset: Autoreset, p: [f64; 3], v: &Vehicle) -> [f64; 3] {
+    if gone(autoreset, v) {
+        [f64::NAN; 3]
+    } else {
+        p
+    }
+}
+
+/// The position a vehicle will have after [`post_step`]'s [`hold_on_ground`] (NaN when
+/// [`gone`]).
+#[inline]
+fn held(settings: &EnvSettings, autoreset: Autoreset, v: &Vehicle) -> [f64; 3] {
+    if gone(autoreset, v) {
+        return [f64::NAN; 3];
+    }
     let mut p = position(v);
     if v.on_ground && p[2] < settings.ground_height && model::is_finite(&v.state) {
         p[2] = settings.ground_height;
@@ -585,7 +607,12 @@ fn action_of(actions: &[f32], i: usize) -> [f64; INPUT_DIM] {
 /// Writes the neighbour block of every observation of one airspace (`obs_neighbours` M > 0):
 /// each vehicle's M nearest others by their observed states ([`crate::observation`]), absent
 /// slots zeros and [`FAR_DISTANCE`].
-fn write_neighbours(settings: &EnvSettings, vehicles: &[Vehicle], obs: &mut [f32]) {
+fn write_neighbours(
+    settings: &EnvSettings,
+    autoreset: Autoreset,
+    vehicles: &[Vehicle],
+    obs: &mut [f32],
+) {
     let layout = settings.obs_layout();
     let m = layout.neighbours;
     if m == 0 {
@@ -595,7 +622,7 @@ fn write_neighbours(settings: &EnvSettings, vehicles: &[Vehicle], obs: &mut [f32
     let start = layout.neighbours_start();
     let pos: Vec<[f64; 3]> = vehicles
         .iter()
-        .map(|v| [v.observed[0], v.observed[1], v.observed[2]])
+        .map(|v| present(autoreset, [v.observed[0], v.observed[1], v.observed[2]], v))
         .collect();
     let vel: Vec<[f64; 3]> = vehicles
         .iter()
@@ -632,6 +659,7 @@ fn write_neighbours(settings: &EnvSettings, vehicles: &[Vehicle], obs: &mut [f32
 /// the moved start's tracking error and obstacle distance.
 fn deconflict(
     settings: &EnvSettings,
+    autoreset: Autoreset,
     vehicles: &mut [Vehicle],
     reset: impl Fn(usize) -> bool,
     obs: &mut [f32],
@@ -640,7 +668,10 @@ fn deconflict(
     use crate::airspace::{Starts, START_GAP};
     let d = settings.obs_dim();
     let radius = settings.vehicle_radius;
-    let mut pos: Vec<[f64; 3]> = vehicles.iter().map(position).collect();
+    let mut pos: Vec<[f64; 3]> = vehicles
+        .iter()
+        .map(|v| present(autoreset, position(v), v))
+        .collect();
     let mut starts = Starts::new(&pos, 2.0 * radius + START_GAP);
     let clear_of_obstacles = |v: &Vehicle, q: &[f64; 3]| {
         v.obstacles

@@ -303,3 +303,32 @@ fn the_observation_lists_the_nearest_neighbours() {
     assert!(v0.state[7..10].iter().all(|x| x.abs() < 1.0));
     assert!(block(&run.obs, 0, 0)[6] > 0.6 && block(&run.obs, 0, 0)[6] < 0.8);
 }
+
+#[test]
+fn without_an_autoreset_an_ended_vehicle_leaves_its_airspace() {
+    let mut run = Run::new(settings(3), 3, Autoreset::Disabled, None);
+    let mut starts = vec![];
+    for p in [[0.0, 0.0, 2.0], [0.0, 0.2, 2.0], [0.0, 1.0, 2.0]] {
+        starts.extend(at(p));
+    }
+    run.reset(Some(&starts));
+    run.step(&[0.0; 12]);
+    let r = &run.reports;
+    assert!(r[0].vehicle_collision && r[1].vehicle_collision && r[0].terminated);
+    assert!(
+        (r[2].min_separation - 0.5).abs() < 0.05,
+        "{}",
+        r[2].min_separation
+    );
+    // Until they are reset, 0 and 1 are no one's neighbours.
+    run.step(&[0.0; 12]);
+    assert!(run.reports[2].min_separation.is_infinite());
+    let n = run.batch.obs_dim();
+    let mut obs = vec![0.0; 3 * n];
+    run.batch
+        .reset(None, None, Some(&[true, false, false]), &mut obs)
+        .unwrap();
+    run.obs = obs;
+    run.step(&[0.0; 12]);
+    assert!(run.reports[2].min_separation.is_finite());
+}
