@@ -36,6 +36,12 @@ def test_the_swap_starts_each_airspace_on_its_circle_and_aims_at_the_opposite_po
         np.testing.assert_allclose(goal, -ring[i] + [0, 0, 4.0], atol=1e-12)
         np.testing.assert_allclose(np.array(v0) * 10.0, -2 * ring[i] * [1, 1, 0], atol=1e-9)
         assert list(v1) == [0.0, 0.0, 0.0]
+    # The swap of 32 on the same circle (0.59 m between starts) starts where it is placed.
+    env = _swap(32, airspace_size=32)
+    env.reset(seed=0)
+    core = env.unwrapped.core
+    starts = np.array([core.reference(0.0, i)[0] for i in range(32)])
+    np.testing.assert_allclose(env.unwrapped.states[:, :3], starts, atol=1e-12)
 
 
 def test_the_mpc_flies_every_vehicle_into_the_middle_without_a_shield_and_collisions_count():
@@ -149,6 +155,7 @@ def test_the_pettingzoo_face_passes_the_parallel_api_test():
     from quadshield.airspace import parallel_env
 
     parallel_api_test(parallel_env(num_vehicles=8), num_cycles=200)
+    parallel_api_test(parallel_env(num_vehicles=8, shield=True), num_cycles=50)
     parallel_api_test(
         parallel_env(
             num_vehicles=4,
@@ -178,6 +185,8 @@ def test_the_pettingzoo_face_flies_the_engine_and_drops_ended_agents():
         )
         assert set(obs) == set(live) and set(env.agents) <= set(live)
         collided |= {a for a in live if infos[a]["vehicle_collision"]}
+        if len(live) >= 2:  # an agent's last observation still lists its nearest neighbour
+            assert all(obs[a][-8] < 10.0 for a in live)
         for a in collided & set(live):
             assert terms[a] and rewards[a] < 0 and infos[a]["cost"] == 1.0
     assert len(collided) == 8  # the MPC flies every vehicle into the middle

@@ -29,10 +29,6 @@ require("quadshield.airspace", "pettingzoo")
 
 from pettingzoo import ParallelEnv  # noqa: E402
 
-#: The engine's per-vehicle info columns an agent's ``info`` carries (shield columns too, when
-#: there is a shield).
-_ROW_KEYS = ("applied_input", "applied_action")
-
 
 class AirspaceParallelEnv(ParallelEnv):
     """K vehicles sharing one arena, one agent each. Build it with :func:`parallel_env`."""
@@ -91,12 +87,12 @@ class AirspaceParallelEnv(ParallelEnv):
             terms[agent] = bool(terminated[i])
             truncs[agent] = bool(truncated[i])
             infos[agent] = {
-                k: (v[i] if k in _ROW_KEYS else v[i].item())
+                k: v[i].item() if v.ndim == 1 else v[i]
                 for k, v in info.items()
-                if isinstance(v, np.ndarray)
+                if k not in ("final_obs", "has_final")
+                and isinstance(v, np.ndarray)
                 and v.ndim >= 1
                 and v.shape[0] == len(batch)
-                and k not in ("final_obs", "has_final")
             }
         self.agents = [a for a in live if not (terms[a] or truncs[a])]
         return out_obs, rewards, terms, truncs, infos

@@ -13,8 +13,9 @@
 //! Positions are world-frame N (m). A vehicle whose position is not finite (diverged) is no one's
 //! neighbour and has none.
 
-/// Surface-to-surface gap (m) a reset keeps from every other vehicle of its airspace.
-pub const START_GAP: f64 = 0.5;
+/// Surface-to-surface gap (m) a reset keeps from every other vehicle of its airspace (small, so
+/// that close formations such as the swap of 32 on its 3 m circle start where they are placed).
+pub const START_GAP: f64 = 0.1;
 /// Square-spiral points tried for a start before it is kept where it was (then the collision is
 /// reported at the step after).
 pub const START_TRIES: usize = 64;

@@ -342,7 +342,7 @@ impl Batch {
                 .enumerate()
             {
                 deconflict(settings, autoreset, vs, |i| drawn(a * k + i), o, None);
-                write_neighbours(settings, autoreset, vs, o);
+                write_neighbours(settings, vs, |i| gone(autoreset, &vs[i]), o);
             }
         }
         Ok(())
@@ -461,6 +461,9 @@ impl Batch {
                         deconflict(settings, ctx.autoreset, v, |i| reset[i], o, Some(r));
                     }
                 });
+            // Who had left its airspace before this step ended anyone's episode: a vehicle that
+            // ends now still lists (and is listed among) its neighbours in its last observation.
+            let gone_before: Vec<bool> = vehicles.iter().map(|v| gone(ctx.autoreset, v)).collect();
             vehicles
                 .par_chunks(k)
                 .zip(separation.par_chunks_mut(k))
@@ -486,6 +489,8 @@ impl Batch {
                 .for_each(|((((v, a), o), (r, f)), (m, s))| {
                     for i in 0..v.len() {
                         r[i].min_separation = s[i];
+                        // (A NEXT_STEP reset left in contact: flagged, its episode just begun.)
+                        r[i].vehicle_collision = s[i] < 0.0;
                         if m[i] {
                             post_step(
                                 &ctx,
@@ -504,7 +509,8 @@ impl Batch {
             vehicles
                 .par_chunks(k)
                 .zip(obs.par_chunks_mut(k * d))
-                .for_each(|(v, o)| write_neighbours(settings, ctx.autoreset, v, o));
+                .zip(gone_before.par_chunks(k))
+                .for_each(|((v, o), g)| write_neighbours(settings, v, |i| g[i], o));
             if ctx.autoreset == Autoreset::SameStep {
                 vehicles
                     .par_chunks_mut(PAR_CHUNK)
@@ -535,7 +541,7 @@ impl Batch {
                     .for_each(|((v, o), r)| {
                         if r.iter().any(|r| r.has_final) {
                             deconflict(settings, ctx.autoreset, v, |i| r[i].has_final, o, None);
-                            write_neighbours(settings, ctx.autoreset, v, o);
+                            write_neighbours(settings, v, |i| gone(ctx.autoreset, &v[i]), o);
                         }
                     });
             }
@@ -606,11 +612,11 @@ fn action_of(actions: &[f32], i: usize) -> [f64; INPUT_DIM] {
 
 /// Writes the neighbour block of every observation of one airspace (`obs_neighbours` M > 0):
 /// each vehicle's M nearest others by their observed states ([`crate::observation`]), absent
-/// slots zeros and [`FAR_DISTANCE`].
+/// slots zeros and [`FAR_DISTANCE`]; the vehicles `gone` are no one's neighbours and list none.
 fn write_neighbours(
     settings: &EnvSettings,
-    autoreset: Autoreset,
     vehicles: &[Vehicle],
+    gone: impl Fn(usize) -> bool,
     obs: &mut [f32],
 ) {
     let layout = settings.obs_layout();
@@ -622,7 +628,14 @@ fn write_neighbours(
     let start = layout.neighbours_start();
     let pos: Vec<[f64; 3]> = vehicles
         .iter()
-        .map(|v| present(autoreset, [v.observed[0], v.observed[1], v.observed[2]], v))
+        .enumerate()
+        .map(|(i, v)| {
+            if gone(i) {
+                [f64::NAN; 3]
+            } else {
+                [v.observed[0], v.observed[1], v.observed[2]]
+            }
+        })
         .collect();
     let vel: Vec<[f64; 3]> = vehicles
         .iter()
