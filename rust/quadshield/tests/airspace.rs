@@ -3,7 +3,9 @@
 //! thread count.
 
 use quadshield::airspace::START_GAP;
-use quadshield::{Autoreset, Batch, EnvSettings, Error, Rng, StepReport, STATE_DIM};
+use quadshield::model::state_at_rest;
+use quadshield::testing::Ready;
+use quadshield::{Autoreset, Batch, EnvSettings, Error, Rng, StepReport};
 
 fn settings(k: usize) -> EnvSettings {
     EnvSettings {
@@ -14,59 +16,23 @@ fn settings(k: usize) -> EnvSettings {
     }
 }
 
-/// Level and at rest at `p`.
-fn at(p: [f64; 3]) -> [f64; STATE_DIM] {
-    let mut x = [0.0; STATE_DIM];
-    x[..3].copy_from_slice(&p);
-    x[3] = 1.0;
-    x
+/// A batch of `n` vehicles after reset, with its step buffers.
+fn ready(s: EnvSettings, n: usize, autoreset: Autoreset, threads: Option<usize>) -> Ready {
+    let seeds: Vec<u64> = (0..n as u64).collect();
+    Ready::new(&s, &seeds, autoreset, threads, None)
 }
 
-struct Run {
-    batch: Batch,
-    obs: Vec<f32>,
-    final_obs: Vec<f32>,
-    reports: Vec<StepReport>,
+/// Resets every vehicle again (seed i for vehicle i), from `states` if given.
+fn restart(r: &mut Ready, states: Option<&[f64]>) {
+    let seeds: Vec<u64> = (0..r.b.len() as u64).collect();
+    r.b.reset(Some(&seeds), states, None, &mut r.obs).unwrap();
 }
 
-impl Run {
-    fn new(s: EnvSettings, n: usize, autoreset: Autoreset, threads: Option<usize>) -> Run {
-        let batch = Batch::new(s, n, autoreset, threads).unwrap();
-        let d = batch.obs_dim();
-        Run {
-            batch,
-            obs: vec![0.0; n * d],
-            final_obs: vec![0.0; n * d],
-            reports: vec![StepReport::default(); n],
-        }
-    }
-
-    fn reset(&mut self, states: Option<&[f64]>) {
-        let n = self.batch.len();
-        let seeds: Vec<u64> = (0..n as u64).collect();
-        self.batch
-            .reset(Some(&seeds), states, None, &mut self.obs)
-            .unwrap();
-    }
-
-    fn step(&mut self, actions: &[f32]) {
-        self.batch
-            .step(
-                actions,
-                &mut self.obs,
-                &mut self.reports,
-                &mut self.final_obs,
-            )
-            .unwrap();
-    }
-
-    fn positions(&self) -> Vec<[f64; 3]> {
-        self.batch
-            .vehicles()
-            .iter()
-            .map(|v| [v.state[0], v.state[1], v.state[2]])
-            .collect()
-    }
+fn positions(r: &Ready) -> Vec<[f64; 3]> {
+    r.b.vehicles()
+        .iter()
+        .map(|v| [v.state[0], v.state[1], v.state[2]])
+        .collect()
 }
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -78,7 +44,7 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 fn spread(n: usize) -> Vec<f64> {
     let c = |k: usize| -3.6 + 1.2 * k as f64;
     (0..n)
-        .flat_map(|i| at([c(i % 7), c(i / 7 % 7), 2.0 + (i / 49) as f64]))
+        .flat_map(|i| state_at_rest([c(i % 7), c(i / 7 % 7), 2.0 + (i / 49) as f64]))
         .collect()
 }
 
@@ -98,15 +64,15 @@ fn apart_the_vehicles_fly_as_if_alone() {
         },
         ..settings(k)
     };
-    let mut alone = Run::new(ctbr(1), n, Autoreset::SameStep, None);
-    let mut shared = Run::new(ctbr(48), n, Autoreset::SameStep, None);
-    alone.reset(Some(&starts));
-    shared.reset(Some(&starts));
+    let mut alone = ready(ctbr(1), n, Autoreset::SameStep, None);
+    let mut shared = ready(ctbr(48), n, Autoreset::SameStep, None);
+    restart(&mut alone, Some(&starts));
+    restart(&mut shared, Some(&starts));
     for a in &actions {
         alone.step(a);
         shared.step(a);
         assert!(alone.obs == shared.obs);
-        let p = shared.positions();
+        let p = positions(&shared);
         for (i, (x, y)) in alone.reports.iter().zip(&shared.reports).enumerate() {
             assert!(x.min_separation.is_infinite() && !x.terminated);
             let (lo, hi) = (i / 48 * 48, i / 48 * 48 + 48);
@@ -144,7 +110,7 @@ fn two_vehicles_that_meet_collide_and_end_their_episodes() {
         },
         ..settings(2)
     };
-    let mut run = Run::new(s, 4, Autoreset::NextStep, None);
+    let mut run = ready(s, 4, Autoreset::NextStep, None);
     // Vehicles 0 and 1 share an airspace 0.32 m apart; 2 and 3 (the next airspace) sit at the
     // same points and never meet 0 or 1.
     let mut starts = vec![];
@@ -154,11 +120,11 @@ fn two_vehicles_that_meet_collide_and_end_their_episodes() {
         [0.0, 0.0, 2.0],
         [0.0, 4.0, 2.0],
     ] {
-        let mut x = at(p);
+        let mut x = state_at_rest(p);
         x[8] = if p[1] == 0.32 { -1.0 } else { 0.0 }; // vehicle 1 flies at vehicle 0 (body y)
         starts.extend(x);
     }
-    run.reset(Some(&starts));
+    restart(&mut run, Some(&starts));
     let hover = vec![0.0f32; 16];
     run.step(&hover);
     let r = &run.reports;
@@ -176,7 +142,7 @@ fn two_vehicles_that_meet_collide_and_end_their_episodes() {
     // The next step resets 0 and 1 to the scenario's start, one of them moved off the other.
     run.step(&hover);
     assert!(run.reports[0].was_reset && run.reports[1].was_reset);
-    let p = run.positions();
+    let p = positions(&run);
     assert!(dist(&p[0], &p[1]) >= 0.3 + START_GAP - 1e-12, "{p:?}");
     assert!(run.reports[1].min_separation >= START_GAP - 1e-12);
 }
@@ -185,9 +151,9 @@ fn two_vehicles_that_meet_collide_and_end_their_episodes() {
 fn resets_keep_off_the_other_vehicles() {
     // Every vehicle's scenario start is the same point: each airspace's resets spread them.
     let n = 64;
-    let mut run = Run::new(settings(32), n, Autoreset::SameStep, None);
-    run.reset(None);
-    let p = run.positions();
+    let mut run = ready(settings(32), n, Autoreset::SameStep, None);
+    restart(&mut run, None);
+    let p = positions(&run);
     for a in 0..2 {
         for i in a * 32..a * 32 + 32 {
             for j in a * 32..i {
@@ -198,9 +164,9 @@ fn resets_keep_off_the_other_vehicles() {
     // The airspaces are separate worlds: the second is laid out as the first.
     assert_eq!(p[..32], p[32..]);
     // The observation is of the moved start.
-    let d = run.batch.obs_dim();
-    let mut alone = Run::new(settings(1), 1, Autoreset::SameStep, None);
-    alone.reset(Some(&at(p[5])));
+    let d = run.b.obs_dim();
+    let mut alone = ready(settings(1), 1, Autoreset::SameStep, None);
+    restart(&mut alone, Some(&state_at_rest(p[5])));
     assert_eq!(run.obs[5 * d..6 * d], alone.obs[..]);
 }
 
@@ -209,8 +175,8 @@ fn airspaces_are_independent_of_the_thread_count() {
     let n = 512;
     let mut outs = vec![];
     for threads in [Some(1), Some(2), None] {
-        let mut run = Run::new(settings(64), n, Autoreset::SameStep, threads);
-        run.reset(None);
+        let mut run = ready(settings(64), n, Autoreset::SameStep, threads);
+        restart(&mut run, None);
         let mut rng = Rng::new(5);
         let mut log = vec![];
         for _ in 0..60 {
@@ -229,7 +195,7 @@ fn airspaces_are_independent_of_the_thread_count() {
             log.iter().any(|l| l.1),
             "some vehicles meet under random actions"
         );
-        outs.push((log, run.positions(), run.obs.clone()));
+        outs.push((log, positions(&run), run.obs.clone()));
     }
     assert!(outs.windows(2).all(|w| w[0] == w[1]));
 }
@@ -266,16 +232,16 @@ fn the_observation_lists_the_nearest_neighbours() {
         ..settings(3)
     };
     let layout = s.obs_layout();
-    let mut run = Run::new(s, 6, Autoreset::SameStep, None);
+    let mut run = ready(s, 6, Autoreset::SameStep, None);
     let mut starts = vec![];
     for p in [[0.0, 0.0, 2.0], [1.0, 0.0, 2.0], [0.0, 2.0, 2.0]] {
-        starts.extend(at(p));
+        starts.extend(state_at_rest(p));
     }
     for p in [[3.0, 3.0, 2.0], [3.0, 3.0, 2.0], [3.0, 3.0, 2.0]] {
-        starts.extend(at(p)); // the second airspace, all at one point (given states are kept)
+        starts.extend(state_at_rest(p)); // the second airspace, all at one point (given states are kept)
     }
-    run.reset(Some(&starts));
-    let d = run.batch.obs_dim();
+    restart(&mut run, Some(&starts));
+    let d = run.b.obs_dim();
     let b = layout.neighbours_start();
     let block = |obs: &[f32], i: usize, m: usize| {
         obs[i * d + b + NEIGHBOUR_DIM * m..i * d + b + NEIGHBOUR_DIM * (m + 1)].to_vec()
@@ -299,19 +265,19 @@ fn the_observation_lists_the_nearest_neighbours() {
     assert_eq!(block(&run.obs, 4, 1)[6], -0.3);
     // After a step the velocities are relative, in the world frame.
     run.step(&[0.0; 24]);
-    let v0 = &run.batch.vehicles()[0];
+    let v0 = &run.b.vehicles()[0];
     assert!(v0.state[7..10].iter().all(|x| x.abs() < 1.0));
     assert!(block(&run.obs, 0, 0)[6] > 0.6 && block(&run.obs, 0, 0)[6] < 0.8);
 }
 
 #[test]
 fn without_an_autoreset_an_ended_vehicle_leaves_its_airspace() {
-    let mut run = Run::new(settings(3), 3, Autoreset::Disabled, None);
+    let mut run = ready(settings(3), 3, Autoreset::Disabled, None);
     let mut starts = vec![];
     for p in [[0.0, 0.0, 2.0], [0.0, 0.2, 2.0], [0.0, 1.0, 2.0]] {
-        starts.extend(at(p));
+        starts.extend(state_at_rest(p));
     }
-    run.reset(Some(&starts));
+    restart(&mut run, Some(&starts));
     run.step(&[0.0; 12]);
     let r = &run.reports;
     assert!(r[0].vehicle_collision && r[1].vehicle_collision && r[0].terminated);
@@ -323,9 +289,9 @@ fn without_an_autoreset_an_ended_vehicle_leaves_its_airspace() {
     // Until they are reset, 0 and 1 are no one's neighbours.
     run.step(&[0.0; 12]);
     assert!(run.reports[2].min_separation.is_infinite());
-    let n = run.batch.obs_dim();
+    let n = run.b.obs_dim();
     let mut obs = vec![0.0; 3 * n];
-    run.batch
+    run.b
         .reset(None, None, Some(&[true, false, false]), &mut obs)
         .unwrap();
     run.obs = obs;
