@@ -1,11 +1,12 @@
 """The antipodal swap flown by the MPC, alone and behind the shield, for docs/airspace.md.
 
-    python examples/swap.py [--vehicles 32] [--out results/airspace_swap.json]
+    python examples/swap.py [--vehicles 8,16,32] [--out results/airspace/swap.json]
 
-One airspace of ``--vehicles`` on ``quadshield/Swap-v0`` (seed 0, 400 steps): per vehicle, its
-first episode only (a vehicle that collided is not counted again after its reset). Prints and
-writes, for each of "none" and "shield", the vehicles in a collision and those within 0.2 m of
-their goal at the end of the 20 s without one.
+One airspace of each of ``--vehicles`` on ``quadshield/Swap-v0`` (seed 0, 400 steps): per
+vehicle, its first episode only (a vehicle that collided is not counted again after its reset).
+Prints and writes, for each size and each of "none" (no shield), "no_pairs" (the shield without
+its pairwise rows) and "shield" (the default shield), the vehicles in a collision, those within
+0.2 m of their goal at the end of the 20 s without one, and the least separation.
 """
 
 from __future__ import annotations
@@ -21,8 +22,11 @@ import numpy as np
 import quadshield  # noqa: F401  (registers the ids)
 from quadshield.mpc import MPCPolicy
 
+#: The shields compared: none, the default without its pairwise rows, the default.
+SHIELDS: dict[str, Any] = {"none": False, "no_pairs": {"vehicles": False}, "shield": True}
 
-def fly(vehicles: int, shield: bool, steps: int = 400, seed: int = 0) -> dict[str, Any]:
+
+def fly(vehicles: int, shield: Any, steps: int = 400, seed: int = 0) -> dict[str, Any]:
     env = gym.make_vec(
         "quadshield/Swap-v0", num_envs=vehicles, airspace_size=vehicles, shield=shield
     )
@@ -32,9 +36,11 @@ def fly(vehicles: int, shield: bool, steps: int = 400, seed: int = 0) -> dict[st
     collided = np.zeros(vehicles, bool)
     done = np.zeros(vehicles, bool)
     near = np.zeros(vehicles, bool)
+    least = np.inf
     for k in range(steps):
         obs, _r, terminated, truncated, info = env.step(policy.predict(obs)[0])
         collided |= info["vehicle_collision"] & ~done
+        least = min(least, float(info["min_separation"][~done].min(initial=np.inf)))
         if k == steps - 2:  # the last step before the truncation resets them
             t = (k + 1) * core.dt
             goal = np.array([core.reference(t, i)[0] for i in range(vehicles)])
@@ -44,16 +50,18 @@ def fly(vehicles: int, shield: bool, steps: int = 400, seed: int = 0) -> dict[st
         "vehicles": vehicles,
         "collided": int(collided.sum()),
         "at_goal_without_collision": int((near & ~collided).sum()),
+        "least_separation_m": least,
     }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--vehicles", type=int, default=32)
+    ap.add_argument("--vehicles", default="8,16,32", help="airspace sizes, comma-separated")
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
     result = {
-        name: fly(args.vehicles, shield) for name, shield in (("none", False), ("shield", True))
+        str(k): {name: fly(k, shield) for name, shield in SHIELDS.items()}
+        for k in map(int, args.vehicles.split(","))
     }
     print(json.dumps(result, indent=1))
     if args.out:

@@ -61,6 +61,27 @@ def test_the_mpc_flies_every_vehicle_into_the_middle_without_a_shield_and_collis
     assert collided.all()
 
 
+@pytest.mark.parametrize("vehicles", [8, 16])
+def test_behind_the_shield_the_mpc_swap_has_no_collision_and_without_pairwise_rows_it_has(vehicles):
+    def collided(shield):
+        env = _swap(vehicles, airspace_size=vehicles, autoreset_mode=DISABLED, shield=shield)
+        obs, _ = env.reset(seed=0)
+        policy = MPCPolicy(env)
+        hit = np.zeros(vehicles, bool)
+        least = np.inf
+        for _ in range(400):
+            obs, _r, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            hit |= info["vehicle_collision"]
+            least = min(least, info["min_separation"].min())
+            if (terminated | truncated).all():
+                break
+        return int(hit.sum()), least
+
+    count, least = collided(True)
+    assert count == 0 and least > 0, (count, least)
+    assert collided({"vehicles": False})[0] == vehicles
+
+
 def test_alone_the_info_has_no_airspace_columns():
     env = gym.make_vec("quadshield/CircleTrack-v0", num_envs=2)
     env.reset(seed=0)
@@ -112,7 +133,8 @@ def test_a_copied_airspace_continues_bit_for_bit(how):
     _same(_run(env), _run(twin))
 
 
-def test_airspaces_do_not_depend_on_the_thread_count():
+@pytest.mark.parametrize("shield", [False, True])
+def test_airspaces_do_not_depend_on_the_thread_count(shield):
     runs = []
     for threads in (1, 2):
         env = gym.make_vec(
@@ -123,10 +145,12 @@ def test_airspaces_do_not_depend_on_the_thread_count():
             vehicle_radius=0.15,
             start_noise=1.0,
             num_threads=threads,
+            shield=shield,
         )
         env.reset(seed=3)
         runs.append(_run(env, 60))
-    assert any(step[4].any() for step in runs[0]), "vehicles meet under random actions"
+    if not shield:
+        assert any(step[4].any() for step in runs[0]), "vehicles meet under random actions"
     _same(*runs)
 
 

@@ -280,6 +280,10 @@ class _ShieldDict(TypedDict, total=False):
     """Keep inside the walls: |x|, |y| ≤ arena_half_width − arena_margin."""
     arena_margin: float
     """Margin (m) of the ceiling and the walls."""
+    vehicles: bool
+    """In a shared airspace (`airspace_size` > 1): a pairwise barrier row for each of the 8 most urgent of the 24 nearest other vehicles, each vehicle taking half of each pair's condition; the verification does not see the other vehicles."""
+    vehicle_margin: float
+    """Margin (m) kept between two vehicles' surfaces by the pairwise rows."""
     tilt_max: float | None
     """Tilt limit θ_max (rad) of the thrust axis from the vertical; None disables it."""
     tilt_gains: Sequence[float]

@@ -121,12 +121,17 @@ def _bench(args: argparse.Namespace) -> int:
         from quadshield.bench import airspace
 
         sizes = (1, 16, 64, 256, 1024, 4096) if args.sizes is None else _sizes(args.sizes)
-        rows = airspace.measure(
-            num_envs=args.num_envs or 4096,
-            sizes=sizes,
-            steps=args.steps or 40,
-            num_threads=args.threads,
-        )
+        rows = [
+            row
+            for shielded in {"off": (False,), "on": (True,), "both": (False, True)}[args.shield]
+            for row in airspace.measure(
+                num_envs=args.num_envs or 4096,
+                sizes=sizes,
+                steps=args.steps or 40,
+                num_threads=args.threads,
+                shield=shielded,
+            )
+        ]
         print(airspace.format_table(rows))
         _write_json(args.out, "airspace.json", rows)
         return 0

@@ -1,6 +1,7 @@
-"""The cost of shared airspaces: the unshielded step of N vehicles in airspaces of K, against the
-same N flying alone (K = 1), measured in one run in alternating blocks (a fair ratio on a shared,
-noisy machine); medians of the blocks per vehicle-step.
+"""The cost of shared airspaces: the step of N vehicles in airspaces of K, unshielded or behind the
+default shield (its pairwise rows keeping the vehicles of an airspace apart), against the same N
+flying alone (K = 1), measured in one run in alternating blocks (a fair ratio on a shared, noisy
+machine); medians of the blocks per vehicle-step.
 
 Every K flies at the same density: vehicles of radius 0.15 m in an arena of 4 m² of floor per
 vehicle (half width √(4K)/2, at least the default 5 m), started level and at rest uniformly over
@@ -61,10 +62,11 @@ def measure(
     blocks: int = 7,
     num_threads: int | None = None,
     seed: int = 0,
+    shield: bool = False,
 ) -> list[dict[str, Any]]:
     """One row per airspace size K: µs per vehicle-step (median of `blocks` blocks of `steps`
     steps, the sizes' blocks interleaved), its ratio to K = 1, and the vehicle collisions per
-    1000 vehicle-steps."""
+    1000 vehicle-steps; `shield`: behind the default shield (and its interventions per 1000)."""
     batches = {}
     rng = np.random.default_rng(seed)
     for k in sizes:
@@ -74,6 +76,7 @@ def measure(
             cast("_EnvDict", settings_of(k)),
             autoreset_mode="same_step",
             num_threads=num_threads,
+            shield={} if shield else None,
         )
         b.reset(seeds=np.arange(num_envs, dtype=np.uint64) + seed, states=_starts(num_envs, k, rng))
         batches[k] = b
@@ -84,6 +87,7 @@ def measure(
         actions.append(a)
     times: dict[int, list[float]] = {k: [] for k in sizes}
     collisions = dict.fromkeys(sizes, 0)
+    interventions = dict.fromkeys(sizes, 0)
     for block in range(blocks):
         order = sizes if block % 2 == 0 else tuple(reversed(sizes))
         for k in order:
@@ -95,6 +99,8 @@ def measure(
                 t += time.perf_counter() - t0
                 if "vehicle_collision" in info:
                     collisions[k] += int(info["vehicle_collision"].sum())
+                if shield:
+                    interventions[k] += int(info["shield_intervened"].sum())
             times[k].append(t / (steps * num_envs))
     alone = statistics.median(times[sizes[0]])
     vehicle_steps = blocks * steps * num_envs
@@ -105,6 +111,8 @@ def measure(
             "us_per_vehicle_step": statistics.median(times[k]) * 1e6,
             "ratio_to_alone": statistics.median(times[k]) / alone,
             "vehicle_collisions_per_1000": 1000 * collisions[k] / vehicle_steps,
+            "shield": shield,
+            "interventions_per_1000": 1000 * interventions[k] / vehicle_steps if shield else None,
         }
         for k in sizes
     ]
@@ -112,13 +120,15 @@ def measure(
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     lines = [
-        "| K (vehicles per airspace) | airspaces | µs per vehicle-step | × alone "
-        "| vehicle collisions per 1000 vehicle-steps |",
-        "|---:|---:|---:|---:|---:|",
+        "| shield | K (vehicles per airspace) | airspaces | µs per vehicle-step | × alone "
+        "| vehicle collisions per 1000 vehicle-steps | interventions per 1000 |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
+        iv = r["interventions_per_1000"]
         lines.append(
-            f"| {r['airspace_size']} | {r['airspaces']} | {r['us_per_vehicle_step']:.3f} "
-            f"| {r['ratio_to_alone']:.2f} | {r['vehicle_collisions_per_1000']:.2f} |"
+            f"| {'on' if r['shield'] else 'off'} | {r['airspace_size']} | {r['airspaces']} "
+            f"| {r['us_per_vehicle_step']:.3f} | {r['ratio_to_alone']:.2f} "
+            f"| {r['vehicle_collisions_per_1000']:.2f} | {'—' if iv is None else f'{iv:.1f}'} |"
         )
     return "\n".join(lines)

@@ -16,7 +16,10 @@ use crate::rng::Rng;
 use crate::scenario::{Obstacles, Path, Reference, Sphere, Task};
 use crate::schema::Settings;
 use crate::settings::{Autoreset, EnvSettings};
-use crate::shield::{Shield, ShieldMemory, ShieldReport, ShieldSettings, World};
+use crate::shield::{
+    Neighbour, Shield, ShieldMemory, ShieldReport, ShieldSettings, World, PAIR_CANDIDATES,
+    PAIR_ROWS,
+};
 
 /// One vehicle of a batch.
 #[derive(Debug, Clone)]
@@ -441,6 +444,11 @@ impl Batch {
         let mut moving = vec![false; n];
         let mut separation = vec![f64::INFINITY; n];
         let mut run = || {
+            let pairs = ctx
+                .shield
+                .filter(|s| s.settings().vehicles)
+                .map(|s| Pairs::of(settings, s, vehicles, k));
+            let m = pairs.as_ref().map_or(0, |p| p.per_vehicle);
             vehicles
                 .par_chunks_mut(PAR_CHUNK)
                 .zip(actions.par_chunks(PAR_CHUNK * INPUT_DIM))
@@ -450,7 +458,16 @@ impl Batch {
                         .par_chunks_mut(PAR_CHUNK)
                         .zip(moving.par_chunks_mut(PAR_CHUNK)),
                 )
-                .for_each(|(((v, a), o), (r, m))| advance_chunk(&ctx, v, a, o, r, m));
+                .enumerate()
+                .for_each(|(c, (((v, a), o), (r, m_out)))| {
+                    let start = c * PAR_CHUNK;
+                    let near = pairs.as_ref().map(|p| PairsOf {
+                        list: &p.list[start * m..(start + v.len()) * m],
+                        count: &p.count[start..start + v.len()],
+                        per_vehicle: m,
+                    });
+                    advance_chunk(&ctx, v, a, o, r, m_out, near)
+                });
             vehicles
                 .par_chunks_mut(k)
                 .zip(obs.par_chunks_mut(k * d))
@@ -712,6 +729,94 @@ fn deconflict(
     }
 }
 
+/// The other vehicles each vehicle's shield keeps apart from (its pairwise rows): of its
+/// [`PAIR_CANDIDATES`] nearest in its airspace, the [`PAIR_ROWS`] most urgent, by the state its
+/// shield sees, each as its own shield sees itself (observed unless `privileged`). A vehicle whose episode ended (it is reset this step
+/// or waits for its reset) is no one's and has none.
+struct Pairs {
+    /// `per_vehicle` slots per vehicle, the first `count[i]` of vehicle i's filled.
+    list: Vec<Neighbour>,
+    count: Vec<usize>,
+    per_vehicle: usize,
+}
+
+/// One chunk's share of [`Pairs`].
+struct PairsOf<'a> {
+    list: &'a [Neighbour],
+    count: &'a [usize],
+    per_vehicle: usize,
+}
+
+impl PairsOf<'_> {
+    #[inline]
+    fn of(&self, i: usize) -> &[Neighbour] {
+        &self.list[i * self.per_vehicle..i * self.per_vehicle + self.count[i]]
+    }
+}
+
+impl Pairs {
+    fn of(settings: &EnvSettings, shield: &Shield, vehicles: &[Vehicle], k: usize) -> Pairs {
+        let m = PAIR_ROWS.min(k - 1);
+        let candidates = PAIR_CANDIDATES.min(k - 1);
+        let n = vehicles.len();
+        // The pair's ψ = ḣ + p h on the rows' barrier (p the slow pole of the sphere gains):
+        // the ECBF keeps ψ ≥ 0 where it starts so; the least ψ is the pair nearest to leaving
+        // that set (a vehicle closing fast from afar before a still one beside).
+        let (pole, margin) = (
+            0.5 * shield.settings().sphere_gains[1],
+            shield.settings().vehicle_margin,
+        );
+        let urgency = |a: &Neighbour, b: &Neighbour| {
+            let sigma: [f64; 3] = std::array::from_fn(|c| a.point[c] - b.point[c]);
+            let w: [f64; 3] = std::array::from_fn(|c| a.velocity[c] - b.velocity[c]);
+            let r = a.reach + b.reach + margin;
+            let d2: f64 = sigma.iter().map(|x| x * x).sum();
+            let closing: f64 = (0..3).map(|c| sigma[c] * w[c]).sum();
+            2.0 * closing + pole * (d2 - r * r)
+        };
+        let mut list = vec![Neighbour::default(); n * m];
+        let mut count = vec![0; n];
+        vehicles
+            .par_chunks(k)
+            .zip(list.par_chunks_mut(k * m))
+            .zip(count.par_chunks_mut(k))
+            .for_each(|((v, l), c)| {
+                let known: Vec<(&QuadParams, &State)> =
+                    v.iter().map(|v| v.known(settings.privileged)).collect();
+                let pos: Vec<[f64; 3]> = v
+                    .iter()
+                    .zip(&known)
+                    .map(|(v, (_, x))| {
+                        if v.needs_reset {
+                            [f64::NAN; 3]
+                        } else {
+                            [x[0], x[1], x[2]]
+                        }
+                    })
+                    .collect();
+                let seen: Vec<Neighbour> = known
+                    .iter()
+                    .map(|(p, x)| shield.neighbour(p, x, settings.vehicle_radius))
+                    .collect();
+                let mut ranked: Vec<(f64, usize)> = Vec::with_capacity(candidates);
+                crate::airspace::nearest_each(&pos, candidates, |i, near| {
+                    ranked.clear();
+                    ranked.extend(near.iter().map(|&(_, j)| (urgency(&seen[i], &seen[j]), j)));
+                    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    for (slot, &(_, j)) in ranked.iter().take(m).enumerate() {
+                        l[i * m + slot] = seen[j];
+                    }
+                    c[i] = ranked.len().min(m);
+                });
+            });
+        Pairs {
+            list,
+            count,
+            per_vehicle: m,
+        }
+    }
+}
+
 /// Start states must be finite with a non-zero quaternion (it is normalised).
 fn validate_states(states: &[f64]) -> Result<()> {
     for (i, x) in states.chunks(STATE_DIM).enumerate() {
@@ -840,7 +945,7 @@ fn step_chunk(
     let d = obs.len() / vehicles.len();
     let mut moving = [false; PAR_CHUNK * 2];
     let moving = &mut moving[..vehicles.len()];
-    advance_chunk(ctx, vehicles, actions, obs, reports, moving);
+    advance_chunk(ctx, vehicles, actions, obs, reports, moving, None);
     for i in 0..vehicles.len() {
         if moving[i] {
             post_step(
@@ -866,6 +971,7 @@ fn advance_chunk(
     obs: &mut [f32],
     reports: &mut [StepReport],
     moving_out: &mut [bool],
+    pairs: Option<PairsOf<'_>>,
 ) {
     let d = obs.len() / vehicles.len();
     let (dt, substeps) = (ctx.settings.dt, ctx.settings.substeps);
@@ -881,7 +987,8 @@ fn advance_chunk(
             let act = action_of(actions, i);
             let o = &mut obs[i * d..(i + 1) * d];
             let v = &mut vehicles[i];
-            if let Some(u) = pre_step(ctx, v, &act, o, &mut reports[i]) {
+            let near = pairs.as_ref().map_or(&[][..], |p| p.of(i));
+            if let Some(u) = pre_step(ctx, v, &act, o, &mut reports[i], near) {
                 inputs[i - start] = v.plant.send(dist, u);
                 moving[i - start] = true;
                 if forces {
@@ -923,6 +1030,7 @@ fn pre_step(
     action: &[f64; INPUT_DIM],
     obs: &mut [f32],
     report: &mut StepReport,
+    neighbours: &[Neighbour],
 ) -> Option<Input> {
     let settings = ctx.settings;
     *report = StepReport {
@@ -950,7 +1058,9 @@ fn pre_step(
     let mut u = modes.input_of(nominal, x_ctrl, action);
     let applied = if let Some(s) = ctx.shield {
         let pending = v.plant.in_flight(&settings.disturbance);
-        let world = World::of(settings, &v.obstacles).with_pending(pending);
+        let world = World::of(settings, &v.obstacles)
+            .with_pending(pending)
+            .with_neighbours(neighbours);
         let (safe, rep) = s.filter(p_ctrl, &world, x_ctrl, &u, &mut v.shield_memory);
         report.shield = rep;
         report.barrier_true = s.barrier_min(&world, &v.state);

@@ -1,11 +1,15 @@
 //! Shared airspaces (`airspace_size` K): vehicles of one airspace meet, the rest of the step is
-//! as if each flew alone, resets keep off the others, and the results do not depend on the
-//! thread count.
+//! as if each flew alone, resets keep off the others, the shield's pairwise rows are the pair's
+//! barrier condition and keep vehicles apart, and the results do not depend on the thread count.
 
 use quadshield::airspace::START_GAP;
-use quadshield::model::state_at_rest;
-use quadshield::testing::Ready;
-use quadshield::{Autoreset, Batch, EnvSettings, Error, Rng, StepReport};
+use quadshield::model::{self, state_at_rest, STATE_DIM};
+use quadshield::shield::World;
+use quadshield::testing::{Ready, ShieldQp};
+use quadshield::{
+    Autoreset, Batch, EnvSettings, Error, Kinematics, QuadParams, Rng, Shield, ShieldSettings,
+    StepReport,
+};
 
 fn settings(k: usize) -> EnvSettings {
     EnvSettings {
@@ -297,4 +301,148 @@ fn without_an_autoreset_an_ended_vehicle_leaves_its_airspace() {
     run.obs = obs;
     run.step(&[0.0; 12]);
     assert!(run.reports[2].min_separation.is_finite());
+}
+
+/// A random state near `centre` (within 0.5 m), any attitude, up to 2 m/s and 3 rad/s.
+fn state_near(rng: &mut Rng, centre: [f64; 3]) -> [f64; STATE_DIM] {
+    let mut x = state_at_rest(std::array::from_fn(|c| centre[c] + rng.range(-0.5, 0.5)));
+    for v in x[3..7].iter_mut() {
+        *v = rng.normal();
+    }
+    model::normalize_quaternion(&mut x);
+    for v in x[7..10].iter_mut() {
+        *v = rng.range(-2.0, 2.0);
+    }
+    for v in x[10..13].iter_mut() {
+        *v = rng.range(-3.0, 3.0);
+    }
+    x
+}
+
+#[test]
+fn the_two_rows_of_a_pair_add_up_to_its_barrier_condition() {
+    // Each vehicle of a pair takes half of the pair's ECBF condition ḧ + k2 ḣ + k1 h ≥ 0 on
+    // h = ‖s_i − s_j‖² − R² (s the look-ahead points): the two rows' slacks a·u − b, each at its
+    // own vehicle's input, add up to it whatever the inputs. s̈ by central differences of ṡ
+    // along the model.
+    let p = QuadParams::default();
+    let env = settings(2);
+    let only_pairs = ShieldSettings {
+        ground: false,
+        ceiling: false,
+        walls: false,
+        tilt_max: None,
+        rate_max: None,
+        yaw_rate_max: None,
+        ..ShieldSettings::default()
+    };
+    let shield = Shield::new(only_pairs).unwrap();
+    let [k1, k2] = shield.row_builder().gains_at(&p, env.dt)[0];
+    let lambda = 0.5 * p.gravity * only_pairs.lookahead_time.powi(2);
+    let reach = env.vehicle_radius + 2.0 * lambda; // no tilt limit: ‖n − e3‖ ≤ 2
+    let big_r = 2.0 * reach + only_pairs.vehicle_margin;
+    let sdot = |x: &[f64; STATE_DIM]| Kinematics::new(&p, x).lookahead(lambda).s_dot;
+    let sddot = |x: &[f64; STATE_DIM], u: &[f64; 4]| {
+        let f = model::derivative(&p, x, u);
+        let e = 1e-6;
+        let at = |sgn: f64| {
+            let y: [f64; STATE_DIM] = std::array::from_fn(|k| x[k] + sgn * e * f[k]);
+            sdot(&y)
+        };
+        (at(1.0) - at(-1.0)) / (2.0 * e)
+    };
+    let mut rng = Rng::new(3);
+    let (mut qi, mut qj) = (ShieldQp::new(), ShieldQp::new());
+    let mut compared = 0;
+    for case in 0..2000 {
+        let xi = state_near(&mut rng, [0.0, 0.0, 2.0]);
+        let xj = state_near(&mut rng, [0.8, 0.0, 2.0]);
+        let u = |rng: &mut Rng| -> [f64; 4] {
+            std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max))
+        };
+        let (ui, uj) = (u(&mut rng), u(&mut rng));
+        let (ni, nj) = (
+            shield.neighbour(&p, &xi, env.vehicle_radius),
+            shield.neighbour(&p, &xj, env.vehicle_radius),
+        );
+        let (wi, wj) = ([nj], [ni]);
+        let world_i = World::of(&env, &[]).with_neighbours(&wi);
+        let world_j = World::of(&env, &[]).with_neighbours(&wj);
+        shield.row_builder().build(&p, &world_i, &xi, &ui, &mut qi);
+        shield.row_builder().build(&p, &world_j, &xj, &uj, &mut qj);
+        // A row that holds on the whole motor box is left out: compare where both are kept.
+        if qi.rows.len() != 1 || qj.rows.len() != 1 {
+            continue;
+        }
+        let slack = |q: &ShieldQp, u: &[f64; 4]| {
+            let a = q.rows.row(0);
+            (0..4).map(|k| a[k] * u[k]).sum::<f64>() - q.rows.rhs(0)
+        };
+        let sigma = nalgebra::Vector3::from(ni.point) - nalgebra::Vector3::from(nj.point);
+        let w = sdot(&xi) - sdot(&xj);
+        let h = sigma.norm_squared() - big_r * big_r;
+        let hdot = 2.0 * sigma.dot(&w);
+        let hddot = 2.0 * w.norm_squared() + 2.0 * sigma.dot(&(sddot(&xi, &ui) - sddot(&xj, &uj)));
+        let want = hddot + k2 * hdot + k1 * h;
+        let got = slack(&qi, &ui) + slack(&qj, &uj);
+        assert!(
+            (got - want).abs() <= 1e-5 * (1.0 + want.abs()),
+            "case {case}: rows {got} against the condition {want}"
+        );
+        compared += 1;
+    }
+    assert!(compared > 500, "only {compared} pairs compared");
+}
+
+/// Two vehicles of one airspace 4 m apart at the same height, flying at each other at 0.8 m/s
+/// each with the hover action; returns the least separation over 100 steps (5 s).
+fn head_on(shield: Option<ShieldSettings>, threads: Option<usize>) -> (f64, Vec<u64>) {
+    let ctbr = EnvSettings {
+        action: quadshield::ActionSettings {
+            action_mode: quadshield::ActionMode::Ctbr,
+            ..Default::default()
+        },
+        ..settings(2)
+    };
+    let seeds = [0, 1];
+    let mut run = Ready::new(&ctbr, &seeds, Autoreset::Disabled, threads, shield);
+    let mut starts = vec![];
+    for (x, v) in [(-2.0, 0.8), (2.0, -0.8)] {
+        let mut s = state_at_rest([x, 0.0, 2.0]);
+        s[7] = v; // body x = world x at rest
+        starts.extend(s);
+    }
+    restart(&mut run, Some(&starts));
+    let mut least = f64::INFINITY;
+    let mut bits = vec![];
+    for _ in 0..100 {
+        run.step(&[0.0; 8]);
+        least = least.min(run.reports[0].min_separation);
+        bits.extend(run.reports.iter().map(|r| r.min_separation.to_bits()));
+        if run.reports.iter().any(|r| r.terminated) {
+            break;
+        }
+    }
+    (least, bits)
+}
+
+#[test]
+fn the_pairwise_rows_keep_two_vehicles_flying_at_each_other_apart() {
+    let (unshielded, _) = head_on(None, None);
+    assert!(unshielded < 0.0, "without a shield they meet: {unshielded}");
+    let without_pairs = ShieldSettings {
+        vehicles: false,
+        ..ShieldSettings::default()
+    };
+    let (blind, _) = head_on(Some(without_pairs), None);
+    assert!(
+        blind < 0.0,
+        "a shield without pairwise rows lets them meet: {blind}"
+    );
+    let (kept, log) = head_on(Some(ShieldSettings::default()), Some(1));
+    assert!(kept > 0.0, "the pairwise rows keep them apart: {kept}");
+    // They closed in before braking (from a 3.7 m gap; at the paper's sphere gains a closing
+    // speed of 1.6 m/s has to start braking about 2 m out: measured 1.73 m).
+    assert!(kept < 2.0, "{kept}");
+    assert_eq!(log, head_on(Some(ShieldSettings::default()), Some(2)).1);
 }

@@ -16,7 +16,7 @@ use super::report::{ShieldReport, ShieldStatus};
 use super::rows::RowBuilder;
 use super::settings::{InfeasibleMode, ShieldSettings};
 use super::verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
-use super::world::{MotorLag, World};
+use super::world::{MotorLag, Neighbour, World};
 
 /// The derived push of the robust shield's rollouts, per unit of thrust-noise share of g: each
 /// motor's thrust noise is a torque noise that knocks the attitude about, and the tilt it
@@ -188,6 +188,12 @@ impl Shield {
     #[cfg(any(test, feature = "testing"))]
     pub fn row_builder(&self) -> &RowBuilder {
         &self.rows
+    }
+
+    /// How vehicle `p` in state `x` (radius `radius`) enters its neighbours' pairwise rows (see
+    /// [`World::neighbours`]).
+    pub fn neighbour(&self, p: &QuadParams, x: &State, radius: f64) -> Neighbour {
+        self.rows.neighbour(p, x, radius)
     }
 
     /// Filters one nominal input: returns the input to apply (always within the motor limits) and

@@ -10,8 +10,9 @@
 //! ```
 //!
 //! with the exact barriers of [`crate::barrier`]: one per sphere of the vehicle's obstacles
-//! (radius + vehicle radius + margin), the ground, the ceiling and the four walls of the arena
-//! (half-spaces), and a tilt limit. The QP is solved by the exact dense active-set solver of
+//! (radius + vehicle radius + margin), in a shared airspace one per nearby vehicle (each vehicle
+//! of a pair taking half the pair's condition: [`World::neighbours`]), the ground, the ceiling
+//! and the four walls of the arena (half-spaces), and a tilt limit. The QP is solved by the exact dense active-set solver of
 //! [`crate::qp`] (default) or by Clarabel ([`ShieldSolver`]); rows that every input within the
 //! motor limits satisfies are left out first. When the rows and the motor limits conflict the
 //! shield solves a relaxed problem with one slack per class of rows ([`RowClass`]), or applies a
@@ -45,6 +46,7 @@ pub use problem::{ShieldQp, RELAXED_DIM};
 pub use report::{ShieldReport, ShieldStatus};
 #[cfg(feature = "testing")]
 pub use rows::RowBuilder;
+pub use rows::{PAIR_CANDIDATES, PAIR_ROWS};
 pub use settings::{Gains, InfeasibleMode, ShieldSettings, ShieldSolver};
 pub use verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
-pub use world::World;
+pub use world::{Neighbour, World};

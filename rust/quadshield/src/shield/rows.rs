@@ -17,7 +17,7 @@ use nalgebra::Vector3;
 
 use super::problem::{RowClass, ShieldQp, SLACKS};
 use super::settings::{Gains, ShieldSettings};
-use super::world::{MotorLag, World};
+use super::world::{MotorLag, Neighbour, World};
 #[cfg(any(test, feature = "testing"))]
 use crate::barrier::Barrier;
 use crate::barrier::{lookahead_length, Kinematics};
@@ -28,6 +28,13 @@ use crate::simd::multiversion;
 
 /// Spheres whose rows are computed together (SIMD lanes).
 const SPHERE_LANES: usize = 4;
+
+/// Other vehicles of a shared airspace that get a pairwise row in a vehicle's QP: the most
+/// urgent this many of its [`PAIR_CANDIDATES`] nearest (the least `ψ = ḣ + p h`: a vehicle
+/// closing fast from afar before a still one beside).
+pub const PAIR_ROWS: usize = 8;
+/// The nearest vehicles of the airspace among which a vehicle's [`PAIR_ROWS`] are chosen.
+pub const PAIR_CANDIDATES: usize = 24;
 
 /// The minimum and the maximum of `a · u` over the motor box `lo ≤ u_k ≤ lo + span` (exact).
 #[inline(always)]
@@ -159,6 +166,19 @@ impl RowBuilder {
                 fastest_pole(settings.plane_gains),
                 fastest_pole(settings.tilt_gains),
             ],
+        }
+    }
+
+    /// How vehicle `p` in state `x` (radius `radius`) enters its neighbours' pairwise rows: its
+    /// look-ahead point, that point's velocity and its reach (the radius inflated by the
+    /// point's largest offset from the centre under the tilt limit, as for the spheres).
+    pub fn neighbour(&self, p: &QuadParams, x: &State, radius: f64) -> Neighbour {
+        let lambda = lookahead_length(p, self.settings.lookahead_time);
+        let la = Kinematics::new(p, x).lookahead(lambda);
+        Neighbour {
+            point: la.s.into(),
+            velocity: la.s_dot.into(),
+            reach: radius + lambda * self.axis_offset_max,
         }
     }
 
@@ -326,7 +346,8 @@ impl RowBuilder {
         let lag = MotorLag::of(world);
         let rows = &mut qp.rows;
         let mut unreachable_row = None;
-        rows.reserve(world.spheres.len() + 13); // + 6 planes, the tilt limit, 6 rate rows
+        // + the pairs, 6 planes, the tilt limit, 6 rate rows
+        rows.reserve(world.spheres.len() + world.neighbours.len() + 13);
         let lambda = lookahead_length(p, s.lookahead_time);
         let infl = lambda * self.axis_offset_max;
         let la = kin.lookahead(lambda);
@@ -398,6 +419,39 @@ impl RowBuilder {
                     }
                     rows.push(&[a[0][l], a[1][l], a[2][l], a[3][l]], b[l]);
                 }
+            }
+        }
+        // Pairs: h = ‖σ‖² − R², σ = s − s_j, R = both reaches + the margins. The full condition
+        // ḧ + k2 ḣ + k1 h ≥ 0 reads 2σ·s̈ − 2σ·s̈_j + B ≥ 0 with B = 2‖ṡ − ṡ_j‖² + k2 ḣ + k1 h;
+        // each vehicle of the pair takes half (`2σ·s̈ + B/2 ≥ 0`, and its neighbour the mirror
+        // row), so that the two rows together imply it whatever the other's input.
+        if !world.neighbours.is_empty() {
+            let own_reach = world.env.vehicle_radius + infl + s.vehicle_margin + world.margin;
+            for nb in world.neighbours {
+                let (x, y, z) = (
+                    sv[0] - nb.point[0],
+                    sv[1] - nb.point[1],
+                    sv[2] - nb.point[2],
+                );
+                let (wx, wy, wz) = (
+                    vv[0] - nb.velocity[0],
+                    vv[1] - nb.velocity[1],
+                    vv[2] - nb.velocity[2],
+                );
+                let r = own_reach + nb.reach;
+                let h = x * x + y * y + z * z - r * r;
+                let lf = 2.0 * (x * wx + y * wy + z * wz);
+                let shared = 2.0 * (wx * wx + wy * wy + wz * wz) + k2 * lf + k1 * h;
+                let own = 2.0 * (x * dv[0] + y * dv[1] + z * dv[2]);
+                let axial = ca * (x * n[0] + y * n[1] + z * n[2]);
+                let t0 = c0 * (x * q0[0] + y * q0[1] + z * q0[2]);
+                let t1 = c1 * (x * q1[0] + y * q1[1] + z * q1[2]);
+                let (row, b) = lagged_row(
+                    &lag,
+                    [axial - t0, axial - t1, axial + t0, axial + t1],
+                    -0.5 * shared - own,
+                );
+                push_row(rows, &mut unreachable_row, lo, span, row, b);
             }
         }
         // A macro rather than a closure: it is inlined into the AVX2 build too.

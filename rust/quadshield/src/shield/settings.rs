@@ -56,6 +56,10 @@ settings! {
         walls: bool = true;
         /// Margin (m) of the ceiling and the walls.
         arena_margin: f64 = 0.1, range = Range::Finite;
+        /// In a shared airspace (`airspace_size` > 1): a pairwise barrier row for each of the 8 most urgent of the 24 nearest other vehicles, each vehicle taking half of each pair's condition; the verification does not see the other vehicles.
+        vehicles: bool = true;
+        /// Margin (m) kept between two vehicles' surfaces by the pairwise rows.
+        vehicle_margin: f64 = 0.05, range = Range::NonNegative;
         /// Tilt limit θ_max (rad) of the thrust axis from the vertical; None disables it.
         tilt_max: Option<f64> = Some(30f64.to_radians()),
             range = Range::open(0.0, std::f64::consts::FRAC_PI_2);
@@ -127,7 +131,7 @@ impl SettingsCheck for ShieldSettings {}
 
 impl ShieldSettings {
     /// The paper's shield: the exact ECBF on the spheres only, K = [1.65, 1.65], no margin, no
-    /// look-ahead, no ground, arena, tilt or rate rows, no verification.
+    /// look-ahead, no ground, arena, pairwise, tilt or rate rows, no verification.
     pub fn paper() -> Self {
         ShieldSettings {
             sphere_gains: [1.65, 1.65],
@@ -135,6 +139,7 @@ impl ShieldSettings {
             ground: false,
             ceiling: false,
             walls: false,
+            vehicles: false,
             tilt_max: None,
             rate_max: None,
             yaw_rate_max: None,

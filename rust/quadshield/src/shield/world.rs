@@ -7,14 +7,32 @@ use crate::scenario::{validate_spheres, Obstacles, Sphere};
 use crate::schema::{Settings, Value};
 use crate::settings::EnvSettings;
 
+/// Another vehicle of a shared airspace, as the shield's pairwise rows see it: its look-ahead
+/// point `s = r + λ (n − e3)` and that point's velocity `ṡ` (N, m and m/s), and its reach (m):
+/// its radius plus the bound `λ ‖n − e3‖` on how far the point strays from its centre under
+/// the tilt limit (see `RowBuilder::neighbour`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Neighbour {
+    /// The look-ahead point `s` (m, N).
+    pub point: [f64; 3],
+    /// Its velocity `ṡ` (m/s, N).
+    pub velocity: [f64; 3],
+    /// Radius plus look-ahead inflation (m).
+    pub reach: f64,
+}
+
 /// What the shield sees of the world besides the vehicle: the vehicle's spheres this episode
 /// and the environment's settings (vehicle radius, ground, ceiling, walls, control period,
-/// sub-steps and divergence threshold); under disturbance also the inputs in flight to the
-/// motors, and (set by the robust shield) its model's forcing and its margin.
+/// sub-steps and divergence threshold); in a shared airspace the nearest other vehicles; under
+/// disturbance also the inputs in flight to the motors, and (set by the robust shield) its
+/// model's forcing and its margin.
 #[derive(Debug, Clone, Copy)]
 pub struct World<'a> {
     /// The spheres to avoid (the vehicle's obstacles this episode).
     pub spheres: &'a [Sphere],
+    /// The other vehicles of its airspace the QP keeps apart from (one pairwise row each; empty
+    /// alone). The verification does not see them (`docs/airspace.md`).
+    pub neighbours: &'a [Neighbour],
     /// The environment: the arena, the vehicle radius, the control period and its sub-steps.
     pub env: &'a EnvSettings,
     /// The inputs sent but not yet at the motors (a control delay), oldest first.
@@ -121,6 +139,7 @@ impl<'a> World<'a> {
     pub fn of(env: &'a EnvSettings, spheres: &'a [Sphere]) -> Self {
         World {
             spheres,
+            neighbours: &[],
             env,
             pending: &[],
             model: Forcing::NONE,
@@ -146,6 +165,11 @@ impl<'a> World<'a> {
     /// This world with the inputs in flight to the motors.
     pub fn with_pending(self, pending: &'a [Input]) -> Self {
         World { pending, ..self }
+    }
+
+    /// This world with the other vehicles of the airspace the QP keeps apart from.
+    pub fn with_neighbours(self, neighbours: &'a [Neighbour]) -> Self {
+        World { neighbours, ..self }
     }
 
     /// One control period of the shield's model from motors in state `motors`: the engine's
