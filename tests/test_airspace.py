@@ -221,3 +221,24 @@ def test_the_pettingzoo_face_flies_the_engine_and_drops_ended_agents():
             parallel_env(num_vehicles=bad)
     with pytest.raises(ValueError, match="airspace_size"):
         parallel_env(num_vehicles=8, airspace_size=4)
+
+
+def test_the_airspace_bench_measures_behind_the_shield_too():
+    from quadshield.bench import airspace
+
+    rows = [
+        r
+        for shield in (False, True)
+        for r in airspace.measure(num_envs=32, sizes=(1, 16), steps=3, blocks=1, shield=shield)
+    ]
+    assert [(r["shield"], r["airspace_size"]) for r in rows] == [
+        (False, 1),
+        (False, 16),
+        (True, 1),
+        (True, 16),
+    ]
+    assert all(r["interventions_per_1000"] is None for r in rows[:2])
+    assert all(r["interventions_per_1000"] >= 0 for r in rows[2:])
+    assert rows[0]["ratio_to_alone"] == 1.0 and rows[2]["ratio_to_alone"] == 1.0
+    table = airspace.format_table(rows)
+    assert table.count("| on |") == 2 and table.count("| off |") == 2

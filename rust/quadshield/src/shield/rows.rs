@@ -370,6 +370,18 @@ impl RowBuilder {
         let sdot_sq2 = 2.0 * la.s_dot_sq;
         let (c0, c1, ca) = (2.0 * lambda * ay, 2.0 * lambda * ax, 2.0 * kt);
         let (sv, vv, dv) = (la.s, la.s_dot, la.s_ddot_drift);
+        // The input row of `2σ·s̈` for σ = (x, y, z) from the look-ahead point: the collective
+        // along the thrust axis and the roll and pitch torques through the look-ahead. (A macro
+        // rather than a closure: it is inlined into the AVX2 build too.)
+        macro_rules! input_row {
+            ($x:expr, $y:expr, $z:expr) => {{
+                let (x, y, z): (f64, f64, f64) = ($x, $y, $z);
+                let axial = ca * (x * n[0] + y * n[1] + z * n[2]);
+                let t0 = c0 * (x * q0[0] + y * q0[1] + z * q0[2]);
+                let t1 = c1 * (x * q1[0] + y * q1[1] + z * q1[2]);
+                [axial - t0, axial - t1, axial + t0, axial + t1]
+            }};
+        }
         for chunk in world.spheres.chunks(SPHERE_LANES) {
             // Lanes past the chunk repeat its first sphere (computed, never pushed).
             let sphere = |l: usize| chunk.get(l).unwrap_or(&chunk[0]);
@@ -390,14 +402,7 @@ impl RowBuilder {
                 let h = x * x + y * y + z * z - r * r;
                 let lf = 2.0 * (x * vv[0] + y * vv[1] + z * vv[2]);
                 let lf2 = sdot_sq2 + 2.0 * (x * dv[0] + y * dv[1] + z * dv[2]);
-                let axial = ca * (x * n[0] + y * n[1] + z * n[2]);
-                let t0 = c0 * (x * q0[0] + y * q0[1] + z * q0[2]);
-                let t1 = c1 * (x * q1[0] + y * q1[1] + z * q1[2]);
-                let (row, bl) = lagged_row(
-                    &lag,
-                    [axial - t0, axial - t1, axial + t0, axial + t1],
-                    -k1 * h - k2 * lf - lf2,
-                );
+                let (row, bl) = lagged_row(&lag, input_row!(x, y, z), -k1 * h - k2 * lf - lf2);
                 for k in 0..INPUT_DIM {
                     a[k][l] = row[k];
                 }
@@ -443,14 +448,7 @@ impl RowBuilder {
                 let lf = 2.0 * (x * wx + y * wy + z * wz);
                 let shared = 2.0 * (wx * wx + wy * wy + wz * wz) + k2 * lf + k1 * h;
                 let own = 2.0 * (x * dv[0] + y * dv[1] + z * dv[2]);
-                let axial = ca * (x * n[0] + y * n[1] + z * n[2]);
-                let t0 = c0 * (x * q0[0] + y * q0[1] + z * q0[2]);
-                let t1 = c1 * (x * q1[0] + y * q1[1] + z * q1[2]);
-                let (row, b) = lagged_row(
-                    &lag,
-                    [axial - t0, axial - t1, axial + t0, axial + t1],
-                    -0.5 * shared - own,
-                );
+                let (row, b) = lagged_row(&lag, input_row!(x, y, z), -0.5 * shared - own);
                 push_row(rows, &mut unreachable_row, lo, span, row, b);
             }
         }
