@@ -71,11 +71,11 @@ def _trap(trap: str, key: str) -> Callable[[dict[str, Any]], float]:
 
 
 CLAIMS = [
-    Claim("default: circle RMSE", "README.md", "tracks the paper's circle to 1.8 cm", 0.0185, 0.0015,
+    Claim("default: circle RMSE", "README.md", "tracks the paper's circle to 1.5 cm", 0.0149, 0.0015,
           "default", lambda r: _ev(r, "circle", "tracking_rmse_after_10s")),
-    Claim("default: paper RMSE", "docs/training.md", "paper 0.222 m, 16 of 16 revolutions", 0.222,
+    Claim("default: paper RMSE", "docs/training.md", "paper 0.216 m, 16 of 16 revolutions", 0.216,
           0.01, "default", lambda r: _ev(r, "paper", "tracking_rmse_after_10s")),
-    Claim("default: paper revolutions", "docs/training.md", "paper 0.222 m, 16 of 16 revolutions",
+    Claim("default: paper revolutions", "docs/training.md", "paper 0.216 m, 16 of 16 revolutions",
           16, 0, "default", lambda r: _ev(r, "paper", "revolutions_completed")),
     Claim("default: unsafe training steps", "docs/training.md", "0 unsafe steps in 6 000 640",
           0, 0, "default", lambda r: float(r["training_safety"]["unsafe_steps"])),
@@ -83,7 +83,7 @@ CLAIMS = [
           100, 0, "traps", _trap("ground", "steps")),
     Claim("trap: sphere ends", "docs/training.md", "sphere | current | 578 | off track", 578, 0,
           "traps", _trap("sphere", "steps")),
-    Claim("sweep: mean circle RMSE", "docs/training.md", "0.0186 ± 0.0056", 0.0186, 0.0056,
+    Claim("sweep: mean circle RMSE", "docs/training.md", "0.0223 ± 0.0089", 0.0223, 0.0089,
           "sweep", _sweep_mean("circle_tracking_rmse_after_10s")),
     Claim("sweep: unsafe training steps", "docs/training.md", "0 unsafe training steps on every seed", 0, 0,
           "sweep", _sweep_max("train_unsafe_steps_per_1000")),

@@ -89,7 +89,9 @@ NUM_ENVS = 32
 #: a sphere, where every action past the margin is applied the same and the tracking reward is
 #: flat): a slope of 0.1 per metre of tracking error, so that every hold off the reference costs
 #: and the critic sees the way back, and after a 5 s warm-up (the climb from the ground) the
-#: episode ends, with the crash penalty, 1.2 m off the reference.
+#: episode ends, with the crash penalty, 1.2 m off the reference. The shield's correction is
+#: charged (1 per unit of normalised correction), so that the agent does not learn a flight that
+#: leans on it (a take-off the sphere's row corrects, which fails without the sphere).
 TRAIN_SETTINGS: dict[str, Any] = {
     "action_mode": "ctbr",
     "obs_preview": 3,
@@ -98,6 +100,7 @@ TRAIN_SETTINGS: dict[str, Any] = {
     "distance_weight": 0.1,
     "tracking_warmup": 5.0,
     "max_tracking_error": 1.2,
+    "intervention_weight": 1.0,
 }
 
 #: PPO's hyperparameters (SB3 names) unless told otherwise.
