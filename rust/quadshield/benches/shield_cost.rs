@@ -214,15 +214,7 @@ fn split_config(hover: bool, config: &str, settings: ShieldSettings, breakdown: 
     // Build cost by part (hot, one state): no barriers, then each kind added.
     if breakdown {
         let (x, p, sp, u) = &cases[7];
-        let none = ShieldSettings {
-            ground: false,
-            ceiling: false,
-            walls: false,
-            tilt_max: None,
-            rate_max: None,
-            yaw_rate_max: None,
-            ..ShieldSettings::default()
-        };
+        let none = testing::obstacle_rows_only();
         let variants = [
             ("kinematics only", none, 0),
             ("8 spheres", none, 8),

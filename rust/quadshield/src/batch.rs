@@ -390,14 +390,14 @@ impl Batch {
                 ),
             ));
         }
+        if self.settings.airspace_size > 1 {
+            return self.step_airspaces(actions, obs, reports, final_obs);
+        }
         let ctx = StepContext {
             settings: &self.settings,
             shield: self.shield.as_ref(),
             autoreset: self.autoreset,
         };
-        if self.settings.airspace_size > 1 {
-            return self.step_airspaces(actions, obs, reports, final_obs);
-        }
         let vehicles = &mut self.vehicles;
         if n < 2 * PAR_CHUNK {
             step_chunk(&ctx, vehicles, actions, obs, reports, final_obs);

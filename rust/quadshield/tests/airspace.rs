@@ -327,15 +327,7 @@ fn the_two_rows_of_a_pair_add_up_to_its_barrier_condition() {
     // along the model.
     let p = QuadParams::default();
     let env = settings(2);
-    let only_pairs = ShieldSettings {
-        ground: false,
-        ceiling: false,
-        walls: false,
-        tilt_max: None,
-        rate_max: None,
-        yaw_rate_max: None,
-        ..ShieldSettings::default()
-    };
+    let only_pairs = quadshield::testing::obstacle_rows_only();
     let shield = Shield::new(only_pairs).unwrap();
     let [k1, k2] = shield.row_builder().gains_at(&p, env.dt)[0];
     let lambda = 0.5 * p.gravity * only_pairs.lookahead_time.powi(2);

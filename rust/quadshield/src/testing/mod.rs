@@ -201,6 +201,20 @@ pub fn spheres_ground_tilt() -> ShieldSettings {
     }
 }
 
+/// The default shield without its ground, arena, tilt and rate rows: only the rows of what it is
+/// given to avoid (spheres, and in an airspace the other vehicles).
+pub fn obstacle_rows_only() -> ShieldSettings {
+    ShieldSettings {
+        ground: false,
+        ceiling: false,
+        walls: false,
+        tilt_max: None,
+        rate_max: None,
+        yaw_rate_max: None,
+        ..ShieldSettings::default()
+    }
+}
+
 /// `settings` with the start amid the spheres: (1, 0, 2) with 0.3 m of noise.
 pub fn mid_air(mut settings: EnvSettings) -> EnvSettings {
     settings.start_position = [1.0, 0.0, 2.0];
