@@ -2,7 +2,7 @@
 //! with a geometric attitude loop (the shield's braking backup flies it; the tests' and benches'
 //! PD tracking policy too).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
@@ -134,17 +134,35 @@ pub fn track_acceleration_lagged(
 ) -> Input {
     let rot = model::rotation(x);
     let n = rot.column(2).into_owned();
-    let w = model::rate_body(x);
     let f = specific_thrust(p, acc_des, tilt_limit);
     let fnorm = f.norm();
     let n_des = f / fnorm;
     // Collective: the projection of the requested specific force on the current axis.
     let proj = f.dot(&n).max(0.0);
     let sum_u = p.mass * proj / p.k_thrust;
+    track_axis_lagged(p, x, &rot, &n_des, sum_u, dt, motor_time_constant, angular)
+}
+
+/// Motor inputs that turn the thrust axis toward the unit vector `n_des` (world) by the
+/// attitude loop of [`track_acceleration_lagged`], no yaw rate, at the collective `sum_u`
+/// (input units, as far as the torques leave room for it); `rot` is `x`'s rotation.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn track_axis_lagged(
+    p: &QuadParams,
+    x: &State,
+    rot: &Matrix3<f64>,
+    n_des: &Vector3<f64>,
+    sum_u: f64,
+    dt: f64,
+    motor_time_constant: f64,
+    angular: &Vector3<f64>,
+) -> Input {
+    let n = rot.column(2).into_owned();
+    let w = model::rate_body(x);
     // Attitude error as a rotation vector (world), then in the body frame.
-    let cross = n.cross(&n_des);
+    let cross = n.cross(n_des);
     let sin = cross.norm();
-    let cos = n.dot(&n_des);
+    let cos = n.dot(n_des);
     let angle = sin.atan2(cos);
     let err_world = if sin > 1e-12 {
         cross * (angle / sin)

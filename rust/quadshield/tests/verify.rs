@@ -92,7 +92,8 @@ fn from_rest_the_manoeuvres_drift_less_than_the_tail_bound() {
         for _ in 0..40 {
             let x0 = rest_state(&mut rng, speed, sin_tilt, rate);
             let (w0, st, bound) = tail_of(&x0);
-            for m in Manoeuvre::ALL {
+            // (The nominal plant's manoeuvres: the lean flies under a disturbance only.)
+            for m in Manoeuvre::ALL.into_iter().filter(|m| !m.is_robust_only()) {
                 let (drift, _, w) = fly_from(&v, m, &p, &world, &s, &x0, steps);
                 // It came to rest.
                 assert!(w < 1e-3, "{m:?} dt {} did not settle: {w}", s.dt);
@@ -265,7 +266,7 @@ fn over_the_whole_envelope_the_rest_set_drifts_within_the_tail_bound() {
         for _ in 0..6 {
             let x0 = rest_state(&mut rng, speed, sin_tilt, rate);
             let (_, _, bound) = tail_of(&x0);
-            for m in Manoeuvre::ALL {
+            for m in Manoeuvre::ALL.into_iter().filter(|m| !m.is_robust_only()) {
                 let (drift, turn, w) = fly_from(&v, m, &p, &world, &s, &x0, steps);
                 peak = peak.max(turn);
                 assert!(w < 1e-3, "{m:?} did not settle ({w}) at {s:?}");

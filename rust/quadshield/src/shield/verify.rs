@@ -31,7 +31,9 @@ use nalgebra::Vector3;
 use crate::error::Error;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
-use crate::tracking::{mix, specific_thrust, torques_for, track_acceleration_lagged};
+use crate::tracking::{
+    mix, specific_thrust, torques_for, track_acceleration_lagged, track_axis_lagged,
+};
 
 use super::estimate::Estimates;
 use super::settings::ShieldSettings;
@@ -67,11 +69,17 @@ pub enum Manoeuvre {
     /// brake), turned to by a near time-optimal attitude law instead of the tracker's, until
     /// the speed first falls below `HARD_SPEED` (0.25 m/s); then settle as the brake does.
     Snap = 6,
+    /// While rising at `HARD_SPEED` (0.25 m/s) or faster: lean the thrust axis `LEAN_ANGLE`
+    /// from the vertical, over the side it leans to (or the most open side), at the least
+    /// collective, through the engine's attitude loop, so that a vehicle whose least thrust
+    /// lifts about its weight sheds the climb; once it first rises slower, settle as the brake
+    /// does. Under a disturbance only (a vehicle drawn light); see [`Manoeuvre::is_robust_only`].
+    Lean = 7,
 }
 
 impl Manoeuvre {
     /// Every manoeuvre, in the order they are tried.
-    pub const ALL: [Manoeuvre; 7] = [
+    pub const ALL: [Manoeuvre; 8] = [
         Manoeuvre::Brake,
         Manoeuvre::Escape,
         Manoeuvre::HardBrake,
@@ -79,6 +87,7 @@ impl Manoeuvre {
         Manoeuvre::FarDodge,
         Manoeuvre::RollOver,
         Manoeuvre::Snap,
+        Manoeuvre::Lean,
     ];
 
     /// The manoeuvre's code (the `shield_manoeuvre` info column).
@@ -96,12 +105,13 @@ impl Manoeuvre {
             Manoeuvre::FarDodge => "far_dodge",
             Manoeuvre::RollOver => "roll_over",
             Manoeuvre::Snap => "snap",
+            Manoeuvre::Lean => "lean",
         }
     }
 
     /// Whether it turns faster than the engine's attitude loop (the far dodge's full-thrust
     /// reach included): tried on the nominal plant only. Under a disturbance (the robust
-    /// shield) the four manoeuvres before them fly alone: these turns are the ones its model
+    /// shield) the four manoeuvres before them fly, and the lean: these turns are the ones its model
     /// predicts worst (measured in `tests/robust_shield.rs`: with them, contacts under the
     /// realistic preset rose above a hundredth of the plain shield's).
     pub fn is_aggressive(self) -> bool {
@@ -109,6 +119,13 @@ impl Manoeuvre {
             self,
             Manoeuvre::FarDodge | Manoeuvre::RollOver | Manoeuvre::Snap
         )
+    }
+
+    /// Whether it is tried under a disturbance only: the lean, for a vehicle whose least thrust
+    /// may lift more than its weight (a true mass below the nominal one), which the envelope of
+    /// the nominal plant rules out (least thrust ≤ 0.85 of the weight).
+    pub fn is_robust_only(self) -> bool {
+        self == Manoeuvre::Lean
     }
 
     /// Whether it has a hard stage before it settles.
@@ -120,7 +137,14 @@ impl Manoeuvre {
                 | Manoeuvre::FarDodge
                 | Manoeuvre::RollOver
                 | Manoeuvre::Snap
+                | Manoeuvre::Lean
         )
+    }
+
+    /// Whether its hard stage sheds a climb: it ends when the vehicle first rises slower than
+    /// `HARD_SPEED`, not when its speed first falls below it.
+    fn sheds_climb(self) -> bool {
+        matches!(self, Manoeuvre::RollOver | Manoeuvre::Lean)
     }
 }
 
@@ -145,12 +169,13 @@ impl Plan {
     }
 
     /// The plan at a state of world velocity `w` (m/s): the hard stage ends for good below
-    /// `HARD_SPEED` (0.25 m/s), the roll-over's when it rises slower than that.
+    /// `HARD_SPEED` (0.25 m/s), the roll-over's and the lean's when it rises slower than that.
     #[inline]
     fn at(self, w: &Vector3<f64>) -> Plan {
-        let done = match self.manoeuvre {
-            Manoeuvre::RollOver => w[2] < HARD_SPEED,
-            _ => w.norm() < HARD_SPEED,
+        let done = if self.manoeuvre.sheds_climb() {
+            w[2] < HARD_SPEED
+        } else {
+            w.norm() < HARD_SPEED
         };
         Plan {
             settling: self.settling || done,
@@ -234,6 +259,13 @@ pub const FAR_DODGE_DISTANCE: f64 = 3.0;
 const ROLL_OVER_ANGLE: f64 = 150.0 * std::f64::consts::PI / 180.0;
 /// The lean (sine of the tilt) below which the roll-over picks the most open side.
 const ROLL_OVER_LEAN: f64 = 0.05;
+/// The lean's angle (rad) of the thrust axis from the vertical: the hard stages' tilt bound
+/// (chosen over 0.6, 0.9 and 1.4 rad by the unsafe events under the realistic preset,
+/// `docs/disturbance.md`).
+const LEAN_ANGLE: f64 = HARD_TILT;
+/// The horizontal specific thrust (m/s²) below which the lean's settling tilts over the open
+/// side rather than along what it asks.
+const SHED_HORIZONTAL: f64 = 0.5;
 /// The share of the roll and pitch authority with which the fast turns (the roll-over's and
 /// the snap's) plan to stop at their target.
 const SNAP_AUTHORITY: f64 = 0.9;
@@ -432,6 +464,14 @@ impl Verifier {
         let hard = 4.0 * self.brake_rate;
         match (plan.manoeuvre, plan.settling) {
             (Manoeuvre::RollOver, false) => return (Self::roll_over(p, world, x), plan),
+            (Manoeuvre::Lean, false) => {
+                let side = Self::open_side(world, x);
+                let n_des = side * LEAN_ANGLE.sin() + Vector3::z() * LEAN_ANGLE.cos();
+                let rot = model::rotation(x);
+                let (dt, least) = (world.env.dt, 4.0 * p.motor_min);
+                let u = track_axis_lagged(p, x, &rot, &n_des, least, dt, lag, &angular);
+                return (u, plan);
+            }
             (Manoeuvre::Snap, false) => {
                 let tilt = HARD_TILT.max(self.tilt_max);
                 let dodge = Self::dodge(world, &r, &w, FAR_DODGE_DISTANCE, 0.0);
@@ -440,6 +480,16 @@ impl Verifier {
                 return (Self::snap(p, world, x, &acc, tilt, full), plan);
             }
             _ => {}
+        }
+        if plan.manoeuvre == Manoeuvre::Lean {
+            // Settling: the brake's law, the thrust axis tilted to shed what the least thrust
+            // lifts beyond the vertical acceleration asked.
+            let acc = Vector3::new(
+                -self.brake_rate * w[0],
+                -self.brake_rate * w[1],
+                -hard * w[2],
+            ) - Vector3::from(world.model.accel);
+            return (self.shedding(p, world, x, &acc, lag, &angular), plan);
         }
         // Vertically every stage brakes hard: the collective acts without the attitude loop's
         // lag (and a tilting vehicle on the paper's motors climbs, which a soft vertical gain
@@ -463,7 +513,7 @@ impl Verifier {
                 Self::dodge(world, &r, &w, FAR_DODGE_DISTANCE, 4.0).unwrap_or(-hard * w),
                 HARD_TILT.max(self.tilt_max),
             ),
-            (Manoeuvre::RollOver | Manoeuvre::Snap, false) => {
+            (Manoeuvre::RollOver | Manoeuvre::Snap | Manoeuvre::Lean, false) => {
                 unreachable!("their hard stages returned above")
             }
         };
@@ -484,26 +534,7 @@ impl Verifier {
     /// (lean below `ROLL_OVER_LEAN`) over the most open side: of eight horizontal directions,
     /// the one whose point `ROLL_OVER_REACH` away is farthest from every constraint.
     fn roll_over(p: &QuadParams, world: &World<'_>, x: &State) -> Input {
-        let rot = model::rotation(x);
-        let n: Vector3<f64> = rot.column(2).into();
-        let lean = Vector3::new(n[0], n[1], 0.0);
-        let side = if lean.norm() >= ROLL_OVER_LEAN {
-            lean.normalize()
-        } else {
-            let r = model::position(x);
-            let mut best = (f64::NEG_INFINITY, Vector3::x());
-            for k in 0..8 {
-                let a = std::f64::consts::FRAC_PI_4 * k as f64;
-                let dir = Vector3::new(a.cos(), a.sin(), 0.0);
-                let mut probe = *x;
-                probe[..3].copy_from_slice((r + dir * ROLL_OVER_REACH).as_slice());
-                let c = world.clearance(&probe);
-                if c > best.0 {
-                    best = (c, dir);
-                }
-            }
-            best.1
-        };
+        let side = Self::open_side(world, x);
         let n_des = side * ROLL_OVER_ANGLE.sin() + Vector3::z() * ROLL_OVER_ANGLE.cos();
         let tau = Self::snap_torques(p, world, x, &n_des, false);
         // The same roll and pitch torques at the least collective: each opposite pair of motors
@@ -512,6 +543,69 @@ impl Verifier {
         let u = mix(p, 4.0 * p.motor_min, &tau);
         let (d13, d24) = (u[0].min(u[2]) - p.motor_min, u[1].min(u[3]) - p.motor_min);
         [u[0] - d13, u[1] - d24, u[2] - d13, u[3] - d24]
+    }
+
+    /// Motor inputs that ask the acceleration `acc` (gravity excluded) through the attitude
+    /// loop, tilt up to `HARD_TILT`; where its specific thrust is less than the least thrust,
+    /// the horizontal part grown (along itself, or when below `SHED_HORIZONTAL` over the open
+    /// side) until the least thrust's vertical part is what is asked: a vehicle too light to
+    /// descend level rocks down.
+    fn shedding(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        acc: &Vector3<f64>,
+        lag: f64,
+        angular: &Vector3<f64>,
+    ) -> Input {
+        let dt = world.env.dt;
+        let mut f = specific_thrust(p, acc, HARD_TILT);
+        let least = 4.0 * p.k_thrust * p.motor_min / p.mass;
+        if f.norm() >= least {
+            return track_acceleration_lagged(p, x, acc, dt, HARD_TILT, lag, angular);
+        }
+        let h = Vector3::new(f[0], f[1], 0.0);
+        let dir = if h.norm() >= SHED_HORIZONTAL {
+            h.normalize()
+        } else {
+            Self::open_side(world, x)
+        };
+        let need = (least * least - f[2] * f[2])
+            .max(0.0)
+            .sqrt()
+            .min(f[2] * HARD_TILT.tan());
+        f[0] = dir[0] * need;
+        f[1] = dir[1] * need;
+        let rot = model::rotation(x);
+        let n_des = f.normalize();
+        let sum_u = 4.0 * p.motor_min;
+        track_axis_lagged(p, x, &rot, &n_des, sum_u, dt, lag, angular)
+    }
+
+    /// The horizontal side (unit, world) a vehicle at `x` turns its thrust axis over: the side
+    /// it leans to, or when nearly level (lean below `ROLL_OVER_LEAN`) the most open side: of
+    /// eight horizontal directions, the one whose point `ROLL_OVER_REACH` away is farthest from
+    /// every constraint.
+    fn open_side(world: &World<'_>, x: &State) -> Vector3<f64> {
+        let n: Vector3<f64> = model::rotation(x).column(2).into();
+        let lean = Vector3::new(n[0], n[1], 0.0);
+        if lean.norm() >= ROLL_OVER_LEAN {
+            return lean.normalize();
+        }
+        let r = model::position(x);
+        let mut best = (f64::NEG_INFINITY, Vector3::x());
+        for k in 0..8 {
+            let a = std::f64::consts::FRAC_PI_4 * k as f64;
+            let dir = Vector3::new(a.cos(), a.sin(), 0.0);
+            let mut probe = *x;
+            probe[..3].copy_from_slice((r + dir * ROLL_OVER_REACH).as_slice());
+            let c = world.clearance(&probe);
+            if c > best.0 {
+                best = (c, dir);
+            }
+        }
+        best.1
     }
 
     /// The body torques of a near time-optimal turn of the thrust axis toward `n_des`: the body
@@ -779,8 +873,14 @@ impl Verifier {
         let nominal = !world.env.disturbance.is_active();
         let fresh = Manoeuvre::ALL
             .into_iter()
-            .filter(|m| nominal || !m.is_aggressive())
-            .filter(|m| *m != Manoeuvre::RollOver || rising())
+            .filter(|m| {
+                if nominal {
+                    !m.is_robust_only()
+                } else {
+                    !m.is_aggressive()
+                }
+            })
+            .filter(|m| !m.sheds_climb() || rising())
             .map(Plan::start)
             .filter(|m| Some(*m) != prefer);
         for plan in prefer.into_iter().chain(fresh) {
@@ -876,6 +976,7 @@ mod tests {
         x[7] = 2.0;
         let flights: Vec<(Manoeuvre, Rollout)> = Manoeuvre::ALL
             .into_iter()
+            .filter(|m| !m.is_robust_only())
             .map(|m| (m, v.rollout(Plan::start(m), &p, &world, &x)))
             .collect();
         println!("{flights:?}");
