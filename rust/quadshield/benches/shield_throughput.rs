@@ -11,6 +11,9 @@
 //! - `batch`: 4096 vehicles on one thread, with and without the shield in alternating blocks,
 //!   hover and random policy (fastest block: a lower bound that is steadier than a median on a
 //!   shared machine; for the random policy it favours the early, easier steps).
+//! - `robust`: the robust shield's cost under the realistic preset on one thread, random
+//!   actions and PD tracking, with where its verification's model steps go (by status and by
+//!   the vehicle's drawn mass).
 
 use std::time::Instant;
 
@@ -186,6 +189,101 @@ fn verification() {
     }
 }
 
+/// The robust shield's cost under the realistic preset: 1024 vehicles of fields of 1–8 spheres
+/// (started as the env starts them) on one thread, unshielded and behind the default shield, in
+/// alternating runs (median of 3; steps 10–60 timed, the batch step only); with the model steps
+/// its verification flew per vehicle-step, by status and by the vehicle's drawn mass.
+fn robust() {
+    let f = EnvSettings {
+        disturbance: DisturbanceSettings::realistic(),
+        ..testing::field(1, 8)
+    };
+    let (n, steps, skip) = (1024, 60, 10);
+    for (policy, flight) in [
+        ("random", Flight::Random),
+        ("PD tracking", Flight::Tracking),
+    ] {
+        let mut secs = [vec![], vec![]];
+        // (Steps and model steps by status code, and steps, unavoidable steps and model steps
+        // by drawn mass over the nominal one, in 5 % bins from 0.8.)
+        let mut by_status = [(0u64, 0u64); 7];
+        let mut by_mass = [(0u64, 0u64, 0u64); 8];
+        for run in 0..3 {
+            for (k, shield) in [None, Some(ShieldSettings::default())]
+                .into_iter()
+                .enumerate()
+            {
+                let mut r = Ready::seeded(&f, n, Some(1), shield);
+                let mut rng = Rng::new(1);
+                let mut acts = vec![0f32; n * 4];
+                let mut t = 0.0;
+                for step in 0..steps {
+                    match flight {
+                        Flight::Random => acts
+                            .iter_mut()
+                            .for_each(|a| *a = rng.range(-1.0, 1.0) as f32),
+                        _ => pd_tracking_actions(&r.b, 16.0, 8.0, &mut acts),
+                    }
+                    let t0 = Instant::now();
+                    r.step(&acts);
+                    if step < skip {
+                        continue;
+                    }
+                    t += t0.elapsed().as_secs_f64();
+                    if k == 1 && run == 0 {
+                        for (rep, v) in r.reports.iter().zip(r.b.vehicles()) {
+                            let (st, m) = (rep.shield.status as usize, rep.shield.verify_steps);
+                            by_status[st].0 += 1;
+                            by_status[st].1 += u64::from(m);
+                            let ratio = v.params.mass / v.base_params.mass;
+                            let bin = ((ratio - 0.8) / 0.05).floor().clamp(0.0, 7.0) as usize;
+                            by_mass[bin].0 += 1;
+                            by_mass[bin].1 +=
+                                u64::from(rep.shield.status == ShieldStatus::Unavoidable);
+                            by_mass[bin].2 += u64::from(m);
+                        }
+                    }
+                }
+                secs[k].push(t / ((steps - skip) * n) as f64);
+            }
+        }
+        let (u, s) = (median(secs[0].clone()), median(secs[1].clone()));
+        let total: u64 = by_status.iter().map(|b| b.0).sum();
+        let model_steps: u64 = by_status.iter().map(|b| b.1).sum();
+        println!(
+            "robust (realistic, {policy}, 1 thread): unshielded {:.2} µs, robust shield {:.2} µs \
+             per vehicle-step, ratio {:.0}; {:.1} model steps per vehicle-step",
+            u * 1e6,
+            s * 1e6,
+            s / u,
+            model_steps as f64 / total.max(1) as f64
+        );
+        for (status, (c, m)) in ShieldStatus::ALL.iter().zip(by_status) {
+            if c > 0 {
+                println!(
+                    "  {:>11}: {:5.1} % of the steps, {:5.1} % of the model steps ({:.0} per step)",
+                    status.name(),
+                    100.0 * c as f64 / total as f64,
+                    100.0 * m as f64 / model_steps as f64,
+                    m as f64 / c as f64
+                );
+            }
+        }
+        for (i, (c, unav, m)) in by_mass.iter().enumerate() {
+            if *c > 0 {
+                println!(
+                    "  mass ×{:.2}–{:.2}: {:5.1} % of the steps, {:5.1} % of them unavoidable, {:.0} model steps per step",
+                    0.8 + 0.05 * i as f64,
+                    0.85 + 0.05 * i as f64,
+                    100.0 * *c as f64 / total as f64,
+                    100.0 * *unav as f64 / *c as f64,
+                    *m as f64 / *c as f64
+                );
+            }
+        }
+    }
+}
+
 fn main() {
     let modes = BenchModes::from_args("throughput");
     let want = |m: &str| modes.want(m);
@@ -197,5 +295,8 @@ fn main() {
     }
     if want("verification") {
         verification();
+    }
+    if want("robust") {
+        robust();
     }
 }

@@ -121,9 +121,12 @@ impl Manoeuvre {
         )
     }
 
-    /// Whether it is tried under a disturbance only: the lean, for a vehicle whose least thrust
-    /// may lift more than its weight (a true mass below the nominal one), which the envelope of
-    /// the nominal plant rules out (least thrust ≤ 0.85 of the weight).
+    /// Whether it is tried under a disturbance only, and there only in worlds without the robust
+    /// shield's push (the graceful fallback's searches, when none saves under the push): the
+    /// lean, for a vehicle whose least thrust may lift more than its weight (a true mass below
+    /// the nominal one), which the envelope of the nominal plant rules out (least thrust ≤ 0.85
+    /// of the weight). A last resort: a vehicle that is not light flies it hard (tried under the
+    /// push too, it held more MPC vehicles back from the paper circle, `docs/disturbance.md`).
     pub fn is_robust_only(self) -> bool {
         self == Manoeuvre::Lean
     }
@@ -546,7 +549,7 @@ impl Verifier {
     }
 
     /// Motor inputs that ask the acceleration `acc` (gravity excluded) through the attitude
-    /// loop, tilt up to `HARD_TILT`; where its specific thrust is less than the least thrust,
+    /// loop, tilt up to the hard stages' bound; where its specific thrust is less than the least thrust,
     /// the horizontal part grown (along itself, or when below `SHED_HORIZONTAL` over the open
     /// side) until the least thrust's vertical part is what is asked: a vehicle too light to
     /// descend level rocks down.
@@ -559,11 +562,11 @@ impl Verifier {
         lag: f64,
         angular: &Vector3<f64>,
     ) -> Input {
-        let dt = world.env.dt;
-        let mut f = specific_thrust(p, acc, HARD_TILT);
+        let (dt, tilt) = (world.env.dt, HARD_TILT.max(self.tilt_max));
+        let mut f = specific_thrust(p, acc, tilt);
         let least = 4.0 * p.k_thrust * p.motor_min / p.mass;
         if f.norm() >= least {
-            return track_acceleration_lagged(p, x, acc, dt, HARD_TILT, lag, angular);
+            return track_acceleration_lagged(p, x, acc, dt, tilt, lag, angular);
         }
         let h = Vector3::new(f[0], f[1], 0.0);
         let dir = if h.norm() >= SHED_HORIZONTAL {
@@ -574,7 +577,7 @@ impl Verifier {
         let need = (least * least - f[2] * f[2])
             .max(0.0)
             .sqrt()
-            .min(f[2] * HARD_TILT.tan());
+            .min(f[2] * tilt.tan());
         f[0] = dir[0] * need;
         f[1] = dir[1] * need;
         let rot = model::rotation(x);
@@ -862,9 +865,9 @@ impl Verifier {
         let mut steps = 0;
         // (The plan that lasts the longest, the step of its first failure, its least clearance.)
         let mut best = (Plan::start(Manoeuvre::Brake), 0usize, f64::NEG_INFINITY);
-        // (A roll-over from a state that rises slower than `HARD_SPEED` settles at once: the
-        // hard brake's law. Asked only when the roll-over's turn comes: most verifications end
-        // at the first manoeuvre.)
+        // (A roll-over or a lean from a state that rises slower than `HARD_SPEED` settles at
+        // once: the hard brake's law, or the lean's. Asked only when their turn comes: most
+        // verifications end at the first manoeuvre.)
         let rising = || {
             starts
                 .iter()
@@ -873,12 +876,10 @@ impl Verifier {
         let nominal = !world.env.disturbance.is_active();
         let fresh = Manoeuvre::ALL
             .into_iter()
-            .filter(|m| {
-                if nominal {
-                    !m.is_robust_only()
-                } else {
-                    !m.is_aggressive()
-                }
+            .filter(|m| match (nominal, m.is_robust_only()) {
+                (true, robust_only) => !robust_only,
+                (false, true) => world.push == 0.0,
+                (false, false) => !m.is_aggressive(),
             })
             .filter(|m| !m.sheds_climb() || rising())
             .map(Plan::start)
