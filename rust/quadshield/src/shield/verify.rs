@@ -111,8 +111,8 @@ impl Manoeuvre {
 
     /// Whether it turns faster than the engine's attitude loop (the far dodge's full-thrust
     /// reach included): tried on the nominal plant only. Under a disturbance (the robust
-    /// shield) the four manoeuvres before them fly, and the lean: these turns are the ones its model
-    /// predicts worst (measured in `tests/robust_shield.rs`: with them, contacts under the
+    /// shield) the four manoeuvres before them fly, and the lean: these turns are the ones its
+    /// model predicts worst (measured in `tests/robust_shield.rs`: with them, contacts under the
     /// realistic preset rose above a hundredth of the plain shield's).
     pub fn is_aggressive(self) -> bool {
         matches!(
@@ -549,10 +549,10 @@ impl Verifier {
     }
 
     /// Motor inputs that ask the acceleration `acc` (gravity excluded) through the attitude
-    /// loop, tilt up to the hard stages' bound; where its specific thrust is less than the least thrust,
-    /// the horizontal part grown (along itself, or when below `SHED_HORIZONTAL` over the open
-    /// side) until the least thrust's vertical part is what is asked: a vehicle too light to
-    /// descend level rocks down.
+    /// loop, tilt up to the hard stages' bound; where its specific thrust is less than the least
+    /// thrust, the horizontal part grown (along itself, or when below `SHED_HORIZONTAL` over the
+    /// open side) until the least thrust's vertical part is what is asked: a vehicle too light
+    /// to descend level rocks down.
     fn shedding(
         &self,
         p: &QuadParams,
