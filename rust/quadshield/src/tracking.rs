@@ -133,14 +133,29 @@ pub fn track_acceleration_lagged(
     angular: &Vector3<f64>,
 ) -> Input {
     let rot = model::rotation(x);
-    let n = rot.column(2).into_owned();
     let f = specific_thrust(p, acc_des, tilt_limit);
+    track_thrust_lagged(p, x, &rot, &f, dt, motor_time_constant, angular)
+}
+
+/// Motor inputs that give the specific thrust `f` (m/s², world): the thrust axis turned toward
+/// it by the attitude loop of [`track_acceleration_lagged`], the collective its projection on
+/// the current axis; `rot` is `x`'s rotation.
+pub(crate) fn track_thrust_lagged(
+    p: &QuadParams,
+    x: &State,
+    rot: &Matrix3<f64>,
+    f: &Vector3<f64>,
+    dt: f64,
+    motor_time_constant: f64,
+    angular: &Vector3<f64>,
+) -> Input {
+    let n = rot.column(2).into_owned();
     let fnorm = f.norm();
     let n_des = f / fnorm;
     // Collective: the projection of the requested specific force on the current axis.
     let proj = f.dot(&n).max(0.0);
     let sum_u = p.mass * proj / p.k_thrust;
-    track_axis_lagged(p, x, &rot, &n_des, sum_u, dt, motor_time_constant, angular)
+    track_axis_lagged(p, x, rot, &n_des, sum_u, dt, motor_time_constant, angular)
 }
 
 /// Motor inputs that turn the thrust axis toward the unit vector `n_des` (world) by the

@@ -33,6 +33,7 @@ use crate::model::{self, Input, State};
 use crate::params::QuadParams;
 use crate::tracking::{
     mix, specific_thrust, torques_for, track_acceleration_lagged, track_axis_lagged,
+    track_thrust_lagged,
 };
 
 use super::estimate::Estimates;
@@ -563,10 +564,11 @@ impl Verifier {
         angular: &Vector3<f64>,
     ) -> Input {
         let (dt, tilt) = (world.env.dt, HARD_TILT.max(self.tilt_max));
+        let rot = model::rotation(x);
         let mut f = specific_thrust(p, acc, tilt);
         let least = 4.0 * p.k_thrust * p.motor_min / p.mass;
         if f.norm() >= least {
-            return track_acceleration_lagged(p, x, acc, dt, tilt, lag, angular);
+            return track_thrust_lagged(p, x, &rot, &f, dt, lag, angular);
         }
         let h = Vector3::new(f[0], f[1], 0.0);
         let dir = if h.norm() >= SHED_HORIZONTAL {
@@ -580,7 +582,6 @@ impl Verifier {
             .min(f[2] * tilt.tan());
         f[0] = dir[0] * need;
         f[1] = dir[1] * need;
-        let rot = model::rotation(x);
         let n_des = f.normalize();
         let sum_u = 4.0 * p.motor_min;
         track_axis_lagged(p, x, &rot, &n_des, sum_u, dt, lag, angular)
