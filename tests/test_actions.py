@@ -152,7 +152,44 @@ def test_observation_options_layout():
     np.testing.assert_array_equal(obs[:, 35:], 0.0)
 
 
+def test_error_integral_block_is_the_leaky_integral_of_the_position_error():
+    tau, dt = 2.0, 0.05
+    core = batch(
+        action_mode="ctbr",
+        observed_obstacles=0,
+        obs_previous_action=True,
+        obs_error_integral=tau,
+        obstacles=[],
+        disturbance={"noise_position": 0.01, "wind_speed": 1.0, "drag": 0.4},
+        num_envs=3,
+    )
+    assert core.obs_dim == 22 + 4 + 3
+    # Vehicle 0 on the ground 2 m below the reference, 1 and 2 in the air off it.
+    x = mid_air(3)
+    x[0, 2] = 0.0
+    x[2, :3] = [0.5, 0.3, 2.4]
+    obs = core.reset(seeds=np.arange(3, dtype=np.uint64), states=x)
+    np.testing.assert_array_equal(obs[:, 26:], 0.0)  # nothing integrated at a reset
+    integral = np.zeros((3, 3))
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        a = rng.uniform(-0.05, 0.05, (3, 4)).astype(np.float32)
+        a[0] = [-1.0, 0.0, 0.0, 0.0]  # the least collective: held on the ground
+        obs, _, term, trunc, _ = core.step(a)
+        assert not np.any(term | trunc)
+        # The observed position error (with its noise) is what it integrates.
+        integral = np.clip(np.exp(-dt / tau) * integral + dt * obs[:, 0:3], -2.0, 2.0)
+        np.testing.assert_allclose(obs[:, 26:29], integral, atol=2e-5)
+    assert integral[0, 2] == -2.0  # at its bound
+    assert np.abs(integral[1:]).max() > 0.05
+    # A reset clears it.
+    obs = core.reset()
+    np.testing.assert_array_equal(obs[:, 26:29], 0.0)
+
+
 def test_observation_options_are_bounded_settings():
+    with pytest.raises(ValueError, match="obs_error_integral"):
+        batch(obs_error_integral=-1.0)
     with pytest.raises(ValueError, match="obs_preview"):
         batch(obs_preview=17)
     with pytest.raises(ValueError, match="obs_preview_interval"):

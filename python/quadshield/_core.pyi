@@ -202,6 +202,8 @@ class _EnvDict(TypedDict, total=False):
     """The observation ends with the previous step's applied action (after the shield, in the action mode's terms)."""
     obs_shield_correction: bool
     """The observation ends with the shield's last correction (applied − own action, in the action mode's terms)."""
+    obs_error_integral: float
+    """Time constant τ (s) of a leaky integral of the position error that the observation ends with (∫(r − r_ref) dt in the world frame, forgetting as e^(−t/τ), each entry within ±2 m·s; what a policy needs to cancel a steady push, docs/model.md); 0: not listed."""
     obs_neighbours: int
     """How many nearest other vehicles of its airspace the observation lists (their relative positions and velocities and the surface distance; docs/airspace.md)."""
     terminate_on_collision: bool

@@ -192,8 +192,9 @@ class QuadEnv(gymnasium.Env):
     the ground (m), then per nearest obstacle: centre − r (3, m) and the distance to its surface
     (m); absent ones are (0, 0, 0, 10). Options append, in this order: ``obs_preview`` future
     reference points r_ref(t + j·``obs_preview_interval``) − r (3 each, m), the previous applied
-    action (``obs_previous_action``, 4) and the shield's last correction
-    (``obs_shield_correction``, 4; both in the action mode's terms). The raw 13-dim state ``[r,
+    action (``obs_previous_action``, 4), the shield's last correction
+    (``obs_shield_correction``, 4; both in the action mode's terms) and the leaky integral of the
+    position error (``obs_error_integral`` = its time constant in s, 3, m·s). The raw 13-dim state ``[r,
     q (scalar first), v_body, ω_body]`` is ``env.unwrapped.state``.
 
     ## Rewards

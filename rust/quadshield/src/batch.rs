@@ -54,6 +54,9 @@ pub struct Vehicle {
     pub previous_action: Action,
     /// The shield's last correction, applied − own action, in the action mode's terms.
     pub shield_correction: Action,
+    /// The leaky integral of the observed position error (m·s, world frame; 0 after a reset;
+    /// kept only with `obs_error_integral`).
+    pub error_integral: [f64; 3],
     /// Its stream of starts and obstacles.
     pub(crate) rng: Rng,
     /// Its episode ended and awaits an autoreset.
@@ -172,6 +175,7 @@ impl Batch {
                 shield_memory: ShieldMemory::default(),
                 previous_action: [0.0; 4],
                 shield_correction: [0.0; 4],
+                error_integral: [0.0; 3],
                 rng: Rng::new(i as u64),
                 needs_reset: true,
             })
@@ -886,6 +890,7 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
     v.shield_memory = ShieldMemory::default();
     v.previous_action = [0.0; 4];
     v.shield_correction = [0.0; 4];
+    v.error_integral = [0.0; 3];
     v.needs_reset = false;
 }
 
@@ -907,6 +912,7 @@ fn write_obs(settings: &EnvSettings, v: &Vehicle, out: &mut [f32]) -> ([f64; 3],
         vehicle_radius: settings.vehicle_radius,
         previous_action: &v.previous_action,
         shield_correction: &v.shield_correction,
+        error_integral: &v.error_integral,
     };
     let nearest = observation::write(&v.observed, &ctx, out);
     if !settings.disturbance.noisy() {
@@ -1097,6 +1103,16 @@ fn post_step(
     }
     v.plant.advance(&settings.disturbance, settings.dt);
     v.observed = v.plant.observe(&settings.disturbance, &v.state);
+    if settings.obs_error_integral > 0.0 {
+        let r_ref = v.reference.position(v.steps as f64 * settings.dt);
+        let e = std::array::from_fn(|i| v.observed[i] - r_ref[i]);
+        observation::integrate_error(
+            &mut v.error_integral,
+            &e,
+            settings.obs_error_integral,
+            settings.dt,
+        );
+    }
     let x = &v.state;
     report.diverged = settings.diverged(x);
     let (ref_pos, nearest) = write_obs(settings, v, obs);

@@ -22,6 +22,8 @@
 //! |                   | mode's terms, after the shield; 0 on an episode's first step)           |
 //! | next 4            | `obs_shield_correction`: the shield's last correction, applied − own    |
 //! |                   | action (the action mode's terms; 0 without a shield or on a first step) |
+//! | next 3            | `obs_error_integral` (τ > 0): the leaky integral of the position error  |
+//! |                   | `r − r_ref` (m·s, world frame; [`integrate_error`]; 0 after a reset)    |
 //! | next 7 per m      | `obs_neighbours` (M): the m-th nearest other vehicle of its airspace    |
 //! |                   | (by centre distance, ties by index): its position − r (3, m), its       |
 //! |                   | velocity − the vehicle's (3, m/s, world frame), and the distance        |
@@ -45,6 +47,24 @@ pub const FAR_DISTANCE: f32 = 10.0;
 /// Largest number of preview points an observation may list.
 pub const MAX_PREVIEW: usize = 16;
 
+/// Bound (m·s) on each entry of the position error's integral ([`integrate_error`]).
+pub const ERROR_INTEGRAL_LIMIT: f64 = 2.0;
+
+/// One control step of the leaky integral of the position error `error` (m, `r − r_ref`) with
+/// time constant `tau` (s) at period `dt` (s): `I ← e^(−dt/τ) I + dt · e`, each entry within
+/// ±[`ERROR_INTEGRAL_LIMIT`]; a non-finite error (a diverged vehicle) clears it.
+pub fn integrate_error(integral: &mut [f64; 3], error: &[f64; 3], tau: f64, dt: f64) {
+    let keep = (-dt / tau).exp();
+    for (i, e) in integral.iter_mut().zip(error) {
+        let next = keep * *i + dt * e;
+        *i = if next.is_finite() {
+            next.clamp(-ERROR_INTEGRAL_LIMIT, ERROR_INTEGRAL_LIMIT)
+        } else {
+            0.0
+        };
+    }
+}
+
 /// Largest number of neighbours an observation may list.
 pub const MAX_NEIGHBOURS: usize = 8;
 /// Entries per listed neighbour.
@@ -61,6 +81,8 @@ pub struct Layout {
     pub previous_action: bool,
     /// Whether the shield's last correction is listed.
     pub shield_correction: bool,
+    /// Whether the leaky integral of the position error is listed.
+    pub error_integral: bool,
     /// M, the nearest other vehicles of the airspace listed.
     pub neighbours: usize,
 }
@@ -78,9 +100,13 @@ impl Layout {
     pub fn shield_correction_start(&self) -> usize {
         self.previous_action_start() + if self.previous_action { 4 } else { 0 }
     }
+    /// Start of the error-integral block (if listed).
+    pub fn error_integral_start(&self) -> usize {
+        self.shield_correction_start() + if self.shield_correction { 4 } else { 0 }
+    }
     /// Start of the neighbour block.
     pub fn neighbours_start(&self) -> usize {
-        self.shield_correction_start() + if self.shield_correction { 4 } else { 0 }
+        self.error_integral_start() + if self.error_integral { 3 } else { 0 }
     }
     /// Length of one observation.
     pub fn dim(&self) -> usize {
@@ -102,6 +128,7 @@ pub(crate) struct ObsContext<'a> {
     pub vehicle_radius: f64,
     pub previous_action: &'a [f64; 4],
     pub shield_correction: &'a [f64; 4],
+    pub error_integral: &'a [f64; 3],
 }
 
 /// Writes the observation of `x` into `out` (length `ctx.layout.dim()`). Non-finite entries become 0:
@@ -187,6 +214,12 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) -> f64 {
             out[b + i] = ctx.shield_correction[i] as f32;
         }
     }
+    if layout.error_integral {
+        let b = layout.error_integral_start();
+        for i in 0..3 {
+            out[b + i] = ctx.error_integral[i] as f32;
+        }
+    }
     // Absent until the airspace's pass writes them.
     for m in 0..layout.neighbours {
         let b = layout.neighbours_start() + NEIGHBOUR_DIM * m;
@@ -199,4 +232,37 @@ pub(crate) fn write(x: &State, ctx: &ObsContext<'_>, out: &mut [f32]) -> f64 {
         }
     }
     nearest
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_error_integral_leaks_saturates_and_clears_on_a_non_finite_error() {
+        let (tau, dt) = (5.0, 0.05);
+        let mut i = [0.0; 3];
+        integrate_error(&mut i, &[1.0, -0.1, 0.0], tau, dt);
+        assert!((i[0] - 0.05).abs() < 1e-15 && (i[1] + 0.005).abs() < 1e-15 && i[2] == 0.0);
+        // A constant error e settles at dt·e / (1 − e^(−dt/τ)) ≈ τ·e: 5 m·s for 1 m, above
+        // the bound (held at 2); 0.5 m·s for 0.1 m.
+        for _ in 0..2000 {
+            integrate_error(&mut i, &[1.0, -0.1, 0.0], tau, dt);
+        }
+        assert_eq!(i[0], ERROR_INTEGRAL_LIMIT);
+        let settled = -0.1 * dt / (1.0 - (-dt / tau).exp());
+        assert!(
+            (i[1] - settled).abs() < 1e-6 && (settled + 0.5).abs() < 0.01,
+            "{}",
+            i[1]
+        );
+        // No error: it forgets with time constant τ.
+        let before = i[1];
+        for _ in 0..100 {
+            integrate_error(&mut i, &[0.0; 3], tau, dt);
+        }
+        assert!((i[1] - before * (-100.0 * dt / tau).exp()).abs() < 1e-12);
+        integrate_error(&mut i, &[f64::NAN, 0.0, 0.0], tau, dt);
+        assert_eq!(i[0], 0.0);
+    }
 }

@@ -69,6 +69,8 @@ settings! {
         obs_previous_action: bool = false;
         /// The observation ends with the shield's last correction (applied − own action, in the action mode's terms).
         obs_shield_correction: bool = false;
+        /// Time constant τ (s) of a leaky integral of the position error that the observation ends with (∫(r − r_ref) dt in the world frame, forgetting as e^(−t/τ), each entry within ±2 m·s; what a policy needs to cancel a steady push, docs/model.md); 0: not listed.
+        obs_error_integral: f64 = 0.0, range = Range::NonNegative;
         /// How many nearest other vehicles of its airspace the observation lists (their relative positions and velocities and the surface distance; docs/airspace.md).
         obs_neighbours: usize = 0, range = Range::Count { lo: 0, hi: MAX_NEIGHBOURS };
         /// End the episode when the vehicle enters an obstacle (False: fly on, as in Fig. 1).
@@ -225,6 +227,7 @@ impl EnvSettings {
             preview: self.obs_preview,
             previous_action: self.obs_previous_action,
             shield_correction: self.obs_shield_correction,
+            error_integral: self.obs_error_integral > 0.0,
             neighbours: self.obs_neighbours,
         }
     }

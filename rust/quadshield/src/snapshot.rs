@@ -434,6 +434,7 @@ record!(Vehicle {
     shield_memory,
     previous_action,
     shield_correction,
+    error_integral,
     rng,
     needs_reset,
 } derived {
@@ -669,6 +670,7 @@ mod tests {
         s.start_noise = 0.1;
         s.obs_previous_action = true;
         s.obs_shield_correction = true;
+        s.obs_error_integral = 2.0;
         s
     }
 
