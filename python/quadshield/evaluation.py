@@ -27,7 +27,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from quadshield._core import STATUS_NAMES
+from quadshield._core import STATUS_NAMES, settings_defaults
 from quadshield.registration import CIRCLE_TRACK, SCENARIOS
 
 __all__ = [
@@ -42,11 +42,12 @@ __all__ = [
 ]
 
 #: The evaluation scenarios of the trained agents' targets: the circle alone and the paper
-#: scenario (the trained env's other settings kept), each from the start position without noise
-#: (the paper start on the ground unless the agent was trained from another).
+#: scenario (its sphere, whatever the agent trained among), the trained env's other settings
+#: kept, each from the start position without noise (the paper start on the ground unless the
+#: agent was trained from another).
 EVAL_SCENARIOS: dict[str, dict[str, Any]] = {
     "circle": {"obstacles": [], "start_noise": 0.0},
-    "paper": {"start_noise": 0.0},
+    "paper": {"obstacles": settings_defaults("env", "paper")["obstacles"], "start_noise": 0.0},
 }
 
 #: The first seconds of an episode (the climb from the start) that the tracking RMSE leaves out.
