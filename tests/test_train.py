@@ -23,6 +23,34 @@ def tiny(tmp_path_factory) -> Path:
     return out
 
 
+def test_behind_the_shield_under_a_disturbance_the_training_env_has_no_sphere_unless_told():
+    nominal = train.train_settings({"tracking_scale": 0.8})
+    assert nominal == {**train.TRAIN_SETTINGS, "tracking_scale": 0.8}
+    assert train.train_settings({"disturbance": "none"}) == {
+        **train.TRAIN_SETTINGS,
+        "disturbance": "none",
+    }
+    for disturbance in ("realistic", {"wind_speed": 1.0}):
+        kw = train.train_settings({"disturbance": disturbance})
+        assert kw == {**train.TRAIN_SETTINGS, "obstacles": [], "disturbance": disturbance}
+    sphere = [((0.0, 1.0, 2.0), 0.5)]
+    kw = train.train_settings({"disturbance": "realistic", "obstacles": sphere})
+    assert kw["obstacles"] == sphere
+    assert train.train_settings({"disturbance": "realistic"}, defaults=False) == {
+        "disturbance": "realistic"
+    }
+    # Without the shield there is no robust margin to grow the sphere: it stays.
+    unshielded = train.train_settings({"disturbance": "realistic"}, shield=False)
+    assert unshielded == {**train.TRAIN_SETTINGS, "disturbance": "realistic"}
+
+
+def test_the_paper_evaluation_has_the_sphere_whatever_the_agent_trained_among():
+    from quadshield.evaluation import EVAL_SCENARIOS
+
+    assert EVAL_SCENARIOS["paper"]["obstacles"] == [{"center": [0.0, 1.0, 2.0], "radius": 0.5}]
+    assert EVAL_SCENARIOS["circle"]["obstacles"] == []
+
+
 def test_meta_records_the_env_and_every_setting(tiny: Path):
     meta = json.loads((tiny / "meta.json").read_text())
     assert meta["env_id"] == quadshield.CIRCLE_TRACK and meta["shield"] is True

@@ -465,7 +465,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_disturbance,
         default=None,
         help="the plant's effects, a preset name (realistic) or a JSON dict: trained and "
-        "evaluated under them, behind the robust shield (the same as --set disturbance=...)",
+        "evaluated under them, behind the robust shield, the training env without the sphere "
+        "unless --set obstacles=... (the same as --set disturbance=...)",
     )
     t.add_argument(
         "--backend",

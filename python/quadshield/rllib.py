@@ -144,7 +144,7 @@ def train_rllib(
     stepping one batch of `num_envs` vehicles, until `timesteps` env steps (all vehicles
     together) were sampled; saves and evaluates the agent like :func:`quadshield.train.train`
     and returns the same summary. Starts a local Ray (``num_env_runners + 1`` CPUs) unless one
-    is running or connected. ``settings`` override :data:`quadshield.train.TRAIN_SETTINGS`;
+    is running or connected. ``settings`` override the training defaults (:func:`quadshield.train.train_settings`);
     ``hyperparameters`` override :data:`PPO_RLLIB_DEFAULTS` (any keyword of
     ``PPOConfig.training``, plus ``rollout_fragment_length`` and ``fcnet_hiddens``)."""
     require("quadshield train --backend rllib", "ray", ("ray", "torch"))
@@ -153,7 +153,7 @@ def train_rllib(
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.tune.registry import register_env
 
-    from quadshield.train import _ENV_IDS, TRAIN_SETTINGS, _flat, _jsonable, library_versions
+    from quadshield.train import _ENV_IDS, _flat, _jsonable, library_versions, train_settings
 
     for name, value, least in (
         ("timesteps", timesteps, 1),
@@ -168,7 +168,7 @@ def train_rllib(
         raise ValueError(f"`env_id` must be one of {sorted(SCENARIOS)}, got {env_id!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    kwargs = {**(TRAIN_SETTINGS if defaults else {}), **settings}
+    kwargs = train_settings(settings, defaults, bool(shield))
     probe = QuadVectorEnv(num_envs=1, scenario=SCENARIOS[env_id], shield=shield, **kwargs)
     hp = {**PPO_RLLIB_DEFAULTS, **(hyperparameters or {})}
     runners = max(num_env_runners, 1)

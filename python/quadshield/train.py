@@ -61,6 +61,7 @@ __all__ = [
     "SAC_DEFAULTS",
     "TIMESTEPS",
     "TRAIN_SETTINGS",
+    "DISTURBED_TRAIN_SETTINGS",
     "CHECKPOINT",
     "SafetyCounter",
     "TrainedPolicy",
@@ -73,6 +74,7 @@ __all__ = [
     "meets_targets",
     "resume",
     "train",
+    "train_settings",
 ]
 
 ALGOS = ("ppo", "ppo-lag", "sac")
@@ -102,6 +104,26 @@ TRAIN_SETTINGS: dict[str, Any] = {
     "max_tracking_error": 1.2,
     "intervention_weight": 1.0,
 }
+
+#: Added to :data:`TRAIN_SETTINGS` behind the shield where the env settings declare a
+#: disturbance: no sphere in the training env. The robust shield's margin (0.505 m under the realistic preset) grows the
+#: paper's sphere over the circle's centre, where it holds a blind agent once a revolution;
+#: trained among it, agents learnt to end their episodes after the warm-up (docs/training.md,
+#: "Under model mismatch"). The evaluation's paper scenario still has the sphere.
+DISTURBED_TRAIN_SETTINGS: dict[str, Any] = {"obstacles": []}
+
+
+def train_settings(
+    env_settings: Mapping[str, Any], defaults: bool = True, shield: bool = True
+) -> dict[str, Any]:
+    """The env keywords a run trains with: ``env_settings`` over :data:`TRAIN_SETTINGS`, and
+    behind the shield over :data:`DISTURBED_TRAIN_SETTINGS` where they declare a ``disturbance``
+    other than ``"none"``; with ``defaults=False``, ``env_settings`` alone."""
+    if not defaults:
+        return dict(env_settings)
+    disturbed = shield and env_settings.get("disturbance", "none") not in ("none", None, {})
+    return {**TRAIN_SETTINGS, **(DISTURBED_TRAIN_SETTINGS if disturbed else {}), **env_settings}
+
 
 #: PPO's hyperparameters (SB3 names) unless told otherwise.
 PPO_DEFAULTS: dict[str, Any] = {
@@ -327,8 +349,8 @@ def train(
 ) -> dict[str, Any]:
     """Trains and saves one agent; returns the summary written to ``training_safety.json``.
 
-    ``env_settings`` override :data:`TRAIN_SETTINGS` (``defaults=False``: the env's own defaults
-    are the base instead). ``buffer_action``: ``"own"`` stores the agent's own action (PPO: its
+    ``env_settings`` override :data:`TRAIN_SETTINGS` (and :data:`DISTURBED_TRAIN_SETTINGS` behind
+    the shield under a disturbance; ``defaults=False``: the env's own defaults are the base). ``buffer_action``: ``"own"`` stores the agent's own action (PPO: its
     action and log-probability stay consistent), ``"applied"`` the action the shield applied
     (SAC only: the corrected action in the off-policy buffer). ``hyperparameters`` override
     :data:`PPO_DEFAULTS` / :data:`SAC_DEFAULTS`. ``eval_every`` > 0 evaluates the agent during
@@ -464,7 +486,7 @@ def _run(
     out.mkdir(parents=True, exist_ok=True)
     for stale in out.glob(".checkpoint.tmp-*"):  # a checkpoint a crash left half-written
         shutil.rmtree(stale, ignore_errors=True)
-    kwargs = {**(TRAIN_SETTINGS if args["defaults"] else {}), **args["env_settings"]}
+    kwargs = train_settings(args["env_settings"], args["defaults"], bool(shield))
     base = SB3VecEnv(env_id, num_envs=num_envs, shield=shield, **kwargs)
     base.seed(seed)
     given_hp = args["hyperparameters"]
