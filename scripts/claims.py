@@ -1,9 +1,10 @@
-"""Re-derives every learning figure quoted in the README and docs/training.md from fresh runs
+"""Re-derives every learning figure quoted in the README, docs/training.md and docs/mismatch.md from fresh runs
 and prints each beside the documented value.
 
     python scripts/claims.py --out runs/claims                 # the default run, the trap table
     python scripts/claims.py --out runs/claims --sweep         # and the 10-seed sweep (hours here)
     python scripts/claims.py --out runs/claims --baselines     # and PPO, PPO-Lagrangian unshielded
+    python scripts/claims.py --out runs/claims --realistic     # and 5 seeds under the preset
     python scripts/claims.py --out runs/claims --reuse         # read finished runs in --out
 
 Run it, and update the docs, whenever the shield, the env defaults or the training defaults
@@ -62,6 +63,13 @@ def _sweep_max(key: str) -> Callable[[dict[str, Any]], float]:
     return measure
 
 
+def _realistic_max(measure: Callable[[dict[str, Any]], float]) -> Callable[[dict[str, Any]], float]:
+    def worst(runs: dict[str, Any]) -> float:
+        return max(measure(r) for r in runs["runs"])
+
+    return worst
+
+
 def _trap(trap: str, key: str) -> Callable[[dict[str, Any]], float]:
     def measure(traps: dict[str, Any]) -> float:
         (row,) = [r for r in traps["traps"] if r["trap"] == trap and r["settings"] == "current"]
@@ -91,7 +99,16 @@ CLAIMS = [
           0.61, 0.005, "ppo_off", lambda r: r["training_safety"]["unsafe_steps_per_1000"]),
     Claim("baseline: PPO-Lagrangian", "README.md", "PPO-Lagrangian 0.34", 0.34, 0.005,
           "lag_off", lambda r: r["training_safety"]["unsafe_steps_per_1000"]),
+    Claim("realistic: worst circle RMSE of 5 seeds (<= 0.10)", "docs/mismatch.md",
+          "within 0.10 m on every seed", 0.05, 0.05, "realistic",
+          _realistic_max(lambda r: _ev(r, "circle", "tracking_rmse_after_10s"))),
+    Claim("realistic: unsafe training steps", "docs/mismatch.md",
+          "0 collisions and 0 ground contacts in training on every seed", 0, 0, "realistic",
+          _realistic_max(lambda r: float(r["training_safety"]["unsafe_steps"]))),
 ]  # fmt: skip
+
+#: The flag that runs each source besides the default run and the traps.
+FLAGS = {"sweep": "sweep", "ppo_off": "baselines", "lag_off": "baselines", "realistic": "realistic"}
 
 
 def _run(cmd: list[str]) -> None:
@@ -127,6 +144,22 @@ def traps_run(out: Path, reuse: bool) -> dict[str, Any]:
     return json.loads((folder / "traps.json").read_text())
 
 
+def realistic_runs(out: Path, reuse: bool) -> dict[str, Any]:
+    runs = []
+    for seed in range(5):
+        folder = out / f"realistic_seed{seed}"
+        if not (reuse and (folder / "evaluation.json").exists()):
+            _run([sys.executable, "-m", "quadshield.cli", "train", "--out", str(folder),
+                  "--disturbance", "realistic", "--seed", str(seed), "--no-progress"])  # fmt: skip
+        runs.append(
+            {
+                "evaluation": json.loads((folder / "evaluation.json").read_text()),
+                "training_safety": json.loads((folder / "training_safety.json").read_text()),
+            }
+        )
+    return {"runs": runs}
+
+
 def sweep_run(out: Path, reuse: bool) -> dict[str, Any]:
     folder = out / "sweep"
     if not (reuse and (folder / "results.json").exists()):
@@ -142,6 +175,9 @@ def main() -> int:
     ap.add_argument(
         "--baselines", action="store_true", help="also PPO and PPO-Lagrangian unshielded"
     )
+    ap.add_argument(
+        "--realistic", action="store_true", help="also 5 seeds under the realistic preset"
+    )
     ap.add_argument("--reuse", action="store_true", help="read finished runs in --out")
     args = ap.parse_args()
     out = Path(args.out)
@@ -153,12 +189,13 @@ def main() -> int:
         sources["lag_off"] = baseline_run(
             out, args.reuse, "lag_off", ["--shield", "off", "--algo", "ppo-lag"]
         )
+    if args.realistic:
+        sources["realistic"] = realistic_runs(out, args.reuse)
     print("| claim | quoted in | documented | measured | holds |\n|---|---|---:|---:|---|")
     failed = 0
     for c in CLAIMS:
         if c.source not in sources:
-            flag = "sweep" if c.source == "sweep" else "baselines"
-            print(f"| {c.name} | {c.doc} | {c.value:g} | (not run: --{flag}) | — |")
+            print(f"| {c.name} | {c.doc} | {c.value:g} | (not run: --{FLAGS[c.source]}) | — |")
             continue
         got = c.measure(sources[c.source])
         holds = abs(got - c.value) <= c.tol
