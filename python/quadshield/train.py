@@ -106,10 +106,10 @@ TRAIN_SETTINGS: dict[str, Any] = {
 }
 
 #: Added to :data:`TRAIN_SETTINGS` behind the shield where the env settings declare a
-#: disturbance: no sphere in the training env. The robust shield's margin (0.505 m under the realistic preset) grows the
-#: paper's sphere over the circle's centre, where it holds a blind agent once a revolution;
-#: trained among it, agents learnt to end their episodes after the warm-up (docs/training.md,
-#: "Under model mismatch"). The evaluation's paper scenario still has the sphere.
+#: disturbance: no sphere in the training env. The robust shield's margin (0.505 m under the
+#: realistic preset) grows the paper's sphere over the circle's centre, where it holds a blind
+#: agent once a revolution; trained among it, agents learnt to end their episodes after the
+#: warm-up (docs/mismatch.md). The evaluation's paper scenario still has the sphere.
 DISTURBED_TRAIN_SETTINGS: dict[str, Any] = {"obstacles": []}
 
 
@@ -350,8 +350,9 @@ def train(
     """Trains and saves one agent; returns the summary written to ``training_safety.json``.
 
     ``env_settings`` override :data:`TRAIN_SETTINGS` (and :data:`DISTURBED_TRAIN_SETTINGS` behind
-    the shield under a disturbance; ``defaults=False``: the env's own defaults are the base). ``buffer_action``: ``"own"`` stores the agent's own action (PPO: its
-    action and log-probability stay consistent), ``"applied"`` the action the shield applied
+    the shield under a disturbance; ``defaults=False``: the env's own defaults are the base).
+    ``buffer_action``: ``"own"`` stores the agent's own action (PPO: its action and
+    log-probability stay consistent), ``"applied"`` the action the shield applied
     (SAC only: the corrected action in the off-policy buffer). ``hyperparameters`` override
     :data:`PPO_DEFAULTS` / :data:`SAC_DEFAULTS`. ``eval_every`` > 0 evaluates the agent during
     training (``curve.json``); the final evaluation is always made (``evaluation.json``).
