@@ -132,6 +132,21 @@ pub(crate) fn disturbed_shields() -> Vec<(&'static str, Option<ShieldSettings>)>
         let named = BenchModes::current().option("--shields").is_some();
         only("--shields", n) && (!named_only || named)
     })
+    // (`--set shield.KEY=VALUE` changes every robust one: `--set shield.robust_margin=0.3`.)
+    .map(|(n, s)| match s {
+        Some(mut s) if n != "plain" => {
+            let mut env = EnvSettings::default();
+            BenchModes::current()
+                .apply_sets(&mut env, &mut s)
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert!(
+                env == EnvSettings::default(),
+                "the disturbed modes take only --set shield.KEY=VALUE"
+            );
+            (n, Some(s))
+        }
+        s => (n, s),
+    })
     .collect()
 }
 
@@ -338,15 +353,22 @@ pub(crate) fn ablation(variants: &[(&str, ShieldSettings)]) {
 pub(crate) fn circle() {
     let n: u64 = BenchModes::current().number("--circle-n", 100);
     let seeds: Vec<u64> = (0..n).collect();
-    let realistic = EnvSettings {
+    let modes = BenchModes::current();
+    let mut realistic = EnvSettings {
         disturbance: DisturbanceSettings::realistic(),
         ..EnvSettings::default()
     };
     let exact = EnvSettings::default();
-    let robust = Some(ShieldSettings::default());
+    // (`--set KEY=VALUE` changes the realistic env and the robust shields: `--set
+    // shield.robust_margin=0.3`, say.)
+    let mut robust_settings = ShieldSettings::default();
+    modes
+        .apply_sets(&mut realistic, &mut robust_settings)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let robust = Some(robust_settings);
     let by_speed = Some(ShieldSettings {
         robust_push_speed: 1.0,
-        ..ShieldSettings::default()
+        ..robust_settings
     });
     let detour = Policy::MpcDetour(1.0);
     let cases: [(&str, &EnvSettings, Option<ShieldSettings>, Policy); 7] = [
@@ -383,7 +405,12 @@ pub(crate) fn circle() {
             detour,
         ),
     ];
+    // (`--shielded-only`: the realistic cases behind a shield.)
+    let shielded_only = modes.flag("--shielded-only");
     for (name, s, shield, policy) in cases {
+        if shielded_only && (shield.is_none() || !s.disturbance.is_active()) {
+            continue;
+        }
         let t0 = Instant::now();
         // Without disturbance every vehicle is the same: one flies for all.
         let seeds = if s.disturbance.is_active() {

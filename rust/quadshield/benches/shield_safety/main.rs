@@ -29,7 +29,12 @@
 //! - `pushes`: the robust push (its acceleration and its duration) swept, likewise.
 //! - `circle`: the MPC on the paper scenario under the realistic preset, with and without its
 //!   detour, behind the robust shield and without a shield (and without disturbance): how many
-//!   of 100 vehicles (`--circle-n`) go round the circle.
+//!   of 100 vehicles (`--circle-n`) go round the circle (`--shielded-only`: the realistic cases
+//!   behind a shield).
+//!
+//! `--set shield.KEY=VALUE` changes the robust shields of the disturbed modes and of `circle`
+//! (`--set shield.robust_margin=0.3`, say); in `circle` any other `--set KEY=VALUE` changes its
+//! realistic env.
 
 mod disturbed;
 mod nominal;
