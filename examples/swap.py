@@ -1,12 +1,16 @@
-"""The antipodal swap flown by the MPC, alone and behind the shield, for docs/airspace.md.
+"""The antipodal swap (or the random goals) flown by the MPC, alone and behind the shield, for
+docs/airspace.md.
 
     python examples/swap.py [--vehicles 8,16,32] [--out results/airspace/swap.json]
+    python examples/swap.py --env quadshield/Airspace-v0 --vehicles 16 --steps 600
 
-One airspace of each of ``--vehicles`` on ``quadshield/Swap-v0`` (seed 0, 400 steps): per
-vehicle, its first episode only (a vehicle that collided is not counted again after its reset).
+One airspace of each of ``--vehicles`` on ``--env`` (``quadshield/Swap-v0`` unless given; seed 0,
+``--steps`` steps, 400 unless given): per vehicle, its first episode only (a vehicle that
+collided is not counted again after its reset).
 Prints and writes, for each size and each of "none" (no shield), "no_pairs" (the shield without
 its pairwise rows) and "shield" (the default shield), the vehicles in a collision, those within
-0.2 m of their goal at the end of the 20 s without one, and the least separation.
+0.2 m of their goal at the end (the last step before the truncation) without one, and the least
+separation.
 """
 
 from __future__ import annotations
@@ -26,9 +30,11 @@ from quadshield.mpc import MPCPolicy
 SHIELDS: dict[str, Any] = {"none": False, "no_pairs": {"vehicles": False}, "shield": True}
 
 
-def fly(vehicles: int, shield: Any, steps: int = 400, seed: int = 0) -> dict[str, Any]:
+def fly(
+    vehicles: int, shield: Any, steps: int = 400, seed: int = 0, env_id: str = "quadshield/Swap-v0"
+) -> dict[str, Any]:
     env = gym.make_vec(
-        "quadshield/Swap-v0", num_envs=vehicles, airspace_size=vehicles, shield=shield
+        env_id, num_envs=vehicles, airspace_size=vehicles, shield=shield, max_steps=steps
     )
     obs, _ = env.reset(seed=seed)
     policy = MPCPolicy(env)
@@ -57,10 +63,14 @@ def fly(vehicles: int, shield: Any, steps: int = 400, seed: int = 0) -> dict[str
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vehicles", default="8,16,32", help="airspace sizes, comma-separated")
+    ap.add_argument("--env", default="quadshield/Swap-v0", help="the scenario's id")
+    ap.add_argument("--steps", type=int, default=400, help="steps flown (the episode's length)")
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
     result = {
-        str(k): {name: fly(k, shield) for name, shield in SHIELDS.items()}
+        str(k): {
+            name: fly(k, shield, args.steps, env_id=args.env) for name, shield in SHIELDS.items()
+        }
         for k in map(int, args.vehicles.split(","))
     }
     print(json.dumps(result, indent=1))

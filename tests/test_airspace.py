@@ -180,6 +180,7 @@ def test_the_pettingzoo_face_passes_the_parallel_api_test():
 
     parallel_api_test(parallel_env(num_vehicles=8), num_cycles=200)
     parallel_api_test(parallel_env(num_vehicles=8, shield=True), num_cycles=50)
+    parallel_api_test(parallel_env(num_vehicles=16, scenario="airspace"), num_cycles=100)
     parallel_api_test(
         parallel_env(
             num_vehicles=4,
@@ -242,3 +243,95 @@ def test_the_airspace_bench_measures_behind_the_shield_too():
     assert rows[0]["ratio_to_alone"] == 1.0 and rows[2]["ratio_to_alone"] == 1.0
     table = airspace.format_table(rows)
     assert table.count("| on |") == 2 and table.count("| off |") == 2
+
+
+def _goals(env) -> np.ndarray:
+    """Each vehicle's goal: where its reference holds."""
+    core = env.unwrapped.core
+    return np.array([core.reference(1e6, i)[0] for i in range(env.num_envs)])
+
+
+def _separations(goals: np.ndarray, k: int) -> np.ndarray:
+    """The least distance between two goals of each airspace of `k`."""
+    out = []
+    for a in range(len(goals) // k):
+        g = goals[a * k : (a + 1) * k]
+        d = np.linalg.norm(g[:, None] - g[None], axis=-1) + np.eye(k) * 1e9
+        out.append(d.min())
+    return np.array(out)
+
+
+def test_random_goals_each_vehicle_flies_a_leg_of_its_own_to_a_goal_in_the_box():
+    env = gym.make_vec("quadshield/Airspace-v0", num_envs=32)
+    env.reset(seed=0)
+    core, xyz = env.unwrapped.core, env.unwrapped.states[:, :3]
+    goals = _goals(env)
+    assert (goals >= [-4, -4, 1]).all() and (goals <= [4, 4, 3]).all()
+    assert (_separations(goals, 16) >= 1.0).all()
+    assert len(np.unique(goals.round(9), axis=0)) == 32
+    for i in range(32):
+        start, v0 = core.reference(0.0, i)
+        np.testing.assert_array_equal(start, xyz[i])  # the leg starts at the (placed) start
+        leg = goals[i] - xyz[i]
+        if np.linalg.norm(leg) > 0.1:
+            np.testing.assert_allclose(np.linalg.norm(v0), 1.0, rtol=1e-12)  # at 1 m/s
+            np.testing.assert_allclose(v0, leg / np.linalg.norm(leg), rtol=1e-9, atol=1e-12)
+    # The same seed draws the same goals; another seed others.
+    env.reset(seed=0)
+    np.testing.assert_array_equal(_goals(env), goals)
+    env.reset(seed=1)
+    assert not np.allclose(_goals(env), goals)
+
+
+def test_random_goals_are_drawn_again_at_every_reset_apart_from_the_others():
+    env = gym.make_vec(
+        "quadshield/Airspace-v0", num_envs=16, max_steps=20, goals={"separation": 1.5}
+    )
+    env.reset(seed=4)
+    first = _goals(env)
+    rng = np.random.default_rng(0)
+    for _ in range(45):  # two autoresets of every vehicle
+        env.step(rng.uniform(-0.2, 0.2, (16, 4)).astype(np.float32))
+        assert _separations(_goals(env), 16).min() >= 1.5
+    assert not np.isin(_goals(env), first).any()
+
+
+def test_a_copied_random_goals_airspace_continues_bit_for_bit():
+    env = gym.make_vec("quadshield/Airspace-v0", num_envs=16, shield=True, max_steps=30)
+    env.reset(seed=2)
+    _run(env, 35)  # past an autoreset: its goals drawn anew
+    twin = pickle.loads(pickle.dumps(env))
+    np.testing.assert_array_equal(_goals(twin), _goals(env))
+    _same(_run(env), _run(twin))
+
+
+def test_random_goals_do_not_depend_on_the_thread_count():
+    runs = []
+    for threads in (1, 2):
+        env = gym.make_vec(
+            "quadshield/Airspace-v0", num_envs=256, num_threads=threads, max_steps=25
+        )
+        env.reset(seed=6)
+        runs.append(_run(env, 60) + [(_goals(env),)])
+    _same(*runs)
+
+
+def test_the_mpc_flies_each_vehicle_alone_to_its_own_goal():
+    env = gym.make_vec(
+        "quadshield/Airspace-v0", num_envs=8, airspace_size=1, autoreset_mode=DISABLED
+    )
+    obs, _ = env.reset(seed=5)
+    goals, mpc = _goals(env), MPCPolicy(env)
+    for _ in range(400):
+        obs, *_ = env.step(mpc.predict(obs)[0])
+    err = np.linalg.norm(env.unwrapped.states[:, :3] - goals, axis=1)
+    assert err.max() < 0.2, err
+
+
+def test_bad_goals_name_the_setting():
+    with pytest.raises(ValueError, match=r"goals\.high"):
+        gym.make_vec("quadshield/Airspace-v0", num_envs=16, goals={"high": [0, 0, 0]})
+    with pytest.raises(ValueError, match=r"goals\.speed"):
+        gym.make_vec("quadshield/Airspace-v0", num_envs=16, goals={"speed": 0})
+    with pytest.raises(ValueError, match="task"):
+        gym.make_vec("quadshield/Airspace-v0", num_envs=16, airspace_size=1, obstacles="random")

@@ -115,6 +115,18 @@ class _SwapDict(TypedDict, total=False):
     phase: float
     """Angle (rad) of the first vehicle's start."""
 
+class _GoalsDict(TypedDict, total=False):
+    """The keys of a `goals` settings dict (all optional)."""
+
+    low: Sequence[float]
+    """Least corner (x, y, z) of the box of goals (m, N)."""
+    high: Sequence[float]
+    """Greatest corner (x, y, z) of the box of goals (m, N)."""
+    speed: float
+    """Speed (m/s) of the reference from the start to the goal."""
+    separation: float
+    """Least distance (m) of a goal to another goal of its airspace and to a sphere's surface."""
+
 class _ObstacleFieldDict(TypedDict, total=False):
     """The keys of a `obstacle_field` settings dict (all optional)."""
 
@@ -176,12 +188,14 @@ class _EnvDict(TypedDict, total=False):
     """RK4 sub-steps per control period."""
     max_steps: int
     """Episode length in control steps, then truncation (1000 = 50 s)."""
-    task: Literal["circle", "swap"]
-    """What the vehicles fly: "circle" (the reference circle, from `start_position`) or "swap" (the antipodal swap of each airspace, `swap`)."""
+    task: Literal["circle", "swap", "goals"]
+    """What the vehicles fly: "circle" (the reference circle, from `start_position`), "swap" (the antipodal swap of each airspace, `swap`) or "goals" (a random goal per vehicle and episode, `goals`)."""
     reference: _ReferenceDict
     """The reference circle."""
     swap: _SwapDict
     """The swap's circle of starts, its altitude and its duration (`task="swap"`)."""
+    goals: _GoalsDict
+    """The box the random goals are drawn in, the reference's speed and the goals' spacing (`task="goals"`)."""
     start_position: Sequence[float]
     """Start position in N (m), level and at rest."""
     start_noise: float

@@ -112,6 +112,6 @@ def parallel_env(
     num_vehicles: int = 8, scenario: str = "swap", **settings: Any
 ) -> AirspaceParallelEnv:
     """One airspace of ``num_vehicles`` as a PettingZoo ``ParallelEnv``: the engine's
-    ``scenario`` (``"swap"``, the default; ``"paper"``) with ``settings`` as keywords (every engine
+    ``scenario`` (``"swap"``, the default; ``"airspace"``, random goals; ``"paper"``) with ``settings`` as keywords (every engine
     setting, ``shield=``, ``num_threads=``: as for the Gymnasium faces)."""
     return AirspaceParallelEnv(num_vehicles, scenario, **settings)

@@ -1,5 +1,5 @@
-"""Registers the Gymnasium ids `quadshield/CircleTrack-v0`, `quadshield/ObstacleField-v0` and
-`quadshield/Swap-v0` (called on `import quadshield`)."""
+"""Registers the Gymnasium ids `quadshield/CircleTrack-v0`, `quadshield/ObstacleField-v0`,
+`quadshield/Swap-v0` and `quadshield/Airspace-v0` (called on `import quadshield`)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,14 @@ from quadshield.envs import QuadEnv, QuadVectorEnv
 CIRCLE_TRACK = "quadshield/CircleTrack-v0"
 OBSTACLE_FIELD = "quadshield/ObstacleField-v0"
 SWAP = "quadshield/Swap-v0"
+AIRSPACE = "quadshield/Airspace-v0"
 #: The engine scenario (preset) of each registered id.
-SCENARIOS = {CIRCLE_TRACK: "paper", OBSTACLE_FIELD: "obstacle_field", SWAP: "swap"}
+SCENARIOS = {
+    CIRCLE_TRACK: "paper",
+    OBSTACLE_FIELD: "obstacle_field",
+    SWAP: "swap",
+    AIRSPACE: "airspace",
+}
 
 
 def circle_track(**kwargs: Any) -> QuadEnv:
@@ -47,11 +53,25 @@ def swap_vector(num_envs: int = 8, **kwargs: Any) -> QuadVectorEnv:
     return QuadVectorEnv(num_envs=num_envs, scenario="swap", **kwargs)
 
 
+def airspace(**kwargs: Any) -> QuadEnv:
+    """Random goals flown by one vehicle alone (``airspace_size=1``): a random start in the box
+    about (0, 0, 2) m, a random goal, the reference from one to the other at 1 m/s."""
+    return QuadEnv(scenario="airspace", **{"airspace_size": 1, **kwargs})
+
+
+def airspace_vector(num_envs: int = 16, **kwargs: Any) -> QuadVectorEnv:
+    """Random goals in a shared arena: ``num_envs`` vehicles in airspaces of ``airspace_size``
+    (16 unless given), each drawing a start and a goal of its own at every reset, the goals of
+    an airspace at least 1 m apart (``docs/airspace.md``)."""
+    return QuadVectorEnv(num_envs=num_envs, scenario="airspace", **kwargs)
+
+
 def register_envs() -> None:
     for env_id, single, vector in (
         (CIRCLE_TRACK, circle_track, circle_track_vector),
         (OBSTACLE_FIELD, obstacle_field, obstacle_field_vector),
         (SWAP, swap, swap_vector),
+        (AIRSPACE, airspace, airspace_vector),
     ):
         if env_id in gymnasium.registry:
             continue

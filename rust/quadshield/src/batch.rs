@@ -13,7 +13,7 @@ use crate::model::{self, state_at_rest, Forcing, Input, State, INPUT_DIM, STATE_
 use crate::observation::{self, ObsContext, FAR_DISTANCE, NEIGHBOUR_DIM};
 use crate::params::QuadParams;
 use crate::rng::Rng;
-use crate::scenario::{Obstacles, Path, Reference, Sphere, Task};
+use crate::scenario::{Leg, Obstacles, Path, Reference, Sphere, Task};
 use crate::schema::Settings;
 use crate::settings::{Autoreset, EnvSettings};
 use crate::shield::{
@@ -42,10 +42,12 @@ pub struct Vehicle {
     pub on_ground: bool,
     /// Its obstacles this episode.
     pub obstacles: Vec<Sphere>,
-    /// What it tracks: the settings' circle, or its own leg of the swap (a function of the
-    /// settings and its place in its airspace, [`EnvSettings::reference_of`]; not saved in
-    /// snapshots, set again when a batch is assembled).
+    /// What it tracks: the settings' circle, or its own leg of the swap or to its random goal
+    /// ([`EnvSettings::reference_of`]: set again from the settings, its place in its airspace
+    /// and `drawn_leg` when a batch is assembled).
     pub reference: Reference,
+    /// The leg to the goal drawn at its last reset (`task="goals"`; None otherwise).
+    pub drawn_leg: Option<Leg>,
     /// Control steps taken this episode.
     pub steps: usize,
     /// What the shield knows of the current state (cleared at every reset).
@@ -171,6 +173,7 @@ impl Batch {
                 on_ground: false,
                 obstacles: Vec::new(),
                 reference: Reference::default(),
+                drawn_leg: None,
                 steps: 0,
                 shield_memory: ShieldMemory::default(),
                 previous_action: [0.0; 4],
@@ -202,7 +205,7 @@ impl Batch {
             ));
         }
         for (i, v) in vehicles.iter_mut().enumerate() {
-            v.reference = settings.reference_of(i % k);
+            v.reference = settings.reference_of(i % k, v.drawn_leg);
         }
         let pool = crate::threads::pool(num_threads)?;
         let shield = shield.map(Shield::new).transpose()?;
@@ -712,25 +715,61 @@ fn deconflict(
             .iter()
             .all(|s| s.signed_distance(q) >= radius + START_GAP)
     };
+    let goals = settings.task == Task::Goals;
     for i in (0..vehicles.len()).filter(|i| reset(*i)) {
         let before = pos[i];
         let half_width = settings.arena_half_width - radius;
         let v = &vehicles[i];
-        if !starts.place(&mut pos, i, half_width, |q| clear_of_obstacles(v, q)) {
+        let moved = starts.place(&mut pos, i, half_width, |q| clear_of_obstacles(v, q));
+        // Random goals: the leg starts at the placed start, and its goal keeps the goals'
+        // separation from the others of the airspace (drawn again from the vehicle's stream).
+        let goal_taken = goals && {
+            let g = vehicles[i].drawn_leg.map(|l| l.to);
+            g.is_some_and(|g| !goal_free(settings, vehicles, i, &g))
+        };
+        if !moved && !goal_taken {
             continue;
         }
-        let v = &mut vehicles[i];
-        for c in 0..3 {
-            let shift = pos[i][c] - before[c];
-            v.state[c] += shift;
-            v.observed[c] += shift;
+        if moved {
+            let v = &mut vehicles[i];
+            for c in 0..3 {
+                let shift = pos[i][c] - before[c];
+                v.state[c] += shift;
+                v.observed[c] += shift;
+            }
         }
+        if goals {
+            let mut g = vehicles[i].drawn_leg.map_or(pos[i], |l| l.to);
+            if goal_taken {
+                let mut rng = vehicles[i].rng.clone();
+                g = settings.goals.draw(&mut rng, |q| {
+                    goal_free(settings, vehicles, i, q)
+                        && goal_clear_of_obstacles(settings, &vehicles[i].obstacles, q)
+                });
+                vehicles[i].rng = rng;
+            }
+            let leg = settings.goals.leg(pos[i], g, settings.dt);
+            set_leg(settings, &mut vehicles[i], leg);
+        }
+        let v = &mut vehicles[i];
         let (ref_pos, nearest) = write_obs(settings, v, &mut obs[i * d..(i + 1) * d]);
         if let Some(r) = reports.as_deref_mut() {
             r[i].tracking_error = tracking_error(&v.state, &ref_pos);
             r[i].min_distance = nearest;
         }
     }
+}
+
+/// Whether goal `g` of vehicle `i` keeps the goals' `separation` from the goals of the other
+/// vehicles of its airspace (`vehicles`).
+fn goal_free(settings: &EnvSettings, vehicles: &[Vehicle], i: usize, g: &[f64; 3]) -> bool {
+    let sep2 = settings.goals.separation.powi(2);
+    vehicles.iter().enumerate().all(|(j, v)| {
+        j == i
+            || v.drawn_leg.map_or(true, |l| {
+                (0..3).map(|k| (l.to[k] - g[k]).powi(2)).sum::<f64>() >= sep2
+            })
+    })
 }
 
 /// The other vehicles each vehicle's shield keeps apart from (its pairwise rows): of its
@@ -841,6 +880,20 @@ fn validate_states(states: &[f64]) -> Result<()> {
     Ok(())
 }
 
+/// Whether goal `g` keeps the goals' `separation` from every sphere's surface (vehicle radius
+/// included).
+fn goal_clear_of_obstacles(settings: &EnvSettings, obstacles: &[Sphere], g: &[f64; 3]) -> bool {
+    let clearance = settings.goals.separation + settings.vehicle_radius;
+    obstacles.iter().all(|s| s.signed_distance(g) >= clearance)
+}
+
+/// Vehicle `v` tracks `leg` from now on (`task="goals"`).
+fn set_leg(settings: &EnvSettings, v: &mut Vehicle, leg: Leg) {
+    debug_assert_eq!(settings.task, Task::Goals);
+    v.drawn_leg = Some(leg);
+    v.reference = Reference::Leg(leg);
+}
+
 fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) {
     // The motors stay the nominal vehicle's (a payload changes, not the motors).
     v.params = v.plant.reset(&settings.disturbance, &v.base_params);
@@ -883,6 +936,13 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
                 &mut v.obstacles,
             );
         }
+    }
+    if settings.task == Task::Goals {
+        let start = position(v);
+        let goal = settings.goals.draw(&mut v.rng, |g| {
+            goal_clear_of_obstacles(settings, &v.obstacles, g)
+        });
+        set_leg(settings, v, settings.goals.leg(start, goal, settings.dt));
     }
     v.on_ground = settings.disturbance.is_active() && v.state[2] <= settings.ground_height + 1e-9;
     v.observed = v.plant.observe(&settings.disturbance, &v.state);

@@ -250,6 +250,8 @@ choice! {
         Circle = "circle",
         /// The antipodal swap of each airspace (`swap`).
         Swap = "swap",
+        /// A goal point of its own per vehicle, drawn at each reset (`goals`).
+        Goals = "goals",
     }
 }
 
@@ -321,6 +323,71 @@ impl SwapSettings {
             from: at(1.0),
             to: at(-1.0),
             duration: self.duration,
+        }
+    }
+}
+
+settings! {
+    /// Random goals (`task="goals"`, `quadshield/Airspace-v0`): at each reset a vehicle draws a
+    /// goal uniformly in the box `low`..`high` from its own stream, at least `separation` from
+    /// every sphere's surface (vehicle radius included) and, in a shared airspace, from the goals
+    /// of its airspace's other vehicles (at most [`GOAL_TRIES`] draws, then the last is kept); its
+    /// reference runs straight from its start to the goal at `speed` and holds there.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct GoalSettings: "goals", "field" {
+        /// Least corner (x, y, z) of the box of goals (m, N).
+        low: [f64; 3] = [-4.0, -4.0, 1.0], range = Range::Finite;
+        /// Greatest corner (x, y, z) of the box of goals (m, N).
+        high: [f64; 3] = [4.0, 4.0, 3.0], range = Range::Finite;
+        /// Speed (m/s) of the reference from the start to the goal.
+        speed: f64 = 1.0, range = Range::Positive;
+        /// Least distance (m) of a goal to another goal of its airspace and to a sphere's surface.
+        separation: f64 = 1.0, range = Range::NonNegative;
+    }
+}
+
+impl SettingsCheck for GoalSettings {
+    fn check_fields(&self, prefix: &str) -> Result<()> {
+        if (0..3).any(|k| self.high[k] < self.low[k]) {
+            return Err(Error::invalid(
+                format!("{prefix}high"),
+                format!(
+                    "must be at least `low` on every axis, got low {:?} and high {:?}",
+                    self.low, self.high
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Goal draws tried per reset before the last one is kept (see [`GoalSettings`]).
+pub const GOAL_TRIES: usize = 64;
+
+impl GoalSettings {
+    /// A goal drawn from `rng` that passes `ok` (the first of [`GOAL_TRIES`] draws that does,
+    /// else the last).
+    pub fn draw(&self, rng: &mut Rng, ok: impl Fn(&[f64; 3]) -> bool) -> [f64; 3] {
+        let mut g = self.low;
+        for _ in 0..GOAL_TRIES {
+            g = std::array::from_fn(|k| rng.range(self.low[k], self.high[k]));
+            if ok(&g) {
+                break;
+            }
+        }
+        g
+    }
+
+    /// The leg from `start` to `goal` at this speed (at least `dt` long).
+    pub fn leg(&self, start: [f64; 3], goal: [f64; 3], dt: f64) -> Leg {
+        let d = (0..3)
+            .map(|k| (goal[k] - start[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        Leg {
+            from: start,
+            to: goal,
+            duration: (d / self.speed).max(dt),
         }
     }
 }

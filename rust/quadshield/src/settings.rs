@@ -6,7 +6,9 @@ use crate::error::{Error, Result};
 use crate::model::{self, State};
 use crate::observation::{Layout, MAX_NEIGHBOURS, MAX_OBSERVED_OBSTACLES, MAX_PREVIEW};
 use crate::params::QuadParams;
-use crate::scenario::{CircleReference, ObstacleField, Obstacles, Reference, SwapSettings, Task};
+use crate::scenario::{
+    CircleReference, GoalSettings, Leg, ObstacleField, Obstacles, Reference, SwapSettings, Task,
+};
 use crate::schema::{settings, Range, Settings, SettingsCheck, Value};
 
 settings! {
@@ -43,12 +45,14 @@ settings! {
         substeps: usize = 1, range = Range::Count { lo: 1, hi: 1000 };
         /// Episode length in control steps, then truncation (1000 = 50 s).
         max_steps: usize = 1000, range = Range::at_least(1);
-        /// What the vehicles fly: "circle" (the reference circle, from `start_position`) or "swap" (the antipodal swap of each airspace, `swap`).
+        /// What the vehicles fly: "circle" (the reference circle, from `start_position`), "swap" (the antipodal swap of each airspace, `swap`) or "goals" (a random goal per vehicle and episode, `goals`).
         task: Task = Task::Circle;
         /// The reference circle.
         reference: CircleReference = CircleReference::default();
         /// The swap's circle of starts, its altitude and its duration (`task="swap"`).
         swap: SwapSettings = SwapSettings::default();
+        /// The box the random goals are drawn in, the reference's speed and the goals' spacing (`task="goals"`).
+        goals: GoalSettings = GoalSettings::default();
         /// Start position in N (m), level and at rest.
         start_position: [f64; 3] = [1.0, 0.0, 0.0], range = Range::Finite;
         /// Standard deviation (m) of a Gaussian offset of each start coordinate (z kept ≥ ground).
@@ -114,10 +118,13 @@ impl SettingsCheck for EnvSettings {
                 "must be above ground_height",
             ));
         }
-        if self.task == Task::Swap && self.obstacles == Obstacles::Random {
+        if self.task != Task::Circle && self.obstacles == Obstacles::Random {
             return Err(Error::invalid(
                 format!("{prefix}task"),
-                "the swap needs fixed obstacles (a list), not obstacles='random'",
+                format!(
+                    "task '{}' needs fixed obstacles (a list), not obstacles='random'",
+                    self.task.name()
+                ),
             ));
         }
         if self.airspace_size > 1 && self.obstacles == Obstacles::Random {
@@ -154,7 +161,7 @@ impl SettingsCheck for EnvSettings {
 
 impl EnvSettings {
     /// The presets of [`EnvSettings::preset`], the default first.
-    pub const PRESETS: &'static [&'static str] = &["paper", "obstacle_field", "swap"];
+    pub const PRESETS: &'static [&'static str] = &["paper", "obstacle_field", "swap", "airspace"];
 
     /// The random obstacle field scenario (`quadshield/ObstacleField-v0`).
     pub fn obstacle_field() -> Self {
@@ -179,15 +186,36 @@ impl EnvSettings {
         }
     }
 
-    /// The preset of a scenario: `"paper"`, `"obstacle_field"` or `"swap"`.
+    /// Random goals in a shared arena (`quadshield/Airspace-v0`): airspaces of 16 vehicles of
+    /// radius 0.15 m, each starting at rest in the box 4 × 4 × 1 m about (0, 0, 2) and flying to a
+    /// goal of its own in the box (−4, −4, 1)–(4, 4, 3) at 1 m/s; no spheres; 30 s episodes.
+    pub fn airspace() -> Self {
+        EnvSettings {
+            task: Task::Goals,
+            airspace_size: 16,
+            vehicle_radius: 0.15,
+            obstacles: Obstacles::Fixed(Vec::new()),
+            observed_obstacles: 0,
+            start_position: [0.0, 0.0, 2.0],
+            start_spread: [4.0, 4.0, 1.0],
+            max_steps: 600,
+            ..EnvSettings::default()
+        }
+    }
+
+    /// The preset of a scenario: `"paper"`, `"obstacle_field"`, `"swap"` or `"airspace"`.
     pub fn preset(scenario: &str) -> Result<Self> {
         match scenario {
             "paper" => Ok(EnvSettings::default()),
             "obstacle_field" => Ok(EnvSettings::obstacle_field()),
             "swap" => Ok(EnvSettings::swap()),
+            "airspace" => Ok(EnvSettings::airspace()),
             other => Err(Error::invalid(
                 "scenario",
-                format!("unknown scenario '{other}'; expected 'paper', 'obstacle_field' or 'swap'"),
+                format!(
+                    "unknown scenario '{other}'; expected 'paper', 'obstacle_field', 'swap' or \
+                     'airspace'"
+                ),
             )),
         }
     }
@@ -197,11 +225,18 @@ impl EnvSettings {
         Self::from_value_on(Self::preset(scenario)?, "", v)
     }
 
-    /// What vehicle `slot` of an airspace tracks (the circle, or its leg of the swap).
-    pub fn reference_of(&self, slot: usize) -> Reference {
+    /// What vehicle `slot` of an airspace tracks (the circle, or its leg of the swap); with
+    /// random goals, the leg drawn at its last reset (`drawn`; before any, a leg held at the
+    /// start position).
+    pub fn reference_of(&self, slot: usize, drawn: Option<Leg>) -> Reference {
         match self.task {
             Task::Circle => Reference::Circle(self.reference),
             Task::Swap => Reference::Leg(self.swap.leg(slot, self.airspace_size)),
+            Task::Goals => Reference::Leg(drawn.unwrap_or(Leg {
+                from: self.start_position,
+                to: self.start_position,
+                duration: self.dt,
+            })),
         }
     }
 

@@ -42,7 +42,7 @@ use crate::disturbance::Plant;
 use crate::error::{Error, Result};
 use crate::params::QuadParams;
 use crate::rng::Rng;
-use crate::scenario::{Sphere, MAX_OBSTACLES};
+use crate::scenario::{Leg, Sphere, MAX_OBSTACLES};
 use crate::schema::{Settings, Value};
 use crate::settings::{Autoreset, EnvSettings};
 use crate::shield::{Estimates, Manoeuvre, Plan, ShieldMemory, ShieldSettings};
@@ -435,10 +435,11 @@ record!(Vehicle {
     previous_action,
     shield_correction,
     error_integral,
+    drawn_leg,
     rng,
     needs_reset,
 } derived {
-    // Set from the settings when the batch is assembled.
+    // Set from the settings (and `drawn_leg`) when the batch is assembled.
     reference,
 });
 record!(Plant {
@@ -471,6 +472,7 @@ record!(Plan {
     settling,
 });
 record!(Sphere { center, radius });
+record!(Leg { from, to, duration });
 record!(Rng { s });
 
 impl Field for Manoeuvre {
