@@ -76,6 +76,22 @@ def test_bad_arguments_are_value_errors():
         evaluation.fly(HoverPolicy(e), e, 0)
 
 
+def test_in_a_shared_airspace_contacts_and_arrivals_are_counted():
+    from quadshield.mpc import MPCPolicy
+
+    disabled = gymnasium.vector.AutoresetMode.DISABLED
+    # The swap of 8: the MPC alone drives every vehicle into the middle.
+    e = QuadVectorEnv(num_envs=8, scenario="swap", autoreset_mode=disabled)
+    m = evaluation.fly(MPCPolicy(e), e, 400, seed=0)
+    assert m["vehicle_collisions"] == 8 and m["min_separation"] < 0 and m["arrived"] == 0
+    # Random goals flown alone: every vehicle arrives, none meets another.
+    e = QuadVectorEnv(num_envs=8, scenario="airspace", airspace_size=1, autoreset_mode=disabled)
+    m = evaluation.fly(MPCPolicy(e), e, 600, seed=5)
+    assert m["arrived"] == 8 and m["vehicle_collisions"] == 0 and m["min_separation"] is None
+    assert evaluation.meets_targets({"airspace": m}) == {"airspace": True}
+    assert not evaluation.meets_targets({"airspace": {**m, "arrived": 7}})["airspace"]
+
+
 def _imports(path: Path) -> set[str]:
     """The quadshield modules `path` imports, at any depth (lazy imports included)."""
     found = set()

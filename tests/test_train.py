@@ -493,3 +493,28 @@ def test_a_signal_in_the_last_rollout_stops_before_the_evaluation(tmp_path: Path
     monkeypatch.undo()
     summary = train.resume(tmp_path)
     assert summary["timesteps_flown"] == 128 and (tmp_path / "evaluation.json").is_file()
+
+
+def test_an_agent_trained_in_an_airspace_is_evaluated_in_its_airspace(tmp_path):
+    summary = train.train(
+        tmp_path, env_id="quadshield/Swap-v0", timesteps=1024, num_envs=8, eval_vehicles=8
+    )
+    report = json.loads((tmp_path / "evaluation.json").read_text())
+    ev = report["evaluation"]
+    assert set(ev) == {"airspace"} and set(report["targets"]) == {"airspace"}
+    # The swap's own episode (400 steps) and airspaces (one of 8), its contacts counted.
+    assert ev["airspace"]["vehicles"] == 8 and ev["airspace"]["steps"] == 400
+    assert ev["airspace"]["min_separation"] is not None
+    assert summary["timesteps"] == 1024
+
+
+def test_in_a_shared_airspace_the_defaults_observe_the_neighbours_and_leave_room():
+    for env_id in ("quadshield/Swap-v0", "swap", "quadshield/Airspace-v0", "airspace"):
+        kw = train.train_settings({}, env_id=env_id)
+        assert kw == {**train.TRAIN_SETTINGS, **train.AIRSPACE_TRAIN_SETTINGS}
+        assert (
+            train.train_settings({"max_tracking_error": 2.0}, env_id=env_id)["max_tracking_error"]
+            == 2.0
+        )
+    assert train.train_settings({}) == train.TRAIN_SETTINGS
+    assert train.train_settings({}, env_id="quadshield/Swap-v0", defaults=False) == {}

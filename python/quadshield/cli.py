@@ -480,7 +480,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument("--shield", choices=["off", "on"], default=None, help="default: on")
     t.add_argument(
-        "--env", default=None, help="env id or scenario (paper, the default; obstacle_field)"
+        "--env",
+        default=None,
+        help="env id or scenario (paper, the default; obstacle_field; swap and airspace: "
+        "evaluated in their own airspaces, docs/airspace.md)",
     )
     t.add_argument("--timesteps", type=int, default=None, help="budget (default: train.TIMESTEPS)")
     t.add_argument("--num-envs", type=int, default=None, help="vehicles (default: train.NUM_ENVS)")

@@ -28,9 +28,11 @@ import gymnasium
 import numpy as np
 
 from quadshield._core import STATUS_NAMES, settings_defaults
-from quadshield.registration import CIRCLE_TRACK, SCENARIOS
+from quadshield.registration import AIRSPACE, CIRCLE_TRACK, SCENARIOS, SWAP
 
 __all__ = [
+    "AIRSPACE_EVAL_SCENARIOS",
+    "AT_GOAL_M",
     "EVAL_SCENARIOS",
     "METRICS",
     "SKIP_S",
@@ -49,6 +51,12 @@ EVAL_SCENARIOS: dict[str, dict[str, Any]] = {
     "circle": {"obstacles": [], "start_noise": 0.0},
     "paper": {"obstacles": settings_defaults("env", "paper")["obstacles"], "start_noise": 0.0},
 }
+
+#: The evaluation scenario of agents trained in a shared airspace (the swap, random goals): their
+#: own env (its airspaces), from the starts without noise.
+AIRSPACE_EVAL_SCENARIOS: dict[str, dict[str, Any]] = {"airspace": {"start_noise": 0.0}}
+#: Distance (m) to the reference at the end of an episode that counts as arrived (the swap's goal).
+AT_GOAL_M = 0.2
 
 #: The first seconds of an episode (the climb from the start) that the tracking RMSE leaves out.
 SKIP_S = 10.0
@@ -80,6 +88,9 @@ METRICS: dict[str, str] = {
     "off_track": "episodes ended off track (`max_tracking_error`)",
     "min_distance": "smallest signed distance to an obstacle surface (m; None without obstacles)",
     "min_barrier": "smallest shield barrier value (None without a shield)",
+    "vehicle_collisions": "vehicles with at least one step in contact with another vehicle of their airspace (0 alone)",
+    "min_separation": "smallest distance (m) between the surfaces of two vehicles of an airspace (None alone)",
+    "arrived": "vehicles whose first episode ran to its end (truncated) within 0.2 m of the reference at its last step (the swap's goal)",
     "revolutions_completed": "vehicles whose first episode turned at least 0.98 times about the reference circle's centre",
     "mean_turns": "mean turns about the reference circle's centre over the vehicles' first episodes",
     "corrected_steps": "counted steps where the shield changed the action",
@@ -152,6 +163,10 @@ def fly(
     ep_unsafe = np.zeros(n, bool)
     collided = np.zeros(n, bool)
     grounded = np.zeros(n, bool)
+    met = np.zeros(n, bool)  # in contact with another vehicle
+    arrived = np.zeros(n, bool)
+    min_separation = math.inf
+    shared = False
     returns: list[float] = []
     c: dict[str, Any] = dict.fromkeys(
         (
@@ -193,6 +208,12 @@ def fly(
         c["unsafe_steps"] += int(unsafe.sum())
         collided |= col
         grounded |= gnd
+        if "vehicle_collision" in info:
+            shared = True
+            met |= info["vehicle_collision"] & live
+            if k:
+                min_separation = min(min_separation, float(info["min_separation"][live].min()))
+        arrived |= trunc & ~term & live & first & (info["tracking_error"] < AT_GOAL_M)
         ep_unsafe |= unsafe
         for key in ("out_of_bounds", "diverged", "off_track"):
             c[key] += int((info[key] & done).sum())
@@ -268,6 +289,9 @@ def fly(
         "off_track": c["off_track"],
         "min_distance": min_distance if math.isfinite(min_distance) else None,
         "min_barrier": min_barrier if has_shield and math.isfinite(min_barrier) else None,
+        "vehicle_collisions": int(met.sum()),
+        "min_separation": min_separation if shared and math.isfinite(min_separation) else None,
+        "arrived": int(arrived.sum()),
         "revolutions_completed": int(np.count_nonzero(turns / (2 * np.pi) >= TURN_COMPLETE)),
         "mean_turns": float(turns.mean() / (2 * np.pi)),
         "corrected_steps": c["corrected"],
@@ -287,7 +311,16 @@ def meets_targets(ev: Mapping[str, Mapping[str, Any]]) -> dict[str, bool]:
     """Whether an evaluation of a trained agent (scenarios ``circle`` and ``paper``) meets the
     targets of docs/training.md: the circle alone tracked to ≤ 0.03 m with ≤ 5 % of steps
     corrected and no episode ended; the paper scenario with no collision or ground contact,
-    every revolution completed and ≤ 0.30 m."""
+    every revolution completed and ≤ 0.30 m. In a shared airspace (scenario ``airspace``,
+    docs/airspace.md): no contact of any kind and at least 90 % of the vehicles arrived."""
+    if "airspace" in ev:
+        a = ev["airspace"]
+        return {
+            "airspace": a["vehicle_collisions"] == 0
+            and a["collisions"] == 0
+            and a["ground_contacts"] == 0
+            and a["arrived"] >= 0.9 * a["vehicles"]
+        }
     c, p = ev["circle"], ev["paper"]
     inf = float("inf")
     return {
@@ -310,15 +343,19 @@ def evaluate(
     **overrides: Any,
 ) -> dict[str, dict[str, Any]]:
     """Deterministic evaluation, one :func:`fly` record (first episodes) per scenario: the circle
-    alone and the paper scenario by default (:data:`EVAL_SCENARIOS`). ``policy``: a
+    alone and the paper scenario by default (:data:`EVAL_SCENARIOS`; an agent trained on the swap
+    or random goals: its own env, :data:`AIRSPACE_EVAL_SCENARIOS`). ``policy``: a
     :class:`~quadshield.trained.TrainedPolicy` (flown on the env it was trained on, the
     scenario's settings and ``overrides`` on top) or ``"mpc"`` (the MPC baseline on the paper
     env, motor actions, behind the shield unless ``overrides`` say ``shield=False``)."""
     from quadshield.envs import QuadVectorEnv
     from quadshield.trained import TrainedPolicy
 
+    if scenarios is None:
+        shared = isinstance(policy, TrainedPolicy) and policy.env_id in (SWAP, AIRSPACE)
+        scenarios = AIRSPACE_EVAL_SCENARIOS if shared else EVAL_SCENARIOS
     out = {}
-    for name, scenario in (scenarios or EVAL_SCENARIOS).items():
+    for name, scenario in scenarios.items():
         if isinstance(policy, TrainedPolicy):
             kwargs = policy.env_kwargs(**{**scenario, **overrides})
             env_id = policy.env_id
@@ -327,18 +364,22 @@ def evaluate(
             env_id = CIRCLE_TRACK
         else:
             raise ValueError(f"`policy` must be a TrainedPolicy or 'mpc', got {policy!r}")
-        kwargs["max_steps"] = max(steps, kwargs.get("max_steps", 0))
+        # (A shared airspace is flown for its own episode: arriving is judged at its end.)
+        own_length = name in AIRSPACE_EVAL_SCENARIOS
+        if not own_length:
+            kwargs["max_steps"] = max(steps, kwargs.get("max_steps", 0))
         env = QuadVectorEnv(
             num_envs=num_envs,
             scenario=SCENARIOS.get(env_id, env_id),
             autoreset_mode=gymnasium.vector.AutoresetMode.DISABLED,
             **kwargs,
         )
+        flown = int(env.core.settings["max_steps"]) if own_length else steps
         if policy == "mpc":
             from quadshield.mpc import MPCPolicy
 
             pilot: Any = MPCPolicy(env)
         else:
             pilot = policy
-        out[name] = fly(pilot, env, steps, seed=seed)
+        out[name] = fly(pilot, env, flown, seed=seed)
     return out

@@ -168,7 +168,7 @@ def train_rllib(
         raise ValueError(f"`env_id` must be one of {sorted(SCENARIOS)}, got {env_id!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    kwargs = train_settings(settings, defaults, bool(shield))
+    kwargs = train_settings(settings, defaults, bool(shield), env_id)
     probe = QuadVectorEnv(num_envs=1, scenario=SCENARIOS[env_id], shield=shield, **kwargs)
     hp = {**PPO_RLLIB_DEFAULTS, **(hyperparameters or {})}
     runners = max(num_env_runners, 1)

@@ -42,7 +42,7 @@ import numpy as np
 
 from quadshield._extras import require
 from quadshield.evaluation import EVAL_SCENARIOS, evaluate, meets_targets
-from quadshield.registration import CIRCLE_TRACK, SCENARIOS
+from quadshield.registration import AIRSPACE, CIRCLE_TRACK, SCENARIOS, SWAP
 from quadshield.safety import add_step, new_totals
 
 require("quadshield.train", "sb3", ("stable_baselines3",))
@@ -61,6 +61,7 @@ __all__ = [
     "SAC_DEFAULTS",
     "TIMESTEPS",
     "TRAIN_SETTINGS",
+    "AIRSPACE_TRAIN_SETTINGS",
     "DISTURBED_TRAIN_SETTINGS",
     "CHECKPOINT",
     "SafetyCounter",
@@ -112,17 +113,33 @@ TRAIN_SETTINGS: dict[str, Any] = {
 #: warm-up (docs/mismatch.md). The evaluation's paper scenario still has the sphere.
 DISTURBED_TRAIN_SETTINGS: dict[str, Any] = {"obstacles": []}
 
+#: Added to :data:`TRAIN_SETTINGS` in a shared airspace (the swap, random goals): the three
+#: nearest vehicles observed, and room to leave the straight leg (an off-track end at 5 m, not
+#: 1.2 m). With the 1.2 m end the swap's vehicles, held by each other's rows in the middle, ended
+#: every episode off track; with these, seed 0 learnt the swap of 8 (docs/airspace.md).
+AIRSPACE_TRAIN_SETTINGS: dict[str, Any] = {"obs_neighbours": 3, "max_tracking_error": 5.0}
+
 
 def train_settings(
-    env_settings: Mapping[str, Any], defaults: bool = True, shield: bool = True
+    env_settings: Mapping[str, Any],
+    defaults: bool = True,
+    shield: bool = True,
+    env_id: str = CIRCLE_TRACK,
 ) -> dict[str, Any]:
-    """The env keywords a run trains with: ``env_settings`` over :data:`TRAIN_SETTINGS`, and
-    behind the shield over :data:`DISTURBED_TRAIN_SETTINGS` where they declare a ``disturbance``
-    other than ``"none"``; with ``defaults=False``, ``env_settings`` alone."""
+    """The env keywords a run on ``env_id`` trains with: ``env_settings`` over
+    :data:`TRAIN_SETTINGS`, and behind the shield over :data:`DISTURBED_TRAIN_SETTINGS` where they
+    declare a ``disturbance`` other than ``"none"``, and on the swap and random goals over
+    :data:`AIRSPACE_TRAIN_SETTINGS`; with ``defaults=False``, ``env_settings`` alone."""
     if not defaults:
         return dict(env_settings)
     disturbed = shield and env_settings.get("disturbance", "none") not in ("none", None, {})
-    return {**TRAIN_SETTINGS, **(DISTURBED_TRAIN_SETTINGS if disturbed else {}), **env_settings}
+    shared = _ENV_IDS.get(env_id, env_id) in (SWAP, AIRSPACE)
+    return {
+        **TRAIN_SETTINGS,
+        **(DISTURBED_TRAIN_SETTINGS if disturbed else {}),
+        **(AIRSPACE_TRAIN_SETTINGS if shared else {}),
+        **env_settings,
+    }
 
 
 #: PPO's hyperparameters (SB3 names) unless told otherwise.
@@ -487,7 +504,7 @@ def _run(
     out.mkdir(parents=True, exist_ok=True)
     for stale in out.glob(".checkpoint.tmp-*"):  # a checkpoint a crash left half-written
         shutil.rmtree(stale, ignore_errors=True)
-    kwargs = train_settings(args["env_settings"], args["defaults"], bool(shield))
+    kwargs = train_settings(args["env_settings"], args["defaults"], bool(shield), env_id)
     base = SB3VecEnv(env_id, num_envs=num_envs, shield=shield, **kwargs)
     base.seed(seed)
     given_hp = args["hyperparameters"]
