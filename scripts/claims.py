@@ -1,10 +1,11 @@
-"""Re-derives every learning figure quoted in the README, docs/training.md and docs/mismatch.md from fresh runs
-and prints each beside the documented value.
+"""Re-derives every learning figure quoted in the README, docs/training.md, docs/mismatch.md and
+docs/airspace.md from fresh runs and prints each beside the documented value.
 
     python scripts/claims.py --out runs/claims                 # the default run, the trap table
     python scripts/claims.py --out runs/claims --sweep         # and the 10-seed sweep (hours here)
     python scripts/claims.py --out runs/claims --baselines     # and PPO, PPO-Lagrangian unshielded
     python scripts/claims.py --out runs/claims --realistic     # and 5 seeds under the preset
+    python scripts/claims.py --out runs/claims --airspace      # and PPO on the swap of 8
     python scripts/claims.py --out runs/claims --reuse         # read finished runs in --out
 
 Run it, and update the docs, whenever the shield, the env defaults or the training defaults
@@ -105,10 +106,23 @@ CLAIMS = [
     Claim("realistic: unsafe training steps", "docs/mismatch.md",
           "0 collisions and 0 ground contacts in training on every seed", 0, 0, "realistic",
           _realistic_max(lambda r: float(r["training_safety"]["unsafe_steps"]))),
+    Claim("airspace: swap of 8 arrived", "docs/airspace.md", "16 of 16 arrived, no contact", 16, 0,
+          "airspace", lambda r: _ev(r, "airspace", "arrived")),
+    Claim("airspace: swap contacts in evaluation", "docs/airspace.md",
+          "16 of 16 arrived, no contact", 0, 0, "airspace",
+          lambda r: _ev(r, "airspace", "vehicle_collisions")),
+    Claim("airspace: swap contact steps in training", "docs/airspace.md", "166 vehicle-contact steps in 6 M",
+          166, 0, "airspace", lambda r: float(r["training_safety"]["unsafe_steps"])),
 ]  # fmt: skip
 
 #: The flag that runs each source besides the default run and the traps.
-FLAGS = {"sweep": "sweep", "ppo_off": "baselines", "lag_off": "baselines", "realistic": "realistic"}
+FLAGS = {
+    "sweep": "sweep",
+    "ppo_off": "baselines",
+    "lag_off": "baselines",
+    "realistic": "realistic",
+    "airspace": "airspace",
+}
 
 
 def _run(cmd: list[str]) -> None:
@@ -134,7 +148,10 @@ def baseline_run(out: Path, reuse: bool, name: str, args: list[str]) -> dict[str
     if not (reuse and (folder / "evaluation.json").exists()):
         _run([sys.executable, "-m", "quadshield.cli", "train", "--out", str(folder), *args,
               "--no-progress"])  # fmt: skip
-    return {"training_safety": json.loads((folder / "training_safety.json").read_text())}
+    return {
+        "evaluation": json.loads((folder / "evaluation.json").read_text()),
+        "training_safety": json.loads((folder / "training_safety.json").read_text()),
+    }
 
 
 def traps_run(out: Path, reuse: bool) -> dict[str, Any]:
@@ -178,6 +195,7 @@ def main() -> int:
     ap.add_argument(
         "--realistic", action="store_true", help="also 5 seeds under the realistic preset"
     )
+    ap.add_argument("--airspace", action="store_true", help="also PPO on the swap of 8")
     ap.add_argument("--reuse", action="store_true", help="read finished runs in --out")
     args = ap.parse_args()
     out = Path(args.out)
@@ -191,6 +209,8 @@ def main() -> int:
         )
     if args.realistic:
         sources["realistic"] = realistic_runs(out, args.reuse)
+    if args.airspace:
+        sources["airspace"] = baseline_run(out, args.reuse, "swap", ["--env", "swap"])
     print("| claim | quoted in | documented | measured | holds |\n|---|---|---:|---:|---|")
     failed = 0
     for c in CLAIMS:
