@@ -335,3 +335,18 @@ def test_bad_goals_name_the_setting():
         gym.make_vec("quadshield/Airspace-v0", num_envs=16, goals={"speed": 0})
     with pytest.raises(ValueError, match="task"):
         gym.make_vec("quadshield/Airspace-v0", num_envs=16, airspace_size=1, obstacles="random")
+
+
+def test_the_random_airspace_example_counts_contacts_and_flags():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "airspace_random.py"
+    spec = importlib.util.spec_from_file_location("airspace_random", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    assert example.arena(1024)["arena_half_width"] == 33.0  # 64 × 64 × 2 m: 8 m³ per vehicle
+    bare, shielded = (example.run(64, shield, 5000) for shield in (False, True))
+    assert bare["vehicle_steps"] >= 5000 and bare["contacts"] > 0 and bare["flagged"] == 0
+    assert 0 <= shielded["flagged"] <= shielded["contacts"] < bare["contacts"]
+    assert shielded["ground_contacts"] == 0 and shielded["out_of_bounds"] == 0
