@@ -28,7 +28,7 @@ import gymnasium
 import numpy as np
 
 from quadshield._core import STATUS_NAMES, settings_defaults
-from quadshield.registration import AIRSPACE, CIRCLE_TRACK, SCENARIOS, SWAP
+from quadshield.registration import CIRCLE_TRACK, SCENARIOS, SHARED_AIRSPACE_IDS
 
 __all__ = [
     "AIRSPACE_EVAL_SCENARIOS",
@@ -352,7 +352,7 @@ def evaluate(
     from quadshield.trained import TrainedPolicy
 
     if scenarios is None:
-        shared = isinstance(policy, TrainedPolicy) and policy.env_id in (SWAP, AIRSPACE)
+        shared = isinstance(policy, TrainedPolicy) and policy.env_id in SHARED_AIRSPACE_IDS
         scenarios = AIRSPACE_EVAL_SCENARIOS if shared else EVAL_SCENARIOS
     out = {}
     for name, scenario in scenarios.items():

@@ -13,6 +13,8 @@ CIRCLE_TRACK = "quadshield/CircleTrack-v0"
 OBSTACLE_FIELD = "quadshield/ObstacleField-v0"
 SWAP = "quadshield/Swap-v0"
 AIRSPACE = "quadshield/Airspace-v0"
+#: The ids whose vehicles share airspaces by default (trained and evaluated as such).
+SHARED_AIRSPACE_IDS = (SWAP, AIRSPACE)
 #: The engine scenario (preset) of each registered id.
 SCENARIOS = {
     CIRCLE_TRACK: "paper",

@@ -42,7 +42,7 @@ import numpy as np
 
 from quadshield._extras import require
 from quadshield.evaluation import EVAL_SCENARIOS, evaluate, meets_targets
-from quadshield.registration import AIRSPACE, CIRCLE_TRACK, SCENARIOS, SWAP
+from quadshield.registration import CIRCLE_TRACK, SCENARIOS, SHARED_AIRSPACE_IDS
 from quadshield.safety import add_step, new_totals
 
 require("quadshield.train", "sb3", ("stable_baselines3",))
@@ -116,7 +116,8 @@ DISTURBED_TRAIN_SETTINGS: dict[str, Any] = {"obstacles": []}
 #: Added to :data:`TRAIN_SETTINGS` in a shared airspace (the swap, random goals): the three
 #: nearest vehicles observed, and room to leave the straight leg (an off-track end at 5 m, not
 #: 1.2 m). With the 1.2 m end the swap's vehicles, held by each other's rows in the middle, ended
-#: every episode off track; with these, seed 0 learnt the swap of 8 (docs/airspace.md).
+#: every episode off track; with these, seeds 0–2 learnt the swap of 8 (46 of 48 vehicles
+#: arrived; random goals of 16 not yet: docs/airspace.md).
 AIRSPACE_TRAIN_SETTINGS: dict[str, Any] = {"obs_neighbours": 3, "max_tracking_error": 5.0}
 
 
@@ -133,7 +134,7 @@ def train_settings(
     if not defaults:
         return dict(env_settings)
     disturbed = shield and env_settings.get("disturbance", "none") not in ("none", None, {})
-    shared = _ENV_IDS.get(env_id, env_id) in (SWAP, AIRSPACE)
+    shared = _ENV_IDS.get(env_id, env_id) in SHARED_AIRSPACE_IDS
     return {
         **TRAIN_SETTINGS,
         **(DISTURBED_TRAIN_SETTINGS if disturbed else {}),
