@@ -60,8 +60,8 @@ pub use mpc::{
 pub use params::QuadParams;
 pub use rng::Rng;
 pub use scenario::{
-    CircleReference, Leg, ObstacleField, Obstacles, Path, Reference, Sphere, SwapSettings, Task,
-    MAX_OBSTACLES,
+    CircleReference, GoalSettings, Leg, ObstacleField, Obstacles, Path, Reference, Sphere,
+    SwapSettings, Task, GOAL_TRIES, MAX_OBSTACLES,
 };
 pub use schema::{FieldSpec, Settings, Value};
 pub use settings::{Autoreset, EnvSettings, RewardSettings};

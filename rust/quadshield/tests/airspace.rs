@@ -438,3 +438,57 @@ fn the_pairwise_rows_keep_two_vehicles_flying_at_each_other_apart() {
     assert!(kept < 2.0, "{kept}");
     assert_eq!(log, head_on(Some(ShieldSettings::default()), Some(2)).1);
 }
+
+/// Each vehicle's goal: where its reference holds.
+fn goals(b: &Batch) -> Vec<[f64; 3]> {
+    use quadshield::Path;
+    b.vehicles()
+        .iter()
+        .map(|v| v.reference.position(1e9))
+        .collect()
+}
+
+#[test]
+fn random_goals_are_apart_the_same_for_any_thread_count_and_kept_in_snapshots() {
+    let s = EnvSettings {
+        max_steps: 30,
+        ..EnvSettings::airspace()
+    };
+    let n = 64;
+    let mut outs = vec![];
+    for threads in [Some(1), Some(2)] {
+        let mut run = ready(s.clone(), n, Autoreset::NextStep, threads);
+        restart(&mut run, None);
+        let mut rng = Rng::new(9);
+        let mut drawn = vec![goals(&run.b)];
+        let mut twin: Option<Ready> = None;
+        for step in 0..70 {
+            let a: Vec<f32> = (0..4 * n).map(|_| rng.range(-0.2, 0.2) as f32).collect();
+            run.step(&a);
+            let g = goals(&run.b);
+            for (i, gi) in g.iter().enumerate() {
+                assert!((0..3).all(|k| (s.goals.low[k]..=s.goals.high[k]).contains(&gi[k])));
+                for gj in &g[(i / 16) * 16..i] {
+                    assert!(dist(gi, gj) >= s.goals.separation, "goals {gi:?} {gj:?}");
+                }
+            }
+            // A batch restored from a snapshot tracks the same goals and flies on bit for bit,
+            // through the resets that draw new ones.
+            if let Some(t) = twin.as_mut() {
+                t.step(&a);
+                assert_eq!(goals(&t.b), g);
+                assert_eq!(positions(t), positions(&run));
+            }
+            if step == 20 {
+                let mut t = ready(s.clone(), n, Autoreset::NextStep, threads);
+                t.b = Batch::from_bytes(&run.b.to_bytes()).unwrap();
+                twin = Some(t);
+            }
+            drawn.push(g);
+        }
+        // Every vehicle was reset twice (30-step episodes): new goals each time.
+        assert!(drawn[0].iter().zip(&drawn[70]).all(|(a, b)| a != b));
+        outs.push((drawn, positions(&run)));
+    }
+    assert!(outs[0] == outs[1]);
+}
