@@ -9,8 +9,8 @@ One airspace of each of ``--vehicles`` on ``--env`` (``quadshield/Swap-v0`` unle
 collided is not counted again after its reset).
 Prints and writes, for each size and each of "none" (no shield), "no_pairs" (the shield without
 its pairwise rows) and "shield" (the default shield), the vehicles in a collision, those within
-0.2 m of their goal at the end (the last step before the truncation) without one, and the least
-separation.
+0.2 m of their goal at the end without one, and the least separation: `quadshield.evaluation.fly`'s
+``vehicle_collisions``, ``arrived`` and ``min_separation``.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
 import quadshield  # noqa: F401  (registers the ids)
+from quadshield import evaluation
 from quadshield.mpc import MPCPolicy
 
 #: The shields compared: none, the default without its pairwise rows, the default.
@@ -36,27 +36,12 @@ def fly(
     env = gym.make_vec(
         env_id, num_envs=vehicles, airspace_size=vehicles, shield=shield, max_steps=steps
     )
-    obs, _ = env.reset(seed=seed)
-    policy = MPCPolicy(env)
-    core = env.unwrapped.core
-    collided = np.zeros(vehicles, bool)
-    done = np.zeros(vehicles, bool)
-    near = np.zeros(vehicles, bool)
-    least = np.inf
-    for k in range(steps):
-        obs, _r, terminated, truncated, info = env.step(policy.predict(obs)[0])
-        collided |= info["vehicle_collision"] & ~done
-        least = min(least, float(info["min_separation"][~done].min(initial=np.inf)))
-        if k == steps - 2:  # the last step before the truncation resets them
-            t = (k + 1) * core.dt
-            goal = np.array([core.reference(t, i)[0] for i in range(vehicles)])
-            near = np.linalg.norm(env.unwrapped.states[:, :3] - goal, axis=1) < 0.2
-        done |= terminated | truncated
+    m = evaluation.fly(MPCPolicy(env), env, steps, seed=seed)
     return {
         "vehicles": vehicles,
-        "collided": int(collided.sum()),
-        "at_goal_without_collision": int((near & ~collided).sum()),
-        "least_separation_m": least,
+        "collided": m["vehicle_collisions"],
+        "at_goal_without_collision": m["arrived"],
+        "least_separation_m": m["min_separation"],
     }
 
 

@@ -749,7 +749,7 @@ fn deconflict(
                 vehicles[i].rng = rng;
             }
             let leg = settings.goals.leg(pos[i], g, settings.dt);
-            set_leg(settings, &mut vehicles[i], leg);
+            set_leg(&mut vehicles[i], leg);
         }
         let v = &mut vehicles[i];
         let (ref_pos, nearest) = write_obs(settings, v, &mut obs[i * d..(i + 1) * d]);
@@ -888,8 +888,7 @@ fn goal_clear_of_obstacles(settings: &EnvSettings, obstacles: &[Sphere], g: &[f6
 }
 
 /// Vehicle `v` tracks `leg` from now on (`task="goals"`).
-fn set_leg(settings: &EnvSettings, v: &mut Vehicle, leg: Leg) {
-    debug_assert_eq!(settings.task, Task::Goals);
+fn set_leg(v: &mut Vehicle, leg: Leg) {
     v.drawn_leg = Some(leg);
     v.reference = Reference::Leg(leg);
 }
@@ -942,7 +941,7 @@ fn reset_vehicle(settings: &EnvSettings, v: &mut Vehicle, start: Option<State>) 
         let goal = settings.goals.draw(&mut v.rng, |g| {
             goal_clear_of_obstacles(settings, &v.obstacles, g)
         });
-        set_leg(settings, v, settings.goals.leg(start, goal, settings.dt));
+        set_leg(v, settings.goals.leg(start, goal, settings.dt));
     }
     v.on_ground = settings.disturbance.is_active() && v.state[2] <= settings.ground_height + 1e-9;
     v.observed = v.plant.observe(&settings.disturbance, &v.state);
