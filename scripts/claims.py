@@ -130,27 +130,15 @@ def _run(cmd: list[str]) -> None:
     subprocess.run(cmd, check=True)
 
 
-def default_run(out: Path, reuse: bool) -> dict[str, Any]:
-    folder = out / "default"
-    if not (reuse and (folder / "evaluation.json").exists()):
-        _run(
-            [sys.executable, "-m", "quadshield.cli", "train", "--out", str(folder), "--no-progress"]
-        )
-    return {
-        "evaluation": json.loads((folder / "evaluation.json").read_text()),
-        "training_safety": json.loads((folder / "training_safety.json").read_text()),
-        "meta": json.loads((folder / "meta.json").read_text()),
-    }
-
-
-def baseline_run(out: Path, reuse: bool, name: str, args: list[str]) -> dict[str, Any]:
+def train_run(out: Path, reuse: bool, name: str, args: list[str]) -> dict[str, Any]:
+    """`quadshield train ARGS` into OUT/NAME (read back if --reuse finds it finished)."""
     folder = out / name
     if not (reuse and (folder / "evaluation.json").exists()):
         _run([sys.executable, "-m", "quadshield.cli", "train", "--out", str(folder), *args,
               "--no-progress"])  # fmt: skip
     return {
-        "evaluation": json.loads((folder / "evaluation.json").read_text()),
-        "training_safety": json.loads((folder / "training_safety.json").read_text()),
+        key: json.loads((folder / f"{key}.json").read_text())
+        for key in ("evaluation", "training_safety", "meta")
     }
 
 
@@ -162,19 +150,10 @@ def traps_run(out: Path, reuse: bool) -> dict[str, Any]:
 
 
 def realistic_runs(out: Path, reuse: bool) -> dict[str, Any]:
-    runs = []
-    for seed in range(5):
-        folder = out / f"realistic_seed{seed}"
-        if not (reuse and (folder / "evaluation.json").exists()):
-            _run([sys.executable, "-m", "quadshield.cli", "train", "--out", str(folder),
-                  "--disturbance", "realistic", "--seed", str(seed), "--no-progress"])  # fmt: skip
-        runs.append(
-            {
-                "evaluation": json.loads((folder / "evaluation.json").read_text()),
-                "training_safety": json.loads((folder / "training_safety.json").read_text()),
-            }
-        )
-    return {"runs": runs}
+    args = ["--disturbance", "realistic", "--seed"]
+    return {
+        "runs": [train_run(out, reuse, f"realistic_seed{k}", [*args, str(k)]) for k in range(5)]
+    }
 
 
 def sweep_run(out: Path, reuse: bool) -> dict[str, Any]:
@@ -199,18 +178,21 @@ def main() -> int:
     ap.add_argument("--reuse", action="store_true", help="read finished runs in --out")
     args = ap.parse_args()
     out = Path(args.out)
-    sources = {"default": default_run(out, args.reuse), "traps": traps_run(out, args.reuse)}
+    sources = {
+        "default": train_run(out, args.reuse, "default", []),
+        "traps": traps_run(out, args.reuse),
+    }
     if args.sweep:
         sources["sweep"] = sweep_run(out, args.reuse)
     if args.baselines:
-        sources["ppo_off"] = baseline_run(out, args.reuse, "ppo_off", ["--shield", "off"])
-        sources["lag_off"] = baseline_run(
+        sources["ppo_off"] = train_run(out, args.reuse, "ppo_off", ["--shield", "off"])
+        sources["lag_off"] = train_run(
             out, args.reuse, "lag_off", ["--shield", "off", "--algo", "ppo-lag"]
         )
     if args.realistic:
         sources["realistic"] = realistic_runs(out, args.reuse)
     if args.airspace:
-        sources["airspace"] = baseline_run(out, args.reuse, "swap", ["--env", "swap"])
+        sources["airspace"] = train_run(out, args.reuse, "swap", ["--env", "swap"])
     print("| claim | quoted in | documented | measured | holds |\n|---|---|---:|---:|---|")
     failed = 0
     for c in CLAIMS:
