@@ -7,8 +7,9 @@ docs/airspace.md.
 One airspace of each of ``--vehicles`` on ``--env`` (``quadshield/Swap-v0`` unless given; seed 0,
 ``--steps`` steps, 400 unless given): per vehicle, its first episode only (a vehicle that
 collided is not counted again after its reset).
-Prints and writes, for each size and each of "none" (no shield), "no_pairs" (the shield without
-its pairwise rows) and "shield" (the default shield), the vehicles in a collision, those within
+Prints and writes, for each size and each of "none" (no shield), "alone" (the shield verified
+against each vehicle's world alone: ``verify_vehicles`` off), "no_pairs" (the shield without its
+pairwise rows) and "shield" (the default shield), the vehicles in a collision, those within
 0.2 m of their goal at the end without one, and the least separation: `quadshield.evaluation.fly`'s
 ``vehicle_collisions``, ``arrived`` and ``min_separation``.
 """
@@ -26,8 +27,14 @@ import quadshield  # noqa: F401  (registers the ids)
 from quadshield import evaluation
 from quadshield.mpc import MPCPolicy
 
-#: The shields compared: none, the default without its pairwise rows, the default.
-SHIELDS: dict[str, Any] = {"none": False, "no_pairs": {"vehicles": False}, "shield": True}
+#: The shields compared: none, the default verified against each vehicle's world alone, the
+#: default without its pairwise rows, the default.
+SHIELDS: dict[str, Any] = {
+    "none": False,
+    "alone": {"verify_vehicles": False},
+    "no_pairs": {"vehicles": False},
+    "shield": True,
+}
 
 
 def fly(

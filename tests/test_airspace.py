@@ -62,7 +62,7 @@ def test_the_mpc_flies_every_vehicle_into_the_middle_without_a_shield_and_collis
 
 
 @pytest.mark.parametrize("vehicles", [8, 16])
-def test_behind_the_shield_the_mpc_swap_has_no_collision_and_without_pairwise_rows_it_has(vehicles):
+def test_behind_the_shield_the_mpc_swap_has_no_collision_and_blind_to_the_others_it_has(vehicles):
     def collided(shield):
         env = _swap(vehicles, airspace_size=vehicles, autoreset_mode=DISABLED, shield=shield)
         obs, _ = env.reset(seed=0)
@@ -79,7 +79,11 @@ def test_behind_the_shield_the_mpc_swap_has_no_collision_and_without_pairwise_ro
 
     count, least = collided(True)
     assert count == 0 and least > 0, (count, least)
-    assert collided({"vehicles": False})[0] == vehicles
+    # The airspace-wide verification alone keeps them apart too; with neither it, nor the
+    # pairwise rows, every vehicle meets another.
+    count, least = collided({"vehicles": False})
+    assert count == 0 and least >= 0, (count, least)
+    assert collided({"vehicles": False, "verify_vehicles": False})[0] == vehicles
 
 
 def test_alone_the_info_has_no_airspace_columns():

@@ -316,6 +316,54 @@ impl Grid {
     }
 }
 
+/// One airspace's vehicles, for finding those within a distance of one of them (by brute force
+/// for at most 32, else over a grid of cells).
+pub struct Nearby {
+    grid: Option<Grid>,
+}
+
+impl Nearby {
+    /// The finite `positions` of one airspace.
+    pub fn new(positions: &[[f64; 3]]) -> Nearby {
+        Nearby {
+            grid: (positions.len() > BRUTE_MAX).then(|| Grid::new(positions, None)),
+        }
+    }
+
+    /// Calls `f(j)` for every other vehicle `j` whose position is within `radius` (m) of vehicle
+    /// `i`'s (at least those: with a grid, also some farther ones, and some more than once);
+    /// nothing for a vehicle whose position is not finite.
+    pub fn within(&self, positions: &[[f64; 3]], i: usize, radius: f64, mut f: impl FnMut(usize)) {
+        let p = &positions[i];
+        if !finite(p) || radius.is_nan() || radius < 0.0 {
+            return;
+        }
+        let r2 = radius * radius;
+        let mut offer = |j: usize| {
+            if j != i && finite(&positions[j]) && dist2(p, &positions[j]) <= r2 {
+                f(j)
+            }
+        };
+        match &self.grid {
+            None => (0..positions.len()).for_each(offer),
+            Some(g) => {
+                let c = g.cell(p);
+                // Cells more than `radius / h` rings out are farther than `radius`.
+                let rings = if radius.is_finite() {
+                    ((radius / g.h).ceil() as i64).min(g.reach(&c))
+                } else {
+                    g.reach(&c)
+                };
+                for r in 0..=rings {
+                    g.ring(&c, r, |cell| {
+                        g.members(&cell).iter().for_each(|&j| offer(j))
+                    });
+                }
+            }
+        }
+    }
+}
+
 /// One airspace's vehicles by cell of side `spacing`, for moving starts off them.
 pub struct Starts {
     grid: Grid,
@@ -366,16 +414,18 @@ impl Starts {
     /// vehicle: to the first point of a square spiral about it in its horizontal plane (points
     /// `spacing` apart, `|x|, |y| ≤ half_width`) that keeps `spacing` from every other vehicle;
     /// kept where it was after [`START_TRIES`] points. A point must also pass `ok` (clear of the
-    /// obstacles). Updates `positions[i]`; returns whether it moved.
+    /// obstacles) and `clear` (off the other vehicles' committed flights; the start itself too,
+    /// unlike `ok`). Updates `positions[i]`; returns whether it moved.
     pub fn place(
         &mut self,
         positions: &mut [[f64; 3]],
         i: usize,
         half_width: f64,
         ok: impl Fn(&[f64; 3]) -> bool,
+        clear: impl Fn(&[f64; 3]) -> bool,
     ) -> bool {
         let p = positions[i];
-        if !finite(&p) || self.free(positions, i, &p) {
+        if !finite(&p) || (self.free(positions, i, &p) && clear(&p)) {
             return false;
         }
         let mut tried = 0;
@@ -391,7 +441,7 @@ impl Starts {
                     continue;
                 }
                 tried += 1;
-                if ok(&q) && self.free(positions, i, &q) {
+                if ok(&q) && self.free(positions, i, &q) && clear(&q) {
                     found = Some(q);
                     break 'rings;
                 }
@@ -508,7 +558,7 @@ mod tests {
         let mut pos = vec![[1.0, 0.0, 0.0]; 40];
         let mut starts = Starts::new(&pos, 0.7);
         for i in 1..pos.len() {
-            assert!(starts.place(&mut pos, i, 5.0, |_| true));
+            assert!(starts.place(&mut pos, i, 5.0, |_| true, |_| true));
         }
         for i in 0..pos.len() {
             for j in 0..i {
@@ -527,7 +577,7 @@ mod tests {
         let mut starts = Starts::new(&pos, 0.65);
         assert!(!starts.grid.dense);
         for i in 100..120 {
-            starts.place(&mut pos, i, 60.0, |_| true);
+            starts.place(&mut pos, i, 60.0, |_| true, |_| true);
         }
         for i in 0..pos.len() {
             for j in 0..i {

@@ -7,6 +7,7 @@
 use rayon::prelude::*;
 
 use crate::action::Action;
+use crate::airspace::Nearby;
 use crate::disturbance::Plant;
 use crate::error::{Error, Result};
 use crate::model::{self, state_at_rest, Forcing, Input, State, INPUT_DIM, STATE_DIM};
@@ -17,8 +18,8 @@ use crate::scenario::{Leg, Obstacles, Path, Reference, Sphere, Task};
 use crate::schema::Settings;
 use crate::settings::{Autoreset, EnvSettings};
 use crate::shield::{
-    Neighbour, Shield, ShieldMemory, ShieldReport, ShieldSettings, World, PAIR_CANDIDATES,
-    PAIR_ROWS,
+    first_meeting, Apart, Fallback, Flight, Neighbour, Shield, ShieldMemory, ShieldReport,
+    ShieldSettings, ShieldStatus, Verifier, World, PAIR_CANDIDATES, PAIR_ROWS,
 };
 
 /// One vehicle of a batch.
@@ -351,7 +352,7 @@ impl Batch {
                 .zip(obs.chunks_mut(k * d))
                 .enumerate()
             {
-                deconflict(settings, autoreset, vs, |i| drawn(a * k + i), o, None);
+                deconflict(settings, autoreset, vs, |i| drawn(a * k + i), o, None, None);
                 write_neighbours(settings, vs, |i| gone(autoreset, &vs[i]), o);
             }
         }
@@ -455,34 +456,49 @@ impl Batch {
                 .shield
                 .filter(|s| s.settings().vehicles)
                 .map(|s| Pairs::of(settings, s, vehicles, k));
-            let m = pairs.as_ref().map_or(0, |p| p.per_vehicle);
-            vehicles
-                .par_chunks_mut(PAR_CHUNK)
-                .zip(actions.par_chunks(PAR_CHUNK * INPUT_DIM))
-                .zip(obs.par_chunks_mut(PAR_CHUNK * d))
-                .zip(
-                    reports
-                        .par_chunks_mut(PAR_CHUNK)
-                        .zip(moving.par_chunks_mut(PAR_CHUNK)),
-                )
-                .enumerate()
-                .for_each(|(c, (((v, a), o), (r, m_out)))| {
-                    let start = c * PAR_CHUNK;
-                    let near = pairs.as_ref().map(|p| PairsOf {
-                        list: &p.list[start * m..(start + v.len()) * m],
-                        count: &p.count[start..start + v.len()],
-                        per_vehicle: m,
+            let apart = ctx.shield.filter(|s| {
+                let s = s.settings();
+                s.verify && s.verify_vehicles && !settings.disturbance.is_active()
+            });
+            let finals = if let Some(shield) = apart {
+                Some(advance_apart(
+                    &ctx,
+                    shield,
+                    vehicles,
+                    actions,
+                    obs,
+                    reports,
+                    &mut moving,
+                    pairs.as_ref(),
+                    k,
+                ))
+            } else {
+                vehicles
+                    .par_chunks_mut(PAR_CHUNK)
+                    .zip(actions.par_chunks(PAR_CHUNK * INPUT_DIM))
+                    .zip(obs.par_chunks_mut(PAR_CHUNK * d))
+                    .zip(
+                        reports
+                            .par_chunks_mut(PAR_CHUNK)
+                            .zip(moving.par_chunks_mut(PAR_CHUNK)),
+                    )
+                    .enumerate()
+                    .for_each(|(c, (((v, a), o), (r, m_out)))| {
+                        let near = pairs.as_ref().map(|p| p.chunk(c * PAR_CHUNK, v.len()));
+                        advance_chunk(&ctx, v, a, o, r, m_out, near)
                     });
-                    advance_chunk(&ctx, v, a, o, r, m_out, near)
-                });
+                None
+            };
             vehicles
                 .par_chunks_mut(k)
                 .zip(obs.par_chunks_mut(k * d))
                 .zip(reports.par_chunks_mut(k))
-                .for_each(|((v, o), r)| {
+                .enumerate()
+                .for_each(|(a, ((v, o), r))| {
                     if r.iter().any(|r| r.was_reset) {
                         let reset: Vec<bool> = r.iter().map(|r| r.was_reset).collect();
-                        deconflict(settings, ctx.autoreset, v, |i| reset[i], o, Some(r));
+                        let f = finals.as_ref().map(|f| &f[a * k..(a + 1) * k]);
+                        deconflict(settings, ctx.autoreset, v, |i| reset[i], o, Some(r), f);
                     }
                 });
             // Who had left its airspace before this step ended anyone's episode: a vehicle that
@@ -562,9 +578,11 @@ impl Batch {
                     .par_chunks_mut(k)
                     .zip(obs.par_chunks_mut(k * d))
                     .zip(reports.par_chunks(k))
-                    .for_each(|((v, o), r)| {
+                    .enumerate()
+                    .for_each(|(a, ((v, o), r))| {
                         if r.iter().any(|r| r.has_final) {
-                            deconflict(settings, ctx.autoreset, v, |i| r[i].has_final, o, None);
+                            let f = finals.as_ref().map(|f| &f[a * k..(a + 1) * k]);
+                            deconflict(settings, ctx.autoreset, v, |i| r[i].has_final, o, None, f);
                             write_neighbours(settings, v, |i| gone(ctx.autoreset, &v[i]), o);
                         }
                     });
@@ -694,6 +712,9 @@ fn write_neighbours(
 /// ([`crate::airspace::Starts`]: [`crate::airspace::START_GAP`] from every vehicle's surface
 /// and every obstacle's) and rewrites their observations; `reports` (a NEXT_STEP reset's) get
 /// the moved start's tracking error and obstacle distance.
+/// With `flights` (the airspace-wide verification's: each vehicle's flight from the state the
+/// step reached, as a flight and the entry of it that is now), a start also keeps off the other
+/// vehicles' flights: a vehicle at rest there meets none of them.
 fn deconflict(
     settings: &EnvSettings,
     autoreset: Autoreset,
@@ -701,6 +722,7 @@ fn deconflict(
     reset: impl Fn(usize) -> bool,
     obs: &mut [f32],
     mut reports: Option<&mut [StepReport]>,
+    flights: Option<&[(Flight, usize)]>,
 ) {
     use crate::airspace::{Starts, START_GAP};
     let d = settings.obs_dim();
@@ -720,7 +742,22 @@ fn deconflict(
         let before = pos[i];
         let half_width = settings.arena_half_width - radius;
         let v = &vehicles[i];
-        let moved = starts.place(&mut pos, i, half_width, |q| clear_of_obstacles(v, q));
+        let off_flights = |q: &[f64; 3]| {
+            let Some(f) = flights else { return true };
+            let mut still = Flight::new();
+            still.resting(*q, (*q, Verifier::still_drift()));
+            let gap = 2.0 * radius;
+            f.iter().enumerate().all(|(j, (flight, from))| {
+                j == i || first_meeting(&still, 0, flight, *from, gap).is_none()
+            })
+        };
+        let moved = starts.place(
+            &mut pos,
+            i,
+            half_width,
+            |q| clear_of_obstacles(v, q),
+            off_flights,
+        );
         // Random goals: the leg starts at the placed start, and its goal keeps the goals'
         // separation from the others of the airspace (drawn again from the vehicle's stream).
         let goal_taken = goals && {
@@ -788,6 +825,18 @@ struct PairsOf<'a> {
     list: &'a [Neighbour],
     count: &'a [usize],
     per_vehicle: usize,
+}
+
+impl Pairs {
+    /// The share of the vehicles `start..start + len`.
+    fn chunk(&self, start: usize, len: usize) -> PairsOf<'_> {
+        let m = self.per_vehicle;
+        PairsOf {
+            list: &self.list[start * m..(start + len) * m],
+            count: &self.count[start..start + len],
+            per_vehicle: m,
+        }
+    }
 }
 
 impl PairsOf<'_> {
@@ -1039,7 +1088,6 @@ fn advance_chunk(
     pairs: Option<PairsOf<'_>>,
 ) {
     let d = obs.len() / vehicles.len();
-    let (dt, substeps) = (ctx.settings.dt, ctx.settings.substeps);
     let dist = &ctx.settings.disturbance;
     let forces = dist.forces();
     let mut start = 0;
@@ -1053,7 +1101,7 @@ fn advance_chunk(
             let o = &mut obs[i * d..(i + 1) * d];
             let v = &mut vehicles[i];
             let near = pairs.as_ref().map_or(&[][..], |p| p.of(i));
-            if let Some(u) = pre_step(ctx, v, &act, o, &mut reports[i], near) {
+            if let Some(u) = pre_step(ctx, v, &act, o, &mut reports[i], near, None) {
                 inputs[i - start] = v.plant.send(dist, u);
                 moving[i - start] = true;
                 if forces {
@@ -1061,30 +1109,290 @@ fn advance_chunk(
                 }
             }
         }
-        // One call of the four-lane integrator per group; a short group (the batch's last)
-        // repeats its last vehicle in the spare lanes, whose results are dropped (each lane is
-        // bit-identical to the vehicle stepped alone).
-        let g = |l: usize| &vehicles[start + l.min(end - start - 1)];
-        let params = std::array::from_fn(|l| &g(l).params);
-        let states = std::array::from_fn(|l| &g(l).state);
-        if forces {
-            let motors = std::array::from_fn(|l| &g(l).plant.motors);
-            let forcing = std::array::from_fn(|l| &forcing[l]);
-            let (next, motors) =
-                model::step_lanes_forced(params, states, motors, &inputs, forcing, dt, substeps);
-            for l in (0..end - start).filter(|l| moving[*l]) {
-                vehicles[start + l].state = next[l];
-                vehicles[start + l].plant.motors = motors[l];
-            }
-        } else {
-            let next = model::step_lanes(params, states, &inputs, dt, substeps);
-            for l in (0..end - start).filter(|l| moving[*l]) {
-                vehicles[start + l].state = next[l];
-            }
-        }
+        integrate_group(ctx, &mut vehicles[start..end], &inputs, &moving, &forcing);
         moving_out[start..end].copy_from_slice(&moving[..end - start]);
         start = end;
     }
+}
+
+/// Integrates one group of at most [`LANES`] vehicles, those `moving` under their `inputs` (at
+/// the motors) and `forcing`: one call of the four-lane integrator; a short group (the batch's
+/// last) repeats its last vehicle in the spare lanes, whose results are dropped (each lane is
+/// bit-identical to the vehicle stepped alone).
+fn integrate_group(
+    ctx: &StepContext<'_>,
+    vehicles: &mut [Vehicle],
+    inputs: &[Input; LANES],
+    moving: &[bool; LANES],
+    forcing: &[Forcing; LANES],
+) {
+    let (dt, substeps) = (ctx.settings.dt, ctx.settings.substeps);
+    let len = vehicles.len();
+    let g = |l: usize| &vehicles[l.min(len - 1)];
+    let params = std::array::from_fn(|l| &g(l).params);
+    let states = std::array::from_fn(|l| &g(l).state);
+    if ctx.settings.disturbance.forces() {
+        let motors = std::array::from_fn(|l| &g(l).plant.motors);
+        let forcing = std::array::from_fn(|l| &forcing[l]);
+        let (next, motors) =
+            model::step_lanes_forced(params, states, motors, inputs, forcing, dt, substeps);
+        for l in (0..len).filter(|l| moving[*l]) {
+            vehicles[l].state = next[l];
+            vehicles[l].plant.motors = motors[l];
+        }
+    } else {
+        let next = model::step_lanes(params, states, inputs, dt, substeps);
+        for l in (0..len).filter(|l| moving[*l]) {
+            vehicles[l].state = next[l];
+        }
+    }
+}
+
+/// The shield and the integration of shared airspaces with the airspace-wide verification
+/// (`docs/shield.md`), in passes, each parallel over vehicles or airspaces:
+/// 1. every present vehicle's committed flight ([`Shield::commit`]);
+/// 2. every vehicle's shield, an input accepted only if its saving flight meets none of the
+///    others' committed flights ([`Shield::filter_apart`]);
+/// 3. per airspace in index order, an accepted input whose flight meets that of a lower-index
+///    vehicle's accepted one is refused after all ([`Shield::refuse`]), and of the vehicles that
+///    fly their committed flights, any two whose flights meet are reported `Unavoidable`;
+/// 4. the integration.
+///
+/// A present vehicle is one that moves this step and whose episode has not ended.
+#[allow(clippy::too_many_arguments)]
+fn advance_apart(
+    ctx: &StepContext<'_>,
+    shield: &Shield,
+    vehicles: &mut [Vehicle],
+    actions: &[f32],
+    obs: &mut [f32],
+    reports: &mut [StepReport],
+    moving: &mut [bool],
+    pairs: Option<&Pairs>,
+    k: usize,
+) -> Vec<(Flight, usize)> {
+    let settings = ctx.settings;
+    let (n, d) = (vehicles.len(), obs.len() / vehicles.len());
+    let gap = 2.0 * settings.vehicle_radius;
+    let privileged = settings.privileged;
+    let pos: Vec<[f64; 3]> = vehicles
+        .iter()
+        .map(|v| {
+            let x = v.known(privileged).1;
+            if v.needs_reset || !model::is_finite(x) {
+                [f64::NAN; 3]
+            } else {
+                [x[0], x[1], x[2]]
+            }
+        })
+        .collect();
+    // 1. The committed flights.
+    let mut committed = vec![Flight::new(); n];
+    let mut commit_steps = vec![0usize; n];
+    vehicles
+        .par_chunks_mut(PAR_CHUNK)
+        .zip(committed.par_chunks_mut(PAR_CHUNK))
+        .zip(commit_steps.par_chunks_mut(PAR_CHUNK))
+        .for_each(|((v, f), steps)| {
+            for i in 0..v.len() {
+                let v = &mut v[i];
+                if v.needs_reset {
+                    continue;
+                }
+                let (p, x) = if privileged {
+                    (&v.params, &v.state)
+                } else {
+                    (&v.base_params, &v.observed)
+                };
+                let world = World::of(settings, &v.obstacles);
+                steps[i] = shield.commit(p, &world, x, &mut v.shield_memory, &mut f[i]);
+            }
+        });
+    let reach: Vec<f64> = committed
+        .iter()
+        .zip(&pos)
+        .map(|(f, p)| f.reach(p))
+        .collect();
+    let nearby: Vec<Nearby> = pos.par_chunks(k).map(Nearby::new).collect();
+    let reach_max: Vec<f64> = reach
+        .chunks(k)
+        .map(|r| {
+            r.iter()
+                .copied()
+                .filter(|r| r.is_finite())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    // 2. The shields, against the committed flights.
+    let mut candidate = vec![Flight::new(); n];
+    let mut fallback: Vec<Option<Fallback>> = vec![None; n];
+    let mut decided: Vec<Option<Input>> = vec![None; n];
+    vehicles
+        .par_chunks_mut(PAR_CHUNK)
+        .zip(actions.par_chunks(PAR_CHUNK * INPUT_DIM))
+        .zip(obs.par_chunks_mut(PAR_CHUNK * d))
+        .zip(reports.par_chunks_mut(PAR_CHUNK))
+        .zip(
+            candidate
+                .par_chunks_mut(PAR_CHUNK)
+                .zip(fallback.par_chunks_mut(PAR_CHUNK))
+                .zip(decided.par_chunks_mut(PAR_CHUNK)),
+        )
+        .enumerate()
+        .for_each(|(c, ((((v, a), o), r), ((cand, fb), dec)))| {
+            let start = c * PAR_CHUNK;
+            let near = pairs.map(|p| p.chunk(start, v.len()));
+            for i in 0..v.len() {
+                let gi = start + i;
+                let (air, li) = (gi / k, gi % k);
+                let here = &pos[air * k..(air + 1) * k];
+                let mut meets = |f: &Flight| {
+                    let rf = f.reach(&pos[gi]);
+                    let mut first: Option<usize> = None;
+                    nearby[air].within(here, li, rf + reach_max[air] + gap, |lj| {
+                        let j = air * k + lj;
+                        if let Some(t) = first_meeting(f, 0, &committed[j], 1, gap) {
+                            first = Some(first.map_or(t, |f| f.min(t)));
+                        }
+                    });
+                    first
+                };
+                let mut apart = Apart {
+                    meets: &mut meets,
+                    flight: &mut cand[i],
+                    fallback: None,
+                };
+                let act = action_of(a, i);
+                let o = &mut o[i * d..(i + 1) * d];
+                let list = near.as_ref().map_or(&[][..], |p| p.of(i));
+                let mine = (!v[i].needs_reset).then_some(&mut apart);
+                dec[i] = pre_step(ctx, &mut v[i], &act, o, &mut r[i], list, mine);
+                fb[i] = apart.fallback;
+                r[i].shield.verify_steps = r[i]
+                    .shield
+                    .verify_steps
+                    .saturating_add(u32::try_from(commit_steps[gi]).unwrap_or(u32::MAX));
+            }
+        });
+    // 3. Per airspace in index order: accepted flights that meet, then committed ones.
+    let mut refused = vec![false; n];
+    let mut flagged = vec![false; n];
+    refused
+        .par_chunks_mut(k)
+        .zip(flagged.par_chunks_mut(k))
+        .enumerate()
+        .for_each(|(air, (refused, flagged))| {
+            let o = air * k;
+            let here = &pos[o..o + k];
+            let accepted = |l: usize, refused: &[bool]| fallback[o + l].is_some() && !refused[l];
+            let reach_c: Vec<f64> = (0..k)
+                .map(|l| {
+                    if fallback[o + l].is_some() {
+                        candidate[o + l].reach(&here[l])
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let reach_c_max = reach_c.iter().copied().fold(0.0, f64::max);
+            for l in 0..k {
+                if !accepted(l, refused) {
+                    continue;
+                }
+                let mut meets = false;
+                nearby[air].within(here, l, reach_c[l] + reach_c_max + gap, |m| {
+                    meets |= m < l
+                        && accepted(m, refused)
+                        && first_meeting(&candidate[o + l], 0, &candidate[o + m], 0, gap).is_some();
+                });
+                refused[l] = meets;
+            }
+            // The vehicles flying their committed flights: the invariant says no two meet; where
+            // it does not hold (a reset, a vehicle no manoeuvre saved), the pair is reported.
+            let flies_committed = |l: usize, refused: &[bool]| {
+                decided[o + l].is_some() && !pos[o + l][0].is_nan() && !accepted(l, refused)
+            };
+            for l in 0..k {
+                if !flies_committed(l, refused) {
+                    continue;
+                }
+                let mut meets = Vec::new();
+                nearby[air].within(here, l, 2.0 * reach_max[air] + gap, |m| {
+                    if m < l
+                        && flies_committed(m, refused)
+                        && first_meeting(&committed[o + l], 1, &committed[o + m], 1, gap).is_some()
+                    {
+                        meets.push(m);
+                    }
+                });
+                for m in meets {
+                    flagged[l] = true;
+                    flagged[m] = true;
+                }
+            }
+        });
+    // 4. The inputs refused after all, the pairs reported; the integration.
+    let dist = &settings.disturbance;
+    vehicles
+        .par_chunks_mut(PAR_CHUNK)
+        .zip(actions.par_chunks(PAR_CHUNK * INPUT_DIM))
+        .zip(reports.par_chunks_mut(PAR_CHUNK))
+        .zip(moving.par_chunks_mut(PAR_CHUNK))
+        .enumerate()
+        .for_each(|(c, (((v, a), r), m_out))| {
+            let start = c * PAR_CHUNK;
+            let mut g = 0;
+            while g < v.len() {
+                let end = (g + LANES).min(v.len());
+                let mut inputs = [[0.0; INPUT_DIM]; LANES];
+                let mut moving = [false; LANES];
+                let forcing = [Forcing::NONE; LANES];
+                for i in g..end {
+                    let gi = start + i;
+                    let Some(mut u) = decided[gi] else { continue };
+                    if refused[gi] {
+                        let f = fallback[gi]
+                            .as_ref()
+                            .expect("an accepted input has a fallback");
+                        u = refuse_step(ctx, shield, &mut v[i], &action_of(a, i), &mut r[i], f);
+                    }
+                    // A vehicle that flies on from the end of its committed flight keeps the
+                    // ball it came to rest in; one whose input was accepted has a new flight.
+                    let accepted = fallback[gi].is_some() && !refused[gi];
+                    let at_end = committed[gi].positions.len() == 1;
+                    v[i].shield_memory.rest_ball = match committed[gi].rest {
+                        Some((c, e)) if at_end && !accepted && !pos[gi][0].is_nan() => {
+                            Some([c[0], c[1], c[2], e])
+                        }
+                        _ => None,
+                    };
+                    if flagged[gi] {
+                        r[i].shield.status = ShieldStatus::Unavoidable;
+                    }
+                    inputs[i - g] = v[i].plant.send(dist, u);
+                    moving[i - g] = true;
+                }
+                integrate_group(ctx, &mut v[g..end], &inputs, &moving, &forcing);
+                m_out[g..end].copy_from_slice(&moving[..end - g]);
+                g = end;
+            }
+        });
+    // Each vehicle's flight from the state it reached: the accepted one's new flight, the
+    // others' committed flight one period on (an empty one for a vehicle not present).
+    candidate
+        .into_iter()
+        .zip(committed)
+        .enumerate()
+        .map(|(i, (c, b))| {
+            if fallback[i].is_some() && !refused[i] {
+                (c, 0)
+            } else if decided[i].is_some() && !pos[i][0].is_nan() {
+                (b, 1)
+            } else {
+                (Flight::new(), 0)
+            }
+        })
+        .collect()
 }
 
 /// Before the integration: a NEXT_STEP reset (returns `None`: the vehicle does not move), or the
@@ -1096,6 +1404,7 @@ fn pre_step(
     obs: &mut [f32],
     report: &mut StepReport,
     neighbours: &[Neighbour],
+    apart: Option<&mut Apart<'_>>,
 ) -> Option<Input> {
     let settings = ctx.settings;
     *report = StepReport {
@@ -1126,7 +1435,11 @@ fn pre_step(
         let world = World::of(settings, &v.obstacles)
             .with_pending(pending)
             .with_neighbours(neighbours);
-        let (safe, rep) = s.filter(p_ctrl, &world, x_ctrl, &u, &mut v.shield_memory);
+        let memory = &mut v.shield_memory;
+        let (safe, rep) = match apart {
+            Some(apart) => s.filter_apart(p_ctrl, &world, x_ctrl, &u, memory, apart),
+            None => s.filter(p_ctrl, &world, x_ctrl, &u, memory),
+        };
         report.shield = rep;
         report.barrier_true = s.barrier_min(&world, &v.state);
         let own = modes.action_of(nominal, x_ctrl, &u);
@@ -1142,6 +1455,40 @@ fn pre_step(
     report.applied_input = u;
     report.applied_action = applied;
     Some(u)
+}
+
+/// [`pre_step`]'s input refused after all by the airspace-wide verification: the vehicle flies
+/// `fallback`; its shield's memory and report, its correction and applied action follow.
+fn refuse_step(
+    ctx: &StepContext<'_>,
+    shield: &Shield,
+    v: &mut Vehicle,
+    action: &[f64; INPUT_DIM],
+    report: &mut StepReport,
+    fallback: &Fallback,
+) -> Input {
+    let modes = &ctx.settings.action;
+    let nominal = &v.base_params;
+    let (p_ctrl, x_ctrl) = if ctx.settings.privileged {
+        (&v.params, &v.state)
+    } else {
+        (nominal, &v.observed)
+    };
+    let own_u = modes.input_of(nominal, x_ctrl, action);
+    let u = shield.refuse(
+        p_ctrl,
+        &own_u,
+        fallback,
+        &mut v.shield_memory,
+        &mut report.shield,
+    );
+    let own = modes.action_of(nominal, x_ctrl, &own_u);
+    let applied = modes.action_of(nominal, x_ctrl, &u);
+    v.shield_correction = std::array::from_fn(|k| applied[k] - own[k]);
+    v.previous_action = applied;
+    report.applied_input = u;
+    report.applied_action = applied;
+    u
 }
 
 /// After the integration: safety flags, termination, reward, observation, SAME_STEP reset.

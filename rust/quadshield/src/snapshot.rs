@@ -455,6 +455,7 @@ record!(ShieldMemory {
     predicted,
     motors,
     estimates,
+    rest_ball,
 });
 record!(Estimates {
     accel,

@@ -426,10 +426,21 @@ fn the_pairwise_rows_keep_two_vehicles_flying_at_each_other_apart() {
         vehicles: false,
         ..ShieldSettings::default()
     };
-    let (blind, _) = head_on(Some(without_pairs), None);
+    let blind = ShieldSettings {
+        verify_vehicles: false,
+        ..without_pairs
+    };
+    let (blind, _) = head_on(Some(blind), None);
     assert!(
         blind < 0.0,
-        "a shield without pairwise rows lets them meet: {blind}"
+        "a shield without pairwise rows and verified against each vehicle's world alone lets \
+         them meet: {blind}"
+    );
+    // The airspace-wide verification alone keeps them apart (its manoeuvres brake them).
+    let (verified, _) = head_on(Some(without_pairs), None);
+    assert!(
+        verified >= 0.0,
+        "the airspace-wide verification keeps them apart: {verified}"
     );
     let (kept, log) = head_on(Some(ShieldSettings::default()), Some(1));
     assert!(kept > 0.0, "the pairwise rows keep them apart: {kept}");
@@ -491,4 +502,86 @@ fn random_goals_are_apart_the_same_for_any_thread_count_and_kept_in_snapshots() 
         outs.push((drawn, positions(&run)));
     }
     assert!(outs[0] == outs[1]);
+}
+
+/// Random motor actions for `steps` steps in `m` airspaces of `k`, starts drawn in a small box,
+/// behind `shield`: (vehicle contacts, contacts where neither vehicle of the pair was reported
+/// `unavoidable` earlier in its episode, `unavoidable` reports, the step outputs' bits).
+fn crowd(
+    shield: ShieldSettings,
+    (m, k): (usize, usize),
+    steps: usize,
+    threads: Option<usize>,
+) -> (usize, usize, usize, Vec<u64>) {
+    let s = EnvSettings {
+        arena_half_width: 3.0,
+        start_position: [0.0, 0.0, 2.0],
+        start_spread: [2.5, 2.5, 1.0],
+        max_steps: 200,
+        ..settings(k)
+    };
+    let n = m * k;
+    let seeds: Vec<u64> = (0..n as u64).collect();
+    let mut run = Ready::new(&s, &seeds, Autoreset::NextStep, threads, Some(shield));
+    let mut rng = Rng::new(7);
+    let mut flagged = vec![false; n];
+    let (mut contacts, mut unflagged, mut resets, mut unavoidable) = (0, 0, 0, 0);
+    let mut bits = vec![];
+    for _ in 0..steps {
+        let a: Vec<f32> = (0..4 * n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        run.step(&a);
+        let p = positions(&run);
+        for (i, r) in run.reports.iter().enumerate() {
+            if r.was_reset {
+                flagged[i] = false;
+                resets += 1;
+            }
+            unavoidable += (r.shield.status == quadshield::ShieldStatus::Unavoidable) as usize;
+            flagged[i] |= r.shield.status == quadshield::ShieldStatus::Unavoidable;
+            bits.extend([r.min_separation.to_bits(), r.applied_input[0].to_bits()]);
+        }
+        for (i, r) in run.reports.iter().enumerate() {
+            if !r.vehicle_collision {
+                continue;
+            }
+            contacts += 1;
+            let lo = i / k * k;
+            let j = (lo..lo + k)
+                .filter(|j| *j != i)
+                .min_by(|a, b| dist(&p[i], &p[*a]).total_cmp(&dist(&p[i], &p[*b])))
+                .unwrap();
+            if !flagged[i] && !flagged[j] {
+                unflagged += 1;
+            }
+        }
+    }
+    println!("{m} × {k}: {resets} resets, {unavoidable} unavoidable reports");
+    (contacts, unflagged, unavoidable, bits)
+}
+
+/// The airspace-wide claim: from starts at rest and apart (every vehicle saved, their committed
+/// flights apart), no two vehicles meet without one of them reported `unavoidable` first,
+/// whatever the actions; against each vehicle's world alone, the same crowd meets unflagged.
+/// The same bits on one thread and two (airspaces of 100 over three, across the batch's
+/// parallel chunks, searched over grids).
+#[test]
+fn behind_the_airspace_verification_no_two_saved_vehicles_meet() {
+    let (contacts, unflagged, unavoidable, _) =
+        crowd(ShieldSettings::default(), (2, 32), 300, Some(1));
+    println!("airspace-wide verification: {contacts} contact steps, {unflagged} unflagged");
+    assert_eq!(unflagged, 0, "{contacts} contact steps");
+    // The invariant held throughout (the resets' starts kept off the flights too): no pair was
+    // ever reported.
+    assert_eq!(unavoidable, 0);
+    let blind = ShieldSettings {
+        verify_vehicles: false,
+        ..ShieldSettings::default()
+    };
+    let (c, u, _, _) = crowd(blind, (2, 32), 300, Some(1));
+    println!("each vehicle verified alone: {c} contact steps, {u} unflagged");
+    assert!(u > 0, "the crowd is dense enough to meet: {c} contact steps");
+    let (c, u, _, one) = crowd(ShieldSettings::default(), (3, 100), 60, Some(1));
+    println!("airspaces of 100: {c} contact steps, {u} unflagged");
+    assert_eq!(u, 0, "{c} contact steps");
+    assert_eq!(one, crowd(ShieldSettings::default(), (3, 100), 60, Some(2)).3);
 }

@@ -11,6 +11,7 @@ use crate::schema::Settings;
 use crate::settings::EnvSettings;
 use crate::tracking::clip_input;
 
+use super::flight::Flight;
 use super::problem::{RowClass, ShieldQp, SLACKS};
 use super::report::{ShieldReport, ShieldStatus};
 use super::rows::RowBuilder;
@@ -214,6 +215,118 @@ impl Shield {
         })
     }
 
+    /// [`Shield::filter`] of a vehicle among others on the nominal plant, the airspace-wide
+    /// verification's first pass (`docs/shield.md`): the QP's input is accepted only if a
+    /// manoeuvre saves the state it leads to with a flight that meets none of the other
+    /// vehicles' committed flights (`apart.meets`). On acceptance, `apart.flight` is that flight
+    /// and `apart.fallback` what the vehicle flies instead should the second pass refuse the
+    /// input ([`Shield::refuse`]); on refusal here, `apart.fallback` is None. Under a
+    /// disturbance (the robust shield) it is [`Shield::filter`]: there is no airspace claim.
+    #[allow(clippy::too_many_arguments)]
+    pub fn filter_apart(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        u_nom: &Input,
+        memory: &mut ShieldMemory,
+        apart: &mut Apart<'_>,
+    ) -> (Input, ShieldReport) {
+        apart.fallback = None;
+        if world.env.disturbance.is_active() {
+            return self.filter(p, world, x, u_nom, memory);
+        }
+        QP.with(|cell| {
+            let mut fresh;
+            let mut held = cell.try_borrow_mut();
+            let qp = match &mut held {
+                Ok(qp) => &mut **qp,
+                Err(_) => {
+                    fresh = ShieldQp::new();
+                    &mut fresh
+                }
+            };
+            self.filter_plain(
+                p,
+                world,
+                x,
+                u_nom,
+                memory,
+                qp,
+                Robustness::plain(p),
+                Some(apart),
+            )
+        })
+    }
+
+    /// The committed flight of a vehicle on the nominal plant (the airspace-wide verification's
+    /// first step, before [`Shield::filter_apart`]): the flight of the manoeuvre that saves `x`,
+    /// known from the step before (`memory`) or searched for (and then remembered), recorded into
+    /// `flight`; for a vehicle that stayed at rest, its position and the ball its committed
+    /// flight came to rest in (`ShieldMemory::rest_ball`); where none saves `x`, the flight of
+    /// the one that stays safe the longest, not at rest (`Flight::rest` None). Returns the model
+    /// steps flown. Empty for a non-finite state.
+    pub fn commit(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        memory: &mut ShieldMemory,
+        flight: &mut Flight,
+    ) -> usize {
+        flight.clear();
+        let v = &self.backup;
+        if !model::is_finite(x) {
+            return 0;
+        }
+        let (plan, mut steps) = match memory.saved_by {
+            // At rest in the ball its committed flight came to rest in: it stays there, or
+            // flies a flight inside that ball (a tighter commitment).
+            Some(plan) if memory.rest_ball.is_some() => {
+                let b = memory.rest_ball.expect("checked");
+                let ball = ([b[0], b[1], b[2]], b[3]);
+                let (saved, steps) = v.flight_of(plan, p, world, x, flight);
+                if !(saved && flight.inside(&ball)) {
+                    flight.resting([x[0], x[1], x[2]], ball);
+                }
+                return steps;
+            }
+            Some(plan) => (plan, 0),
+            None => match v.saving_apart(p, world, x, None, flight, |_| None) {
+                Verdict::Saved { by, steps } => {
+                    memory.saved_by = Some(by);
+                    return steps;
+                }
+                Verdict::Unsaved { best, steps } => (best, steps),
+            },
+        };
+        let (saved, s) = v.flight_of(plan, p, world, x, flight);
+        steps += s;
+        if !saved {
+            flight.rest = None;
+        }
+        steps
+    }
+
+    /// Refuses, after all, an input [`Shield::filter_apart`] accepted: the vehicle flies its
+    /// fallback instead. Updates its report and memory; returns the input to apply.
+    pub fn refuse(
+        &self,
+        p: &QuadParams,
+        u_nom: &Input,
+        fallback: &Fallback,
+        memory: &mut ShieldMemory,
+        report: &mut ShieldReport,
+    ) -> Input {
+        report.status = fallback.status;
+        report.manoeuvre = fallback.manoeuvre;
+        report.slacks = [0.0; SLACKS];
+        report.correction = dist(&fallback.input, &clip_input(p, u_nom));
+        report.intervened = report.correction > self.settings().intervention_tol;
+        memory.saved_by = fallback.saved_by;
+        fallback.input
+    }
+
     /// Filters many states at once, outside any batch: `states` is N × 13 (row-major; quaternions
     /// are normalised), `actions` N × 4 normalised actions in [−1, 1] (clipped, see
     /// [`QuadParams::action_to_input`]). Writes the safe normalised actions into `safe` (N × 4),
@@ -327,12 +440,8 @@ impl Shield {
     ) -> (Input, ShieldReport) {
         let dist = &world.env.disturbance;
         if !dist.is_active() {
-            let plain = Robustness {
-                reverify: false,
-                vehicles: std::slice::from_ref(p),
-                attitude: (f64::NEG_INFINITY, f64::INFINITY),
-            };
-            return self.filter_plain(p, world, x, u_nom, memory, qp, plain);
+            let plain = Robustness::plain(p);
+            return self.filter_plain(p, world, x, u_nom, memory, qp, plain, None);
         }
         let s = self.settings();
         let finite = model::is_finite(x);
@@ -404,7 +513,7 @@ impl Shield {
                 s.robust_rate_max.unwrap_or(f64::INFINITY),
             ),
         };
-        let (u, mut report) = self.filter_plain(p, &at, &x_eff, u_nom, memory, qp, checks);
+        let (u, mut report) = self.filter_plain(p, &at, &x_eff, u_nom, memory, qp, checks, None);
         // What reaches the motors this step: the oldest input in flight, or this one.
         let arriving = world.pending.first().unwrap_or(&u);
         let (pred, m) = robust.model_step(p, x, arriving);
@@ -433,6 +542,7 @@ impl Shield {
         memory: &mut ShieldMemory,
         qp: &mut ShieldQp,
         checks: Robustness<'_>,
+        apart: Option<&mut Apart<'_>>,
     ) -> (Input, ShieldReport) {
         let s = self.settings();
         let u_nom = clip_input(p, u_nom);
@@ -440,7 +550,17 @@ impl Shield {
         let u = if model::is_finite(x) {
             let u = clip_input(p, &self.solve_rows(p, world, x, &u_nom, qp, &mut report));
             if s.verify {
-                verified(&self.backup, p, world, x, u, memory, &mut report, checks)
+                verified(
+                    &self.backup,
+                    p,
+                    world,
+                    x,
+                    u,
+                    memory,
+                    &mut report,
+                    checks,
+                    apart,
+                )
             } else {
                 u
             }
@@ -538,7 +658,16 @@ struct Robustness<'a> {
     attitude: (f64, f64),
 }
 
-impl Robustness<'_> {
+impl<'a> Robustness<'a> {
+    /// The plain shield's: none.
+    fn plain(p: &'a QuadParams) -> Self {
+        Robustness {
+            reverify: false,
+            vehicles: std::slice::from_ref(p),
+            attitude: (f64::NEG_INFINITY, f64::INFINITY),
+        }
+    }
+
     /// Whether the states `next` an input leads to are within [`Robustness::attitude`].
     fn trusts(&self, next: &[State]) -> bool {
         let (cos, rate) = self.attitude;
@@ -569,8 +698,10 @@ fn verified(
     memory: &mut ShieldMemory,
     report: &mut ShieldReport,
     checks: Robustness<'_>,
+    mut apart: Option<&mut Apart<'_>>,
 ) -> Input {
     let mut steps = 0;
+    let mut apart_steps = 0;
     let vehicles = checks.vehicles;
     // (One or two vehicles: the believed one, or the ends of the mass interval.)
     let n = vehicles.len().clamp(1, 2);
@@ -595,7 +726,12 @@ fn verified(
     }
     // An input that leads beyond the attitude the robust shield trusts its model in is refused
     // unverified.
-    let verdict = if checks.trusts(&next[..n]) {
+    let verdict = if let Some(a) = apart.as_deref_mut() {
+        // (The plain shield: one vehicle, no motor state.)
+        let verdict = v.saving_apart(p, world, &next[0], current.ok(), a.flight, &mut *a.meets);
+        apart_steps = verdict.steps();
+        verdict
+    } else if checks.trusts(&next[..n]) {
         saving(&world.at_motors(motors), &next, current.ok())
     } else {
         Verdict::Unsaved {
@@ -604,7 +740,12 @@ fn verified(
         }
     };
     let (applied, saved_by) = match verdict {
-        Verdict::Saved { by, .. } => (u, Some(by)),
+        Verdict::Saved { by, .. } => {
+            if let Some(a) = apart {
+                a.fallback = Some(plain_refusal(v, p, world, x, current));
+            }
+            (u, Some(by))
+        }
         Verdict::Unsaved { .. } => {
             // The QP's answer is not applied: its slacks say nothing of what is.
             report.slacks = [0.0; SLACKS];
@@ -613,11 +754,10 @@ fn verified(
                 c => c,
             };
             match current {
-                Ok(plan) => {
-                    // One step of the manoeuvre that saves x lands on its own verified flight.
-                    report.status = ShieldStatus::Backup;
-                    let (u, plan) = v.input(plan, p, world, x);
-                    (u, Some(plan))
+                Ok(_) => {
+                    let f = plain_refusal(v, p, world, x, current);
+                    report.status = f.status;
+                    (f.input, f.saved_by)
                 }
                 // Where no manoeuvre saves the state under the robust shield's push, or keeps
                 // its margin, one that saves it from less flies: without the push, then from
@@ -660,10 +800,11 @@ fn verified(
                         }
                     }
                 }
-                Err(best) => {
-                    report.status = ShieldStatus::Unavoidable;
-                    report.manoeuvre = Some(best.manoeuvre);
-                    (v.input(best, p, world, x).0, None)
+                Err(_) => {
+                    let f = plain_refusal(v, p, world, x, current);
+                    report.status = f.status;
+                    report.manoeuvre = f.manoeuvre;
+                    (f.input, f.saved_by)
                 }
             }
         }
@@ -672,8 +813,64 @@ fn verified(
     if let Some(plan) = saved_by {
         report.manoeuvre = Some(plan.manoeuvre);
     }
-    report.verify_steps = u32::try_from(steps).unwrap_or(u32::MAX);
+    report.verify_steps = u32::try_from(steps + apart_steps).unwrap_or(u32::MAX);
     applied
+}
+
+/// What a vehicle flies when its input is refused (on the world as given, without the robust
+/// shield's lesser worlds): one step of the manoeuvre that saves `x` (`current`), which lands
+/// on its own verified flight (status `Backup`), or where none does, of the one that stays safe
+/// the longest (`Unavoidable`).
+fn plain_refusal(
+    v: &Verifier,
+    p: &QuadParams,
+    world: &World<'_>,
+    x: &State,
+    current: std::result::Result<Plan, Plan>,
+) -> Fallback {
+    match current {
+        Ok(plan) => {
+            let (input, plan) = v.input(plan, p, world, x);
+            Fallback {
+                input,
+                saved_by: Some(plan),
+                status: ShieldStatus::Backup,
+                manoeuvre: Some(plan.manoeuvre),
+            }
+        }
+        Err(best) => Fallback {
+            input: v.input(best, p, world, x).0,
+            saved_by: None,
+            status: ShieldStatus::Unavoidable,
+            manoeuvre: Some(best.manoeuvre),
+        },
+    }
+}
+
+/// What [`Shield::filter_apart`] reads of the other vehicles and writes for the airspace's
+/// second pass.
+pub struct Apart<'a> {
+    /// The first step (from the successor) at which a flight meets another vehicle's committed
+    /// flight, if any.
+    pub meets: &'a mut dyn FnMut(&Flight) -> Option<usize>,
+    /// The accepted input's saving flight (written).
+    pub flight: &'a mut Flight,
+    /// What the vehicle flies should the accepted input be refused after all (written; None
+    /// when the input was refused here).
+    pub fallback: Option<Fallback>,
+}
+
+/// What a vehicle flies instead of an input refused after all (see [`Shield::refuse`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fallback {
+    /// The input to apply.
+    pub input: Input,
+    /// The plan that saves the state it leads to (None: unavoidable).
+    pub saved_by: Option<Plan>,
+    /// `Backup` or `Unavoidable`.
+    pub status: ShieldStatus,
+    /// The manoeuvre flown.
+    pub manoeuvre: Option<Manoeuvre>,
 }
 
 #[inline]

@@ -31,6 +31,7 @@
 
 mod estimate;
 mod filter;
+mod flight;
 mod problem;
 mod report;
 mod rows;
@@ -39,7 +40,8 @@ mod verify;
 mod world;
 
 pub use estimate::Estimates;
-pub use filter::Shield;
+pub use filter::{Apart, Fallback, Shield};
+pub use flight::{first_meeting, Flight};
 pub use problem::{RowClass, SLACKS};
 #[cfg(feature = "testing")]
 pub use problem::{ShieldQp, RELAXED_DIM};

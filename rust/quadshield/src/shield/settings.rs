@@ -56,10 +56,12 @@ settings! {
         walls: bool = true;
         /// Margin (m) of the ceiling and the walls.
         arena_margin: f64 = 0.1, range = Range::Finite;
-        /// In a shared airspace (`airspace_size` > 1): a pairwise barrier row for each of the 8 most urgent of the 24 nearest other vehicles, each vehicle taking half of each pair's condition; the verification does not see the other vehicles.
+        /// In a shared airspace (`airspace_size` > 1): a pairwise barrier row for each of the 8 most urgent of the 24 nearest other vehicles, each vehicle taking half of each pair's condition.
         vehicles: bool = true;
         /// Margin (m) kept between two vehicles' surfaces by the pairwise rows.
         vehicle_margin: f64 = 0.05, range = Range::NonNegative;
+        /// In a shared airspace on the nominal plant, with `verify`: an input is accepted only if its saving flight meets none of the other vehicles' committed flights, and of two accepted inputs whose flights meet the later vehicle's is refused (the airspace-wide verification, `docs/shield.md`); off: each vehicle is verified against its world alone.
+        verify_vehicles: bool = true;
         /// Tilt limit θ_max (rad) of the thrust axis from the vertical; None disables it.
         tilt_max: Option<f64> = Some(30f64.to_radians()),
             range = Range::open(0.0, std::f64::consts::FRAC_PI_2);

@@ -37,6 +37,7 @@ use crate::tracking::{
 };
 
 use super::estimate::Estimates;
+use super::flight::Flight;
 use super::settings::ShieldSettings;
 use super::world::World;
 
@@ -202,6 +203,10 @@ pub struct ShieldMemory {
     pub motors: Option<Input>,
     /// The robust shield's estimates of what its model lacks.
     pub estimates: Estimates,
+    /// In a shared airspace, a vehicle whose committed flight is at rest: the ball it came to
+    /// rest in (centre and radius, m), which its committed flight keeps while it stays there
+    /// (`super::flight`).
+    pub rest_ball: Option<[f64; 4]>,
 }
 
 /// How a rollout of a manoeuvre ended.
@@ -727,11 +732,39 @@ impl Verifier {
         TAIL_PER_SPEED * speed + TAIL_PER_TILT * sin_tilt + TAIL_PER_RATE * rate
     }
 
+    /// The drift bound (m) of a vehicle exactly at rest, the rest set's clearance included: the
+    /// rest ball of a flight that starts still (a reset's).
+    pub fn still_drift() -> f64 {
+        Self::tail(0.0, 0.0, 0.0) + REST_CLEARANCE
+    }
+
     /// Whether `x` is in the rest set of manoeuvre `m`: slow, nearly level, nearly still, every
     /// clearance above the drift bound, and (for the escape) no constraint within half its
     /// distance.
     /// (A hard manoeuvre settles there: the rest speed is below `HARD_SPEED` (0.25 m/s).)
     pub fn at_rest(&self, m: Manoeuvre, world: &World<'_>, x: &State) -> bool {
+        let Some(need) = Self::rest_drift(world, x) else {
+            return false;
+        };
+        let need = need + REST_CLEARANCE;
+        // The escape moves away until `escape_distance`, approached from below: it rests
+        // beyond half of it (at the whole of it, it could approach rest forever).
+        let escape = if m == Manoeuvre::Escape {
+            0.5 * self.escape_distance
+        } else {
+            0.0
+        };
+        let mut clear = true;
+        Self::clearances(world, &model::position(x), |d, _| {
+            clear &= d >= need && d >= escape;
+        });
+        clear
+    }
+
+    /// The drift bound [`Verifier::tail`] (m) of `x` if it is slow, nearly level and nearly
+    /// still enough to be at rest (the rest set without its clearances), else `None`.
+    #[inline]
+    fn rest_drift(world: &World<'_>, x: &State) -> Option<f64> {
         let rot = model::rotation(x);
         let w = rot * model::vel_body(x);
         let speed = w.norm();
@@ -748,24 +781,13 @@ impl Verifier {
             (n.dot(&hold), n.cross(&hold).norm())
         };
         if speed > REST_SPEED || rate > REST_RATE || cos <= 0.0 || sin_tilt > REST_TILT {
-            return false;
+            return None;
         }
-        let need = Self::tail(speed, sin_tilt, rate) + REST_CLEARANCE;
-        // The escape moves away until `escape_distance`, approached from below: it rests
-        // beyond half of it (at the whole of it, it could approach rest forever).
-        let escape = if m == Manoeuvre::Escape {
-            0.5 * self.escape_distance
-        } else {
-            0.0
-        };
-        let mut clear = true;
-        Self::clearances(world, &model::position(x), |d, _| {
-            clear &= d >= need && d >= escape;
-        });
-        clear
+        Some(Self::tail(speed, sin_tilt, rate))
     }
 
     /// Flies `plan` from `x0` on the model until rest, the first unsafe state, or the horizon.
+    #[cfg(test)]
     pub(crate) fn rollout(
         &self,
         plan: Plan,
@@ -773,6 +795,21 @@ impl Verifier {
         world: &World<'_>,
         x0: &State,
     ) -> Rollout {
+        self.rollout_recorded(plan, p, world, x0, &mut NoRecord)
+    }
+
+    /// [`Verifier::rollout`], each position flown (the start's, each step's, the last) and the
+    /// drift bound at rest written into `record`.
+    #[inline]
+    fn rollout_recorded<R: Record>(
+        &self,
+        plan: Plan,
+        p: &QuadParams,
+        world: &World<'_>,
+        x0: &State,
+        record: &mut R,
+    ) -> Rollout {
+        record.clear();
         let env = world.env;
         let max_steps = ((self.horizon / env.dt).ceil() as usize).max(1);
         let mut x = *x0;
@@ -784,6 +821,7 @@ impl Verifier {
         let mut closest = f64::INFINITY;
         for k in 0..=max_steps {
             // (`World::unsafe_state`, its clearance kept for the ranking of unsaved flights.)
+            record.position(&x);
             let clearance = world.clearance(&x);
             closest = closest.min(clearance);
             if env.diverged(&x) || clearance < 0.0 {
@@ -795,6 +833,7 @@ impl Verifier {
                 };
             }
             if self.at_rest(plan.manoeuvre, world, &x) {
+                record.rest(Self::rest_drift(world, &x).unwrap_or(0.0) + REST_CLEARANCE);
                 return Rollout {
                     saved: true,
                     steps: k,
@@ -863,6 +902,48 @@ impl Verifier {
         world: &World<'_>,
         prefer: Option<Plan>,
     ) -> Verdict {
+        self.search(starts, world, prefer, &mut NoRecord, |_| None)
+    }
+
+    /// [`Verifier::saving`] of a vehicle among others: a manoeuvre saves `x` only if its flight,
+    /// recorded into `flight`, meets none of theirs (`meets`: the first step at which it meets
+    /// one, if any). On `Saved`, `flight` is the saving manoeuvre's flight.
+    pub fn saving_apart(
+        &self,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        prefer: Option<Plan>,
+        flight: &mut Flight,
+        meets: impl FnMut(&Flight) -> Option<usize>,
+    ) -> Verdict {
+        self.search(&[(p, *x)], world, prefer, flight, meets)
+    }
+
+    /// Records into `flight` the flight of `plan` from `x` (see [`Verifier::rollout`]); returns
+    /// whether it saves `x` and the steps flown.
+    pub fn flight_of(
+        &self,
+        plan: Plan,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        flight: &mut Flight,
+    ) -> (bool, usize) {
+        let r = self.rollout_recorded(plan, p, world, x, flight);
+        (r.saved, r.steps)
+    }
+
+    /// The search of [`Verifier::saving_all`]; a flight that saves its start is also to meet
+    /// nothing of `meets` (the flight of the last start recorded into `record`).
+    fn search<R: Record>(
+        &self,
+        starts: &[(&QuadParams, State)],
+        world: &World<'_>,
+        prefer: Option<Plan>,
+        record: &mut R,
+        mut meets: impl FnMut(&R) -> Option<usize>,
+    ) -> Verdict {
         let mut steps = 0;
         // (The plan that lasts the longest, the step of its first failure, its least clearance.)
         let mut best = (Plan::start(Manoeuvre::Brake), 0usize, f64::NEG_INFINITY);
@@ -888,10 +969,14 @@ impl Verifier {
         for plan in prefer.into_iter().chain(fresh) {
             let mut failed = None;
             for (p, x) in starts {
-                let r = self.rollout(plan, p, world, x);
+                let r = self.rollout_recorded(plan, p, world, x, record);
                 steps += r.steps;
                 if !r.saved {
                     failed = Some((r.unsafe_at.unwrap_or(usize::MAX), r.closest));
+                    break;
+                }
+                if let Some(k) = meets(record) {
+                    failed = Some((k, r.closest));
                     break;
                 }
             }
@@ -912,6 +997,41 @@ impl Verifier {
             best: best.0,
             steps,
         }
+    }
+}
+
+/// What a rollout writes down of its flight.
+trait Record {
+    fn clear(&mut self);
+    fn position(&mut self, x: &State);
+    fn rest(&mut self, drift: f64);
+}
+
+/// Nothing (the single-vehicle verification).
+struct NoRecord;
+
+impl Record for NoRecord {
+    #[inline(always)]
+    fn clear(&mut self) {}
+    #[inline(always)]
+    fn position(&mut self, _: &State) {}
+    #[inline(always)]
+    fn rest(&mut self, _: f64) {}
+}
+
+impl Record for Flight {
+    #[inline]
+    fn clear(&mut self) {
+        Flight::clear(self);
+    }
+    #[inline]
+    fn position(&mut self, x: &State) {
+        self.positions.push([x[0], x[1], x[2]]);
+    }
+    #[inline]
+    fn rest(&mut self, drift: f64) {
+        let last = *self.positions.last().expect("a position before the rest");
+        self.rest = Some((last, drift));
     }
 }
 
