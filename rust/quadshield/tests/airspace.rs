@@ -527,9 +527,21 @@ fn crowd(
     let mut flagged = vec![false; n];
     let (mut contacts, mut unflagged, mut resets, mut unavoidable) = (0, 0, 0, 0);
     let mut bits = vec![];
-    for _ in 0..steps {
+    let mut twin: Option<Ready> = None;
+    for step in 0..steps {
         let a: Vec<f32> = (0..4 * n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
         run.step(&a);
+        // Restored from a snapshot halfway (the shields' memories, rest balls included), a twin
+        // flies on bit for bit.
+        if let Some(t) = twin.as_mut() {
+            t.step(&a);
+            assert!(t.reports == run.reports, "step {step}");
+        }
+        if step == steps / 2 {
+            let mut t = Ready::new(&s, &seeds, Autoreset::NextStep, threads, None);
+            t.b = Batch::from_bytes(&run.b.to_bytes()).unwrap();
+            twin = Some(t);
+        }
         let p = positions(&run);
         for (i, r) in run.reports.iter().enumerate() {
             if r.was_reset {
@@ -579,9 +591,15 @@ fn behind_the_airspace_verification_no_two_saved_vehicles_meet() {
     };
     let (c, u, _, _) = crowd(blind, (2, 32), 300, Some(1));
     println!("each vehicle verified alone: {c} contact steps, {u} unflagged");
-    assert!(u > 0, "the crowd is dense enough to meet: {c} contact steps");
+    assert!(
+        u > 0,
+        "the crowd is dense enough to meet: {c} contact steps"
+    );
     let (c, u, _, one) = crowd(ShieldSettings::default(), (3, 100), 60, Some(1));
     println!("airspaces of 100: {c} contact steps, {u} unflagged");
     assert_eq!(u, 0, "{c} contact steps");
-    assert_eq!(one, crowd(ShieldSettings::default(), (3, 100), 60, Some(2)).3);
+    assert_eq!(
+        one,
+        crowd(ShieldSettings::default(), (3, 100), 60, Some(2)).3
+    );
 }

@@ -798,8 +798,9 @@ impl Verifier {
         self.rollout_recorded(plan, p, world, x0, &mut NoRecord)
     }
 
-    /// [`Verifier::rollout`], each position flown (the start's, each step's, the last) and the
-    /// drift bound at rest written into `record`.
+    /// Flies `plan` from `x0` on the model until rest, the first unsafe state or the horizon,
+    /// each position flown (the start's, each step's, the last) and the drift bound at rest
+    /// written into `record`.
     #[inline]
     fn rollout_recorded<R: Record>(
         &self,
@@ -920,8 +921,9 @@ impl Verifier {
         self.search(&[(p, *x)], world, prefer, flight, meets)
     }
 
-    /// Records into `flight` the flight of `plan` from `x` (see [`Verifier::rollout`]); returns
-    /// whether it saves `x` and the steps flown.
+    /// Records into `flight` the flight of `plan` from `x` until rest, the first unsafe state or
+    /// the horizon (as every verification flies it); returns whether it saves `x` and the steps
+    /// flown.
     pub fn flight_of(
         &self,
         plan: Plan,

@@ -31,7 +31,7 @@ pub struct World<'a> {
     /// The spheres to avoid (the vehicle's obstacles this episode).
     pub spheres: &'a [Sphere],
     /// The other vehicles of its airspace the QP keeps apart from (one pairwise row each; empty
-    /// alone). The verification does not see them (`docs/airspace.md`).
+    /// alone). The airspace-wide verification compares flights instead (`docs/airspace_shield.md`).
     pub neighbours: &'a [Neighbour],
     /// The environment: the arena, the vehicle radius, the control period and its sub-steps.
     pub env: &'a EnvSettings,
