@@ -1,5 +1,6 @@
-"""Random actions in one large airspace of random goals, behind the shield and without it: the
-vehicle contacts, and how many a shield flagged `unavoidable` first (docs/airspace.md).
+"""Random actions in one large airspace of random goals, behind the shield, behind it verified
+against each vehicle's world alone, and without it: the vehicle contacts, and how many a shield
+flagged `unavoidable` first (docs/airspace_shield.md).
 
     python examples/airspace_random.py [--vehicles 1024] [--vehicle-steps 1000000] \\
         [--out results/airspace/random_1024.json]
@@ -44,7 +45,11 @@ def arena(vehicles: int) -> dict[str, Any]:
     }
 
 
-def run(vehicles: int, shield: bool, vehicle_steps: int, seed: int = 0) -> dict[str, Any]:
+#: The shields compared: none, each vehicle verified against its world alone, the default.
+SHIELDS: dict[str, Any] = {"none": False, "alone": {"verify_vehicles": False}, "shield": True}
+
+
+def run(vehicles: int, shield: Any, vehicle_steps: int, seed: int = 0) -> dict[str, Any]:
     env = gym.make_vec(
         "quadshield/Airspace-v0", num_envs=vehicles, shield=shield, **arena(vehicles)
     )
@@ -79,7 +84,10 @@ def main() -> None:
     ap.add_argument("--vehicle-steps", type=int, default=1_000_000)
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
-    result = [run(args.vehicles, shield, args.vehicle_steps) for shield in (False, True)]
+    result = [
+        {**run(args.vehicles, shield, args.vehicle_steps), "shield": name}
+        for name, shield in SHIELDS.items()
+    ]
     print(json.dumps(result, indent=1))
     if args.out:
         Path(args.out).write_text(json.dumps(result, indent=1) + "\n")

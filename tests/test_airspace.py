@@ -244,6 +244,11 @@ def test_the_airspace_bench_measures_behind_the_shield_too():
     ]
     assert all(r["interventions_per_1000"] is None for r in rows[:2])
     assert all(r["interventions_per_1000"] >= 0 for r in rows[2:])
+    assert all(r["unflagged_collisions_per_1000"] is None for r in rows[:2])
+    assert all(
+        0 <= r["unflagged_collisions_per_1000"] <= r["vehicle_collisions_per_1000"]
+        for r in rows[2:]
+    )
     assert rows[0]["ratio_to_alone"] == 1.0 and rows[2]["ratio_to_alone"] == 1.0
     table = airspace.format_table(rows)
     assert table.count("| on |") == 2 and table.count("| off |") == 2

@@ -348,7 +348,7 @@ def default_checkpoint_every(timesteps: int) -> int:
 def train(
     out: str | Path,
     algo: str = "ppo",
-    shield: bool = True,
+    shield: bool | Mapping[str, Any] = True,
     env_id: str = CIRCLE_TRACK,
     timesteps: int = TIMESTEPS,
     num_envs: int = NUM_ENVS,
@@ -374,7 +374,8 @@ def train(
     (SAC only: the corrected action in the off-policy buffer). ``hyperparameters`` override
     :data:`PPO_DEFAULTS` / :data:`SAC_DEFAULTS`. ``eval_every`` > 0 evaluates the agent during
     training (``curve.json``); the final evaluation is always made (``evaluation.json``).
-    ``backend``: ``"sb3"`` (PyTorch) or ``"sbx"`` (JAX).
+    ``backend``: ``"sb3"`` (PyTorch) or ``"sbx"`` (JAX). ``shield``: the default shield (True),
+    none (False) or a dict of its settings (``{"vehicles": False}``), kept in ``meta.json``.
     ``torch_threads``: PyTorch's intra-op threads for this process (1: the small networks run as
     fast on one and leave the other cores to the engine; None: PyTorch's choice).
 

@@ -1,7 +1,7 @@
 """The cost of shared airspaces: the step of N vehicles in airspaces of K, unshielded or behind the
-default shield (its pairwise rows keeping the vehicles of an airspace apart), against the same N
-flying alone (K = 1), measured in one run in alternating blocks (a fair ratio on a shared, noisy
-machine); medians of the blocks per vehicle-step.
+default shield (its airspace-wide verification and pairwise rows keeping the vehicles of an
+airspace apart), against the same N flying alone (K = 1), measured in one run in alternating
+blocks (a fair ratio on a shared, noisy machine); medians of the blocks per vehicle-step.
 
 Every K flies at the same density: vehicles of radius 0.15 m in an arena of 4 m² of floor per
 vehicle (half width √(4K)/2, at least the default 5 m), started level and at rest uniformly over
@@ -20,9 +20,10 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from quadshield import _core
+from quadshield.shield import STATUS_NAMES
 
 if TYPE_CHECKING:
-    from quadshield._core import _EnvDict
+    from quadshield._core import _EnvDict, _ShieldDict
 
 #: The scenario of every row (engine settings; the arena and the restarts scale with K).
 SCENARIO: dict[str, Any] = {
@@ -30,6 +31,8 @@ SCENARIO: dict[str, Any] = {
     "vehicle_radius": 0.15,
     "action_mode": "ctbr",
 }
+#: The `unavoidable` status code.
+UNAVOIDABLE = next(code for code, name in STATUS_NAMES.items() if name == "unavoidable")
 #: Floor area (m²) per vehicle.
 AREA_PER_VEHICLE = 4.0
 
@@ -62,11 +65,12 @@ def measure(
     blocks: int = 7,
     num_threads: int | None = None,
     seed: int = 0,
-    shield: bool = False,
+    shield: bool | dict[str, Any] = False,
 ) -> list[dict[str, Any]]:
     """One row per airspace size K: µs per vehicle-step (median of `blocks` blocks of `steps`
     steps, the sizes' blocks interleaved), its ratio to K = 1, and the vehicle collisions per
-    1000 vehicle-steps; `shield`: behind the default shield (and its interventions per 1000)."""
+    1000 vehicle-steps; `shield`: behind the default shield, or a dict of shield settings (and
+    its interventions per 1000)."""
     batches = {}
     rng = np.random.default_rng(seed)
     for k in sizes:
@@ -76,7 +80,10 @@ def measure(
             cast("_EnvDict", settings_of(k)),
             autoreset_mode="same_step",
             num_threads=num_threads,
-            shield={} if shield else None,
+            shield=cast(
+                "_ShieldDict | None",
+                dict(shield) if isinstance(shield, dict) else ({} if shield else None),
+            ),
         )
         b.reset(seeds=np.arange(num_envs, dtype=np.uint64) + seed, states=_starts(num_envs, k, rng))
         batches[k] = b
@@ -88,6 +95,10 @@ def measure(
     times: dict[int, list[float]] = {k: [] for k in sizes}
     collisions = dict.fromkeys(sizes, 0)
     interventions = dict.fromkeys(sizes, 0)
+    # Contacts of a vehicle its shield had not reported `unavoidable` at or before that step of
+    # its episode.
+    unflagged = dict.fromkeys(sizes, 0)
+    warned = {k: np.zeros(num_envs, bool) for k in sizes}
     for block in range(blocks):
         order = sizes if block % 2 == 0 else tuple(reversed(sizes))
         for k in order:
@@ -97,10 +108,13 @@ def measure(
                 t0 = time.perf_counter()
                 _obs, _r, _te, _tr, info = b.step(a)
                 t += time.perf_counter() - t0
-                if "vehicle_collision" in info:
-                    collisions[k] += int(info["vehicle_collision"].sum())
+                hit = info.get("vehicle_collision", np.zeros(num_envs, bool))
+                collisions[k] += int(hit.sum())
                 if shield:
                     interventions[k] += int(info["shield_intervened"].sum())
+                    warned[k] |= info["shield_status"] == UNAVOIDABLE
+                    unflagged[k] += int((hit & ~warned[k]).sum())
+                    warned[k] &= ~info.get("has_final", np.zeros(num_envs, bool))
             times[k].append(t / (steps * num_envs))
     alone = statistics.median(times[sizes[0]])
     vehicle_steps = blocks * steps * num_envs
@@ -113,6 +127,9 @@ def measure(
             "vehicle_collisions_per_1000": 1000 * collisions[k] / vehicle_steps,
             "shield": shield,
             "interventions_per_1000": 1000 * interventions[k] / vehicle_steps if shield else None,
+            "unflagged_collisions_per_1000": (
+                1000 * unflagged[k] / vehicle_steps if shield else None
+            ),
         }
         for k in sizes
     ]
@@ -121,14 +138,16 @@ def measure(
 def format_table(rows: list[dict[str, Any]]) -> str:
     lines = [
         "| shield | K (vehicles per airspace) | airspaces | µs per vehicle-step | × alone "
-        "| vehicle collisions per 1000 vehicle-steps | interventions per 1000 |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| vehicle collisions per 1000 vehicle-steps | of them not flagged `unavoidable` first "
+        "| interventions per 1000 |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
-        iv = r["interventions_per_1000"]
+        iv, uf = r["interventions_per_1000"], r["unflagged_collisions_per_1000"]
         lines.append(
             f"| {'on' if r['shield'] else 'off'} | {r['airspace_size']} | {r['airspaces']} "
             f"| {r['us_per_vehicle_step']:.3f} | {r['ratio_to_alone']:.2f} "
-            f"| {r['vehicle_collisions_per_1000']:.2f} | {'—' if iv is None else f'{iv:.1f}'} |"
+            f"| {r['vehicle_collisions_per_1000']:.2f} | {'—' if uf is None else f'{uf:.3f}'} "
+            f"| {'—' if iv is None else f'{iv:.1f}'} |"
         )
     return "\n".join(lines)
