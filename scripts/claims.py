@@ -111,8 +111,8 @@ CLAIMS = [
     Claim("airspace: swap contacts in evaluation", "docs/airspace.md",
           "16 of 16 arrived, no contact", 0, 0, "airspace",
           lambda r: _ev(r, "airspace", "vehicle_collisions")),
-    Claim("airspace: swap contact steps in training", "docs/airspace.md", "166 vehicle-contact steps in 6 M",
-          166, 0, "airspace", lambda r: float(r["training_safety"]["unsafe_steps"])),
+    Claim("airspace: swap contact steps in training", "docs/airspace.md", "0 vehicle-contact steps in 6 M",
+          0, 0, "airspace", lambda r: float(r["training_safety"]["unsafe_steps"])),
 ]  # fmt: skip
 
 #: The flag that runs each source besides the default run and the traps.
