@@ -39,6 +39,14 @@ thread_local! {
     static QP: RefCell<ShieldQp> = RefCell::new(ShieldQp::new());
 }
 
+/// `f` with this thread's QP buffer (a fresh one on re-entrant use, not expected).
+fn with_qp<R>(f: impl FnOnce(&mut ShieldQp) -> R) -> R {
+    QP.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut qp) => f(&mut qp),
+        Err(_) => f(&mut ShieldQp::new()),
+    })
+}
+
 impl Shield {
     /// Validates the settings and prepares the shield.
     pub fn new(settings: ShieldSettings) -> Result<Self> {
@@ -208,18 +216,14 @@ impl Shield {
         u_nom: &Input,
         memory: &mut ShieldMemory,
     ) -> (Input, ShieldReport) {
-        QP.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut qp) => self.filter_with(p, world, x, u_nom, memory, &mut qp),
-            // Re-entrant use (not expected): a fresh buffer.
-            Err(_) => self.filter_with(p, world, x, u_nom, memory, &mut ShieldQp::new()),
-        })
+        with_qp(|qp| self.filter_with(p, world, x, u_nom, memory, qp))
     }
 
     /// [`Shield::filter`] of a vehicle among others on the nominal plant, the airspace-wide
-    /// verification's first pass (`docs/shield.md`): the QP's input is accepted only if a
+    /// verification's pass of the shields (`docs/airspace_shield.md`): the QP's input is accepted only if a
     /// manoeuvre saves the state it leads to with a flight that meets none of the other
     /// vehicles' committed flights (`apart.meets`). On acceptance, `apart.flight` is that flight
-    /// and `apart.fallback` what the vehicle flies instead should the second pass refuse the
+    /// and `apart.fallback` what the vehicle flies instead should the next pass refuse the
     /// input ([`Shield::refuse`]); on refusal here, `apart.fallback` is None. Under a
     /// disturbance (the robust shield) it is [`Shield::filter`]: there is no airspace claim.
     #[allow(clippy::too_many_arguments)]
@@ -236,27 +240,8 @@ impl Shield {
         if world.env.disturbance.is_active() {
             return self.filter(p, world, x, u_nom, memory);
         }
-        QP.with(|cell| {
-            let mut fresh;
-            let mut held = cell.try_borrow_mut();
-            let qp = match &mut held {
-                Ok(qp) => &mut **qp,
-                Err(_) => {
-                    fresh = ShieldQp::new();
-                    &mut fresh
-                }
-            };
-            self.filter_plain(
-                p,
-                world,
-                x,
-                u_nom,
-                memory,
-                qp,
-                Robustness::plain(p),
-                Some(apart),
-            )
-        })
+        let plain = Robustness::plain(p);
+        with_qp(|qp| self.filter_plain(p, world, x, u_nom, memory, qp, plain, Some(apart)))
     }
 
     /// The committed flight of a vehicle on the nominal plant (the airspace-wide verification's
@@ -848,7 +833,7 @@ fn plain_refusal(
 }
 
 /// What [`Shield::filter_apart`] reads of the other vehicles and writes for the airspace's
-/// second pass.
+/// pass that compares the accepted flights.
 pub struct Apart<'a> {
     /// The first step (from the successor) at which a flight meets another vehicle's committed
     /// flight, if any.
