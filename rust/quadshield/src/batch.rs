@@ -1149,7 +1149,7 @@ fn integrate_group(
 }
 
 /// The shield and the integration of shared airspaces with the airspace-wide verification
-/// (`docs/shield.md`), in passes, each parallel over vehicles or airspaces:
+/// (`docs/airspace_shield.md`), in passes, each parallel over vehicles or airspaces:
 /// 1. every present vehicle's committed flight ([`Shield::commit`]);
 /// 2. every vehicle's shield, an input accepted only if its saving flight meets none of the
 ///    others' committed flights ([`Shield::filter_apart`]);
