@@ -18,7 +18,7 @@ use crate::scenario::{Leg, Obstacles, Path, Reference, Sphere, Task};
 use crate::schema::Settings;
 use crate::settings::{Autoreset, EnvSettings};
 use crate::shield::{
-    first_meeting, Apart, Fallback, Flight, Neighbour, Shield, ShieldMemory, ShieldReport,
+    first_meeting, Apart, Fallback, Flight, Neighbour, Plan, Shield, ShieldMemory, ShieldReport,
     ShieldSettings, ShieldStatus, Verifier, World, PAIR_CANDIDATES, PAIR_ROWS,
 };
 
@@ -137,6 +137,32 @@ pub struct Batch {
     num_threads: Option<usize>,
     pool: Option<rayon::ThreadPool>,
     shield: Option<Shield>,
+    /// The airspace-wide verification's accepted flights of the last step, to be reused as the
+    /// committed flights of this one where nothing they depend on changed (derived: a restored
+    /// batch flies them again, with the same result).
+    flights: Vec<Option<CachedFlight>>,
+}
+
+/// An accepted flight kept for the next step, with what it was flown from.
+#[derive(Debug, Clone)]
+struct CachedFlight {
+    start: State,
+    plan: Plan,
+    params: QuadParams,
+    flight: Flight,
+}
+
+impl CachedFlight {
+    /// Whether it is the flight [`Shield::commit`] would fly from `x` for vehicle `p` with
+    /// `memory`: the same state bit for bit, plan and parameters, no rest ball.
+    fn fits(&self, p: &QuadParams, x: &State, memory: &ShieldMemory) -> bool {
+        memory.rest_ball.is_none()
+            && memory.saved_by == Some(self.plan)
+            && self.params == *p
+            && x.iter()
+                .zip(&self.start)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
 }
 
 /// Largest batch (about 2 GiB of vehicles and buffers at this size).
@@ -226,6 +252,7 @@ impl Batch {
             num_threads,
             pool,
             shield,
+            flights: Vec::new(),
         })
     }
 
@@ -449,6 +476,7 @@ impl Batch {
         };
         let settings = &self.settings;
         let vehicles = &mut self.vehicles;
+        let cache = &mut self.flights;
         let mut moving = vec![false; n];
         let mut separation = vec![f64::INFINITY; n];
         let mut run = || {
@@ -471,6 +499,7 @@ impl Batch {
                     &mut moving,
                     pairs.as_ref(),
                     k,
+                    cache,
                 ))
             } else {
                 vehicles
@@ -1170,6 +1199,7 @@ fn advance_apart(
     moving: &mut [bool],
     pairs: Option<&Pairs>,
     k: usize,
+    cache: &mut Vec<Option<CachedFlight>>,
 ) -> Vec<(Flight, usize)> {
     let settings = ctx.settings;
     let (n, d) = (vehicles.len(), obs.len() / vehicles.len());
@@ -1187,14 +1217,16 @@ fn advance_apart(
         })
         .collect();
     // 1. The committed flights.
+    // (Last step's accepted flight where it is the one `commit` would fly again.)
+    cache.resize_with(n, || None);
     let mut committed = vec![Flight::new(); n];
-    let mut commit_steps = vec![0usize; n];
     vehicles
         .par_chunks_mut(PAR_CHUNK)
         .zip(committed.par_chunks_mut(PAR_CHUNK))
-        .zip(commit_steps.par_chunks_mut(PAR_CHUNK))
-        .for_each(|((v, f), steps)| {
+        .zip(cache.par_chunks_mut(PAR_CHUNK))
+        .for_each(|((v, f), cached)| {
             for i in 0..v.len() {
+                let kept = cached[i].take();
                 let v = &mut v[i];
                 if v.needs_reset {
                     continue;
@@ -1204,8 +1236,13 @@ fn advance_apart(
                 } else {
                     (&v.base_params, &v.observed)
                 };
-                let world = World::of(settings, &v.obstacles);
-                steps[i] = shield.commit(p, &world, x, &mut v.shield_memory, &mut f[i]);
+                match kept {
+                    Some(c) if c.fits(p, x, &v.shield_memory) => f[i] = c.flight,
+                    _ => {
+                        let world = World::of(settings, &v.obstacles);
+                        shield.commit(p, &world, x, &mut v.shield_memory, &mut f[i]);
+                    }
+                }
             }
         });
     let reach: Vec<f64> = committed
@@ -1268,10 +1305,6 @@ fn advance_apart(
                 let mine = (!v[i].needs_reset).then_some(&mut apart);
                 dec[i] = pre_step(ctx, &mut v[i], &act, o, &mut r[i], list, mine);
                 fb[i] = apart.fallback;
-                r[i].shield.verify_steps = r[i]
-                    .shield
-                    .verify_steps
-                    .saturating_add(u32::try_from(commit_steps[gi]).unwrap_or(u32::MAX));
             }
         });
     // 3. Per airspace in index order: accepted flights that meet, then committed ones.
@@ -1333,13 +1366,18 @@ fn advance_apart(
         });
     // 4. The inputs refused after all, the pairs reported; the integration.
     let dist = &settings.disturbance;
+    let mut kept: Vec<Option<(State, Plan, QuadParams)>> = vec![None; n];
     vehicles
         .par_chunks_mut(PAR_CHUNK)
         .zip(actions.par_chunks(PAR_CHUNK * INPUT_DIM))
         .zip(reports.par_chunks_mut(PAR_CHUNK))
-        .zip(moving.par_chunks_mut(PAR_CHUNK))
+        .zip(
+            moving
+                .par_chunks_mut(PAR_CHUNK)
+                .zip(kept.par_chunks_mut(PAR_CHUNK)),
+        )
         .enumerate()
-        .for_each(|(c, (((v, a), r), m_out))| {
+        .for_each(|(c, (((v, a), r), (m_out, kept)))| {
             let start = c * PAR_CHUNK;
             let mut g = 0;
             while g < v.len() {
@@ -1374,9 +1412,29 @@ fn advance_apart(
                 }
                 integrate_group(ctx, &mut v[g..end], &inputs, &moving, &forcing);
                 m_out[g..end].copy_from_slice(&moving[..end - g]);
+                for i in g..end {
+                    let gi = start + i;
+                    if fallback[gi].is_some() && !refused[gi] {
+                        let plan = v[i].shield_memory.saved_by.expect("accepted: saved");
+                        let p = if privileged {
+                            v[i].params
+                        } else {
+                            v[i].base_params
+                        };
+                        kept[i] = Some((v[i].state, plan, p));
+                    }
+                }
                 g = end;
             }
         });
+    for (i, key) in kept.into_iter().enumerate() {
+        cache[i] = key.map(|(start, plan, params)| CachedFlight {
+            start,
+            plan,
+            params,
+            flight: candidate[i].clone(),
+        });
+    }
     // Each vehicle's flight from the state it reached: the accepted one's new flight, the
     // others' committed flight one period on (an empty one for a vehicle not present).
     candidate

@@ -528,6 +528,7 @@ fn crowd(
     let (mut contacts, mut unflagged, mut resets, mut unavoidable) = (0, 0, 0, 0);
     let mut bits = vec![];
     let mut twin: Option<Ready> = None;
+    let mut fresh: Option<Ready> = None;
     for step in 0..steps {
         let a: Vec<f32> = (0..4 * n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
         run.step(&a);
@@ -541,6 +542,18 @@ fn crowd(
             let mut t = Ready::new(&s, &seeds, Autoreset::NextStep, threads, None);
             t.b = Batch::from_bytes(&run.b.to_bytes()).unwrap();
             twin = Some(t);
+        }
+        // Restored before every step (so its accepted flights are never reused but flown
+        // again), a second twin flies the same bits.
+        if let Some(t) = fresh.as_mut() {
+            t.b = Batch::from_bytes(&t.b.to_bytes()).unwrap();
+            t.step(&a);
+            assert!(t.reports == run.reports, "step {step}, flights flown again");
+        }
+        if step == 0 {
+            let mut t = Ready::new(&s, &seeds, Autoreset::NextStep, threads, None);
+            t.b = Batch::from_bytes(&run.b.to_bytes()).unwrap();
+            fresh = Some(t);
         }
         let p = positions(&run);
         for (i, r) in run.reports.iter().enumerate() {
