@@ -519,6 +519,46 @@ mod tests {
         }
     }
 
+    /// The airspace-wide verification is as complete as this search: every vehicle within the
+    /// radius is offered (over dense and hashed grids, in a volume, a plane, a line and two
+    /// clusters, radii from inside a cell to past the box), and no vehicle beyond it.
+    #[test]
+    fn within_offers_every_vehicle_within_the_radius() {
+        let mut rng = Rng::new(5);
+        for (n, shape) in [(20, 0), (200, 0), (500, 1), (300, 2), (400, 3), (3000, 0)] {
+            let mut pos: Vec<[f64; 3]> = (0..n)
+                .map(|_| match shape {
+                    0 => [
+                        rng.range(-5.0, 5.0),
+                        rng.range(-5.0, 5.0),
+                        rng.range(0.0, 6.0),
+                    ],
+                    1 => [rng.range(-50.0, 50.0), rng.range(-5.0, 5.0), 2.0],
+                    2 => [rng.range(-5.0, 5.0), 1.0, 2.0],
+                    _ => [
+                        rng.range(-0.01, 0.01) + 300.0 * (rng.range(0.0, 1.0) > 0.5) as u8 as f64,
+                        0.0,
+                        0.0,
+                    ],
+                })
+                .collect();
+            pos[7] = [f64::NAN, 0.0, 0.0];
+            let near = Nearby::new(&pos);
+            for i in (0..n).step_by(7) {
+                for radius in [0.05, 0.7, 3.0, 1e3] {
+                    let mut got = vec![false; n];
+                    near.within(&pos, i, radius, |j| got[j] = true);
+                    for j in 0..n {
+                        let d2 = dist2(&pos[i], &pos[j]);
+                        let want =
+                            i != j && finite(&pos[i]) && d2.is_finite() && d2 <= radius * radius;
+                        assert_eq!(got[j], want, "shape {shape}, {i} and {j}, radius {radius}");
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn the_nearest_lists_are_those_of_every_pair() {
         let mut rng = Rng::new(4);
