@@ -484,26 +484,33 @@ mod tests {
             .collect()
     }
 
+    /// `n` positions: in a volume (shape 0), a plane (1, `stretch` times longer in x), a line
+    /// (2) or two tight clusters 3·stretch² m apart (3: 3 m at 1, 300 m at 10, a hashed grid).
+    fn shaped(rng: &mut Rng, n: usize, shape: u8, stretch: f64) -> Vec<[f64; 3]> {
+        let (long, gap) = (5.0 * stretch, 3.0 * stretch * stretch);
+        (0..n)
+            .map(|_| match shape {
+                0 => [
+                    rng.range(-5.0, 5.0),
+                    rng.range(-5.0, 5.0),
+                    rng.range(0.0, 6.0),
+                ],
+                1 => [rng.range(-long, long), rng.range(-5.0, 5.0), 2.0],
+                2 => [rng.range(-5.0, 5.0), 1.0, 2.0],
+                _ => [
+                    rng.range(-0.01, 0.01) + gap * (rng.range(0.0, 1.0) > 0.5) as u8 as f64,
+                    0.0,
+                    0.0,
+                ],
+            })
+            .collect()
+    }
+
     #[test]
     fn the_grid_finds_the_brute_force_minimum_bit_for_bit() {
         let mut rng = Rng::new(3);
         for (n, shape) in [(33, 0), (200, 0), (500, 1), (300, 2), (400, 3)] {
-            let mut pos: Vec<[f64; 3]> = (0..n)
-                .map(|_| match shape {
-                    0 => [
-                        rng.range(-5.0, 5.0),
-                        rng.range(-5.0, 5.0),
-                        rng.range(0.0, 6.0),
-                    ],
-                    1 => [rng.range(-5.0, 5.0), rng.range(-5.0, 5.0), 2.0],
-                    2 => [rng.range(-5.0, 5.0), 1.0, 2.0],
-                    _ => [
-                        rng.range(-0.01, 0.01) + 3.0 * (rng.range(0.0, 1.0) > 0.5) as u8 as f64,
-                        0.0,
-                        0.0,
-                    ],
-                })
-                .collect();
+            let mut pos = shaped(&mut rng, n, shape, 1.0);
             pos[7] = [f64::NAN, 0.0, 0.0];
             let mut out = vec![0.0; n];
             separations(&pos, 0.1, &mut out);
@@ -526,22 +533,7 @@ mod tests {
     fn within_offers_every_vehicle_within_the_radius() {
         let mut rng = Rng::new(5);
         for (n, shape) in [(20, 0), (200, 0), (500, 1), (300, 2), (400, 3), (3000, 0)] {
-            let mut pos: Vec<[f64; 3]> = (0..n)
-                .map(|_| match shape {
-                    0 => [
-                        rng.range(-5.0, 5.0),
-                        rng.range(-5.0, 5.0),
-                        rng.range(0.0, 6.0),
-                    ],
-                    1 => [rng.range(-50.0, 50.0), rng.range(-5.0, 5.0), 2.0],
-                    2 => [rng.range(-5.0, 5.0), 1.0, 2.0],
-                    _ => [
-                        rng.range(-0.01, 0.01) + 300.0 * (rng.range(0.0, 1.0) > 0.5) as u8 as f64,
-                        0.0,
-                        0.0,
-                    ],
-                })
-                .collect();
+            let mut pos = shaped(&mut rng, n, shape, 10.0);
             pos[7] = [f64::NAN, 0.0, 0.0];
             let near = Nearby::new(&pos);
             for i in (0..n).step_by(7) {

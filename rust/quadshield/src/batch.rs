@@ -6,7 +6,7 @@
 
 use rayon::prelude::*;
 
-use crate::action::Action;
+use crate::action::{Action, ActionSettings};
 use crate::airspace::Nearby;
 use crate::disturbance::Plant;
 use crate::error::{Error, Result};
@@ -615,6 +615,13 @@ impl Batch {
                             write_neighbours(settings, v, |i| gone(ctx.autoreset, &v[i]), o);
                         }
                     });
+            }
+            // The accepted flights (the entries of `finals` from their start) kept for the next
+            // step.
+            for (c, (f, _)) in cache.iter_mut().zip(finals.into_iter().flatten()) {
+                if let Some(c) = c {
+                    c.flight = f;
+                }
             }
         };
         match &self.pool {
@@ -1427,12 +1434,13 @@ fn advance_apart(
                 g = end;
             }
         });
+    // (The flights themselves move in once the resets have read them: `Batch::step_airspaces`.)
     for (i, key) in kept.into_iter().enumerate() {
         cache[i] = key.map(|(start, plan, params)| CachedFlight {
             start,
             plan,
             params,
-            flight: candidate[i].clone(),
+            flight: Flight::new(),
         });
     }
     // Each vehicle's flight from the state it reached: the accepted one's new flight, the
@@ -1500,10 +1508,9 @@ fn pre_step(
         };
         report.shield = rep;
         report.barrier_true = s.barrier_min(&world, &v.state);
-        let own = modes.action_of(nominal, x_ctrl, &u);
+        let (applied, correction) = shielded_actions(modes, nominal, x_ctrl, &u, &safe);
         u = safe;
-        let applied = modes.action_of(nominal, x_ctrl, &u);
-        v.shield_correction = std::array::from_fn(|k| applied[k] - own[k]);
+        v.shield_correction = correction;
         applied
     } else {
         report.barrier_true = f64::NAN;
@@ -1513,6 +1520,20 @@ fn pre_step(
     report.applied_input = u;
     report.applied_action = applied;
     Some(u)
+}
+
+/// The applied input `u` as an action of the mode, and the shield's correction (applied − own
+/// action, `own_u` the policy's own input).
+fn shielded_actions(
+    modes: &ActionSettings,
+    nominal: &QuadParams,
+    x: &State,
+    own_u: &Input,
+    u: &Input,
+) -> (Action, Action) {
+    let own = modes.action_of(nominal, x, own_u);
+    let applied = modes.action_of(nominal, x, u);
+    (applied, std::array::from_fn(|k| applied[k] - own[k]))
 }
 
 /// [`pre_step`]'s input refused after all by the airspace-wide verification: the vehicle flies
@@ -1540,9 +1561,8 @@ fn refuse_step(
         &mut v.shield_memory,
         &mut report.shield,
     );
-    let own = modes.action_of(nominal, x_ctrl, &own_u);
-    let applied = modes.action_of(nominal, x_ctrl, &u);
-    v.shield_correction = std::array::from_fn(|k| applied[k] - own[k]);
+    let (applied, correction) = shielded_actions(modes, nominal, x_ctrl, &own_u, &u);
+    v.shield_correction = correction;
     v.previous_action = applied;
     report.applied_input = u;
     report.applied_action = applied;
