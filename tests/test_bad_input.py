@@ -935,3 +935,14 @@ def test_property_core_model_functions(state, inp, dt, substeps, params):
             call()
         except ALLOWED:
             pass
+
+
+def test_a_finite_start_far_out_steps_to_a_finite_reward():
+    # Found by test_property_random_resets: squares of its error past f64's range made the
+    # tracking error infinite and the reward exp(-inf) - 0 * inf = NaN.
+    f = faces()
+    state = np.ones(13)
+    state[0] = 1.34078079e154
+    for env in (f.single, f.vector, f.same):
+        env.reset(seed=0, options={"state": state if env is f.single else np.tile(state, (N, 1))})
+        _ok_step(env)

@@ -1631,7 +1631,12 @@ fn post_step(
         0.0
     } else {
         (-report.tracking_error / rw.tracking_scale).exp()
-            - rw.distance_weight * report.tracking_error
+            // (No distance term without its weight: 0·∞ is NaN.)
+            - if rw.distance_weight == 0.0 {
+                0.0
+            } else {
+                rw.distance_weight * report.tracking_error
+            }
             - rw.effort_weight * effort
             - rw.intervention_weight * report.shield.correction
                 / (v.params.motor_max - v.params.motor_min)
@@ -1680,7 +1685,14 @@ fn hold_on_ground(ground: f64, x: &mut State) {
 fn tracking_error(x: &State, ref_pos: &[f64; 3]) -> f64 {
     let e: f64 = (0..3).map(|i| (x[i] - ref_pos[i]).powi(2)).sum();
     if e.is_finite() {
-        e.sqrt()
+        return e.sqrt();
+    }
+    // Squares past f64's range (a finite state far out): the norm scaled by its largest
+    // component, so that a finite error stays finite (a reward of exp(−∞) − 0·∞ was NaN).
+    let d: [f64; 3] = std::array::from_fn(|i| (x[i] - ref_pos[i]).abs());
+    let m = d[0].max(d[1]).max(d[2]);
+    if m.is_finite() {
+        m * d.iter().map(|v| (v / m).powi(2)).sum::<f64>().sqrt()
     } else {
         f64::INFINITY
     }
