@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from quadshield import _core as main_core
+from quadshield.bench.airspace import settings_of
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--base", required=True, help="the other build's _core shared library")
@@ -36,8 +37,8 @@ def block(core, acts, calls):
     return (time.perf_counter() - t0) / calls
 
 
-def make(mod, n, settings, shield):
-    b = mod.Batch(n, "paper", dict(settings), "next_step", None, shield)
+def make(mod, n, settings, shield, threads=None):
+    b = mod.Batch(n, "paper", dict(settings), "next_step", threads, shield)
     b.reset(seeds=np.arange(n, dtype=np.uint64))
     return b
 
@@ -71,15 +72,28 @@ cases = [
         {},
         20,
     ),
+    # Shared airspaces as `quadshield bench airspace` flies them (hover thrust, random roll and
+    # pitch rates), unshielded, on one thread and on two.
+    ("airspace K=1024, unshielded, 1 thread", 4096, settings_of(1024), None, 40, 1),
+    ("airspace K=4096, unshielded, 1 thread", 4096, settings_of(4096), None, 40, 1),
+    ("airspace K=1024, unshielded, 2 threads", 4096, settings_of(1024), None, 40, 2),
+    ("airspace K=4096, unshielded, 2 threads", 4096, settings_of(4096), None, 40, 2),
 ]
-for name, n, settings, shield, calls in cases:
-    hover = "hover" in name
-    acts = [
-        np.full((n, 4), -0.75, np.float32)
-        if hover
-        else rng.uniform(-1, 1, (n, 4)).astype(np.float32)
-        for _ in range(calls)
-    ]
+
+
+def actions(name, n, calls):
+    if "hover" in name:
+        return [np.full((n, 4), -0.75, np.float32) for _ in range(calls)]
+    if "airspace" in name:
+        acts = [np.zeros((n, 4), np.float32) for _ in range(calls)]
+        for a in acts:
+            a[:, 1:3] = rng.uniform(-0.2, 0.2, (n, 2))
+        return acts
+    return [rng.uniform(-1, 1, (n, 4)).astype(np.float32) for _ in range(calls)]
+
+
+for name, n, settings, shield, calls, *threads in cases:
+    acts = actions(name, n, calls)
     res = {"main": [], "base": []}
     for r in range(15):
         for label, mod in (
@@ -87,7 +101,7 @@ for name, n, settings, shield, calls in cases:
             if r % 2 == 0
             else (("base", base_core), ("main", main_core))
         ):
-            b = make(mod, n, settings, shield)
+            b = make(mod, n, settings, shield, *threads)
             block(b, acts, min(5, calls))  # warm up
             res[label].append(block(b, acts, calls) / n)
     m, b = statistics.median(res["main"]), statistics.median(res["base"])

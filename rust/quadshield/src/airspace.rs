@@ -13,6 +13,8 @@
 //! Positions are world-frame N (m). A vehicle whose position is not finite (diverged) is no one's
 //! neighbour and has none.
 
+use rayon::prelude::*;
+
 /// Surface-to-surface gap (m) a reset keeps from every other vehicle of its airspace (small, so
 /// that close formations such as the swap of 32 on its 3 m circle start where they are placed).
 pub const START_GAP: f64 = 0.1;
@@ -47,10 +49,24 @@ pub fn separations(positions: &[[f64; 3]], radius: f64, out: &mut [f64]) {
         return;
     }
     let grid = Grid::new(positions, None);
-    for (i, o) in out.iter_mut().enumerate() {
-        *o = grid.nearest(positions, i).sqrt() - 2.0 * radius;
+    let query = |from: usize, out: &mut [f64]| {
+        for (i, o) in (from..).zip(out.iter_mut()) {
+            *o = grid.nearest(positions, i).sqrt() - 2.0 * radius;
+        }
+    };
+    // A large airspace's queries on every thread (each vehicle's is its own: the same bits).
+    if positions.len() >= PAR_QUERIES {
+        out.par_chunks_mut(PAR_QUERIES / 4)
+            .enumerate()
+            .for_each(|(c, out)| query(c * (PAR_QUERIES / 4), out));
+    } else {
+        query(0, out);
     }
 }
+
+/// Airspaces of at least this many vehicles share their nearest-vehicle queries among the
+/// threads.
+const PAR_QUERIES: usize = 1024;
 
 /// The `m` nearest other vehicles of each vehicle of one airspace: calls `f(i, list)` for every
 /// vehicle `i` with a finite position, `list` its neighbours as (squared distance, index), nearest
@@ -118,6 +134,16 @@ fn nearest_brute(positions: &[[f64; 3]], i: usize, p: &[f64; 3]) -> f64 {
 }
 
 type Cell = [i64; 3];
+
+/// `v.floor() as i64` (the same value for every `f64`, NaN and infinities included, saturating)
+/// without the library call: the cell of a position is asked for every vehicle of every step.
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    // (Exact below 2^53, where the truncation can differ from the floor; beyond, `v` is an
+    // integer, or out of range and saturated alike.)
+    t.saturating_sub(((t as f64) > v) as i64)
+}
 
 /// The finite positions of one airspace sorted into cubic cells of side `h` (by default chosen
 /// so that K vehicles fill about K cells whatever the dimension they spread in: a line, a plane
@@ -214,7 +240,7 @@ impl Grid {
 
     #[inline]
     fn cell(&self, p: &[f64; 3]) -> Cell {
-        std::array::from_fn(|k| ((p[k] - self.origin[k]) / self.h).floor() as i64)
+        std::array::from_fn(|k| floor_i64((p[k] - self.origin[k]) / self.h))
     }
 
     /// The bucket of cell `c`; `None` outside the box of positions (no vehicle is there).
@@ -251,21 +277,32 @@ impl Grid {
         }
         let c = self.cell(p);
         let mut best = f64::INFINITY;
+        // (Every position here is finite: the least squared distance is the same in any order.)
         let scan = |best: &mut f64, lo: usize, hi: usize| {
-            for k in lo..hi {
-                if self.order[k] != i {
-                    *best = best.min(dist2(p, &self.sorted[k]));
+            for (q, &j) in self.sorted[lo..hi].iter().zip(&self.order[lo..hi]) {
+                let d = if j == i { f64::INFINITY } else { dist2(p, q) };
+                if d < *best {
+                    *best = d;
                 }
             }
         };
         let mut first = 0;
         if self.dense {
             // Rings 0 and 1 at once: the 3 × 3 columns of cells about `c`, each a run of
-            // consecutive buckets along z.
+            // consecutive buckets along z; where the columns span every z cell (a flat
+            // airspace), the three of one x are one run.
             let (z_lo, z_hi) = ((c[2] - 1).max(0), (c[2] + 1).min(self.span[2] - 1));
+            let (y_lo, y_hi) = ((c[1] - 1).max(0), (c[1] + 1).min(self.span[1] - 1));
+            let whole_z = z_lo == 0 && z_hi == self.span[2] - 1;
             for x in (c[0] - 1).max(0)..=(c[0] + 1).min(self.span[0] - 1) {
-                for y in (c[1] - 1).max(0)..=(c[1] + 1).min(self.span[1] - 1) {
-                    let b = ((x * self.span[1] + y) * self.span[2]) as usize;
+                let column = |y: i64| ((x * self.span[1] + y) * self.span[2]) as usize;
+                if whole_z {
+                    let (lo, hi) = (column(y_lo), column(y_hi) + self.span[2] as usize);
+                    scan(&mut best, self.start[lo], self.start[hi]);
+                    continue;
+                }
+                for y in y_lo..=y_hi {
+                    let b = column(y);
                     let (lo, hi) = (b + z_lo as usize, b + z_hi as usize + 1);
                     scan(&mut best, self.start[lo], self.start[hi]);
                 }
@@ -485,7 +522,8 @@ mod tests {
     }
 
     /// `n` positions: in a volume (shape 0), a plane (1, `stretch` times longer in x), a line
-    /// (2) or two tight clusters 3·stretch² m apart (3: 3 m at 1, 300 m at 10, a hashed grid).
+    /// (2), two tight clusters 3·stretch² m apart (3: 3 m at 1, 300 m at 10, a hashed grid) or
+    /// a slab two or three cells thick (4, `stretch` times longer in x and y).
     fn shaped(rng: &mut Rng, n: usize, shape: u8, stretch: f64) -> Vec<[f64; 3]> {
         let (long, gap) = (5.0 * stretch, 3.0 * stretch * stretch);
         (0..n)
@@ -497,6 +535,11 @@ mod tests {
                 ],
                 1 => [rng.range(-long, long), rng.range(-5.0, 5.0), 2.0],
                 2 => [rng.range(-5.0, 5.0), 1.0, 2.0],
+                4 => [
+                    rng.range(-long, long),
+                    rng.range(-long, long),
+                    rng.range(1.5, 4.5),
+                ],
                 _ => [
                     rng.range(-0.01, 0.01) + gap * (rng.range(0.0, 1.0) > 0.5) as u8 as f64,
                     0.0,
@@ -509,8 +552,16 @@ mod tests {
     #[test]
     fn the_grid_finds_the_brute_force_minimum_bit_for_bit() {
         let mut rng = Rng::new(3);
-        for (n, shape) in [(33, 0), (200, 0), (500, 1), (300, 2), (400, 3)] {
-            let mut pos = shaped(&mut rng, n, shape, 1.0);
+        for (n, shape, stretch) in [
+            (33, 0, 1.0),
+            (200, 0, 1.0),
+            (500, 1, 1.0),
+            (300, 2, 1.0),
+            (400, 3, 1.0),
+            (1000, 4, 6.0),
+            (2000, 4, 2.0),
+        ] {
+            let mut pos = shaped(&mut rng, n, shape, stretch);
             pos[7] = [f64::NAN, 0.0, 0.0];
             let mut out = vec![0.0; n];
             separations(&pos, 0.1, &mut out);
@@ -572,6 +623,34 @@ mod tests {
                 assert_eq!(list, &all[..], "n {n}, vehicle {i}");
             });
             assert_eq!(seen, n - 1);
+        }
+    }
+
+    #[test]
+    fn the_fast_floor_is_the_floor() {
+        let mut rng = Rng::new(8);
+        let special = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            -1.0,
+            1.0 - f64::EPSILON,
+            -(2f64.powi(53)) - 0.5,
+            2f64.powi(53) + 2.0,
+            -(2f64.powi(63)),
+            2f64.powi(63),
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ];
+        let random = (0..100_000).map(|k| rng.range(-1e3, 1e3) * 10f64.powi(k % 12 - 4));
+        for v in special.into_iter().chain(random) {
+            assert_eq!(floor_i64(v), v.floor() as i64, "{v}");
         }
     }
 
