@@ -89,10 +89,21 @@ pub(crate) fn specific_thrust(
     acc_des: &Vector3<f64>,
     tilt_limit: f64,
 ) -> Vector3<f64> {
+    specific_thrust_within(p, acc_des, tilt_limit.tan())
+}
+
+/// [`specific_thrust`] with the tangent of the tilt limit given (a rollout asks it at every
+/// step of one limit).
+#[inline]
+pub(crate) fn specific_thrust_within(
+    p: &QuadParams,
+    acc_des: &Vector3<f64>,
+    tan_tilt_limit: f64,
+) -> Vector3<f64> {
     let mut f = acc_des + Vector3::new(0.0, 0.0, p.gravity);
     f[2] = f[2].max(0.1 * p.gravity);
     let horiz = (f[0] * f[0] + f[1] * f[1]).sqrt();
-    let max_h = f[2] * tilt_limit.tan();
+    let max_h = f[2] * tan_tilt_limit;
     if horiz > max_h {
         f[0] *= max_h / horiz;
         f[1] *= max_h / horiz;
@@ -134,19 +145,42 @@ pub fn track_acceleration_lagged(
 ) -> Input {
     let rot = model::rotation(x);
     let f = specific_thrust(p, acc_des, tilt_limit);
-    track_thrust_lagged(p, x, &rot, &f, dt, motor_time_constant, angular)
+    let attitude = AttitudeLoop::new(dt, motor_time_constant);
+    track_thrust(p, x, &rot, &f, &attitude, angular)
+}
+
+/// The gains of the attitude loop of [`track_acceleration_lagged`] for a control period and a
+/// motor time constant, computed once for the many steps of a rollout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct AttitudeLoop {
+    k_att: f64,
+    k_rate: f64,
+}
+
+impl AttitudeLoop {
+    /// The loop for the control period `dt` (s) and motors of time constant
+    /// `motor_time_constant` (s; 0: instant).
+    pub(crate) fn new(dt: f64, motor_time_constant: f64) -> Self {
+        let pole = if motor_time_constant > 0.0 {
+            0.5f64.powf(dt / (0.05 + LAG_SLOWDOWN * motor_time_constant))
+        } else {
+            attitude_pole(dt)
+        };
+        let (k_att, k_rate) = attitude_gains(dt, pole);
+        AttitudeLoop { k_att, k_rate }
+    }
 }
 
 /// Motor inputs that give the specific thrust `f` (m/s², world): the thrust axis turned toward
-/// it by the attitude loop of [`track_acceleration_lagged`], the collective its projection on
+/// it by the attitude loop `attitude`, the collective its projection on
 /// the current axis; `rot` is `x`'s rotation.
-pub(crate) fn track_thrust_lagged(
+#[inline]
+pub(crate) fn track_thrust(
     p: &QuadParams,
     x: &State,
     rot: &Matrix3<f64>,
     f: &Vector3<f64>,
-    dt: f64,
-    motor_time_constant: f64,
+    attitude: &AttitudeLoop,
     angular: &Vector3<f64>,
 ) -> Input {
     let n = rot.column(2).into_owned();
@@ -155,21 +189,20 @@ pub(crate) fn track_thrust_lagged(
     // Collective: the projection of the requested specific force on the current axis.
     let proj = f.dot(&n).max(0.0);
     let sum_u = p.mass * proj / p.k_thrust;
-    track_axis_lagged(p, x, rot, &n_des, sum_u, dt, motor_time_constant, angular)
+    track_axis(p, x, rot, &n_des, sum_u, attitude, angular)
 }
 
 /// Motor inputs that turn the thrust axis toward the unit vector `n_des` (world) by the
-/// attitude loop of [`track_acceleration_lagged`], no yaw rate, at the collective `sum_u`
+/// attitude loop `attitude`, no yaw rate, at the collective `sum_u`
 /// (input units, as far as the torques leave room for it); `rot` is `x`'s rotation.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn track_axis_lagged(
+#[inline]
+pub(crate) fn track_axis(
     p: &QuadParams,
     x: &State,
     rot: &Matrix3<f64>,
     n_des: &Vector3<f64>,
     sum_u: f64,
-    dt: f64,
-    motor_time_constant: f64,
+    attitude: &AttitudeLoop,
     angular: &Vector3<f64>,
 ) -> Input {
     let n = rot.column(2).into_owned();
@@ -188,12 +221,7 @@ pub(crate) fn track_axis_lagged(
         Vector3::zeros()
     };
     let err_body = rot.transpose() * err_world;
-    let pole = if motor_time_constant > 0.0 {
-        0.5f64.powf(dt / (0.05 + LAG_SLOWDOWN * motor_time_constant))
-    } else {
-        attitude_pole(dt)
-    };
-    let (k_att, k_rate) = attitude_gains(dt, pole);
+    let AttitudeLoop { k_att, k_rate } = *attitude;
     let alpha = Vector3::new(
         k_att * err_body[0] - k_rate * w[0],
         k_att * err_body[1] - k_rate * w[1],

@@ -32,8 +32,8 @@ use crate::error::Error;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
 use crate::tracking::{
-    mix, specific_thrust, torques_for, track_acceleration_lagged, track_axis_lagged,
-    track_thrust_lagged,
+    mix, specific_thrust, specific_thrust_within, torques_for, track_axis, track_thrust,
+    AttitudeLoop,
 };
 
 use super::estimate::Estimates;
@@ -315,6 +315,10 @@ pub struct Verifier {
     escape_distance: f64,
     escape_speed: f64,
     horizon: f64,
+    /// The tangents of the brake's tilt bound and of the hard stages' (asked at every step of
+    /// every rollout).
+    tan_tilt_max: f64,
+    tan_hard_tilt: f64,
 }
 
 impl Verifier {
@@ -416,6 +420,8 @@ impl Verifier {
             escape_distance: s.escape_distance,
             escape_speed: s.escape_speed,
             horizon: s.backup_horizon,
+            tan_tilt_max: s.backup_tilt_max.tan(),
+            tan_hard_tilt: HARD_TILT.max(s.backup_tilt_max).tan(),
         }
     }
 
@@ -465,10 +471,25 @@ impl Verifier {
     /// The inputs of a manoeuvre in flight at state `x` (within the motor limits), and the plan
     /// after this state (its stage, for the next one).
     pub fn input(&self, plan: Plan, p: &QuadParams, world: &World<'_>, x: &State) -> (Input, Plan) {
-        let w = model::rotation(x) * model::vel_body(x);
+        let attitude = AttitudeLoop::new(world.env.dt, world.model.motor_time_constant);
+        self.input_by(plan, p, world, x, &attitude)
+    }
+
+    /// [`Verifier::input`] with the attitude loop of the world's control period and motor lag
+    /// given (a rollout's, computed once).
+    #[inline]
+    fn input_by(
+        &self,
+        plan: Plan,
+        p: &QuadParams,
+        world: &World<'_>,
+        x: &State,
+        attitude: &AttitudeLoop,
+    ) -> (Input, Plan) {
+        let rot = model::rotation(x);
+        let w = rot * model::vel_body(x);
         let r = model::position(x);
         let plan = plan.at(&w);
-        let lag = world.model.motor_time_constant;
         let angular = Vector3::from(world.model.angular);
         let hard = 4.0 * self.brake_rate;
         match (plan.manoeuvre, plan.settling) {
@@ -476,9 +497,8 @@ impl Verifier {
             (Manoeuvre::Lean, false) => {
                 let side = Self::open_side(world, x);
                 let n_des = side * LEAN_ANGLE.sin() + Vector3::z() * LEAN_ANGLE.cos();
-                let rot = model::rotation(x);
-                let (dt, least) = (world.env.dt, 4.0 * p.motor_min);
-                let u = track_axis_lagged(p, x, &rot, &n_des, least, dt, lag, &angular);
+                let least = 4.0 * p.motor_min;
+                let u = track_axis(p, x, &rot, &n_des, least, attitude, &angular);
                 return (u, plan);
             }
             (Manoeuvre::Snap, false) => {
@@ -498,29 +518,33 @@ impl Verifier {
                 -self.brake_rate * w[1],
                 -hard * w[2],
             ) - Vector3::from(world.model.accel);
-            return (self.shedding(p, world, x, &acc, lag, &angular), plan);
+            return (
+                self.shedding(p, world, x, &rot, &acc, attitude, &angular),
+                plan,
+            );
         }
         // Vertically every stage brakes hard: the collective acts without the attitude loop's
         // lag (and a tilting vehicle on the paper's motors climbs, which a soft vertical gain
         // would let run into the ceiling).
         let brake = |e: Vector3<f64>, k: f64| Vector3::new(-k * e[0], -k * e[1], -hard * e[2]);
+        // (The tilt bound by its tangent.)
         let (acc, tilt) = match (plan.manoeuvre, plan.settling) {
             (Manoeuvre::Brake | Manoeuvre::Escape, _) => (
                 brake(
                     w - self.target_velocity(plan.manoeuvre, world, &r),
                     self.brake_rate,
                 ),
-                self.tilt_max,
+                self.tan_tilt_max,
             ),
-            (_, true) => (brake(w, self.brake_rate), HARD_TILT.max(self.tilt_max)),
-            (Manoeuvre::HardBrake, false) => (-hard * w, HARD_TILT.max(self.tilt_max)),
+            (_, true) => (brake(w, self.brake_rate), self.tan_hard_tilt),
+            (Manoeuvre::HardBrake, false) => (-hard * w, self.tan_hard_tilt),
             (Manoeuvre::Dodge, false) => (
                 Self::dodge(world, &r, &w, DODGE_DISTANCE, 4.0).unwrap_or(-hard * w),
-                HARD_TILT.max(self.tilt_max),
+                self.tan_hard_tilt,
             ),
             (Manoeuvre::FarDodge, false) => (
                 Self::dodge(world, &r, &w, FAR_DODGE_DISTANCE, 4.0).unwrap_or(-hard * w),
-                HARD_TILT.max(self.tilt_max),
+                self.tan_hard_tilt,
             ),
             (Manoeuvre::RollOver | Manoeuvre::Snap | Manoeuvre::Lean, false) => {
                 unreachable!("their hard stages returned above")
@@ -532,10 +556,8 @@ impl Verifier {
         } else {
             acc - Vector3::from(world.model.accel)
         };
-        (
-            track_acceleration_lagged(p, x, &acc, world.env.dt, tilt, lag, &angular),
-            plan,
-        )
+        let f = specific_thrust_within(p, &acc, tilt);
+        (track_thrust(p, x, &rot, &f, attitude, &angular), plan)
     }
 
     /// The roll-over's inputs: the thrust axis turned, at the least collective, toward
@@ -559,21 +581,21 @@ impl Verifier {
     /// thrust, the horizontal part grown (along itself, or when below `SHED_HORIZONTAL` over the
     /// open side) until the least thrust's vertical part is what is asked: a vehicle too light
     /// to descend level rocks down.
+    #[allow(clippy::too_many_arguments)]
     fn shedding(
         &self,
         p: &QuadParams,
         world: &World<'_>,
         x: &State,
+        rot: &nalgebra::Matrix3<f64>,
         acc: &Vector3<f64>,
-        lag: f64,
+        attitude: &AttitudeLoop,
         angular: &Vector3<f64>,
     ) -> Input {
-        let (dt, tilt) = (world.env.dt, HARD_TILT.max(self.tilt_max));
-        let rot = model::rotation(x);
-        let mut f = specific_thrust(p, acc, tilt);
+        let mut f = specific_thrust_within(p, acc, self.tan_hard_tilt);
         let least = 4.0 * p.k_thrust * p.motor_min / p.mass;
         if f.norm() >= least {
-            return track_thrust_lagged(p, x, &rot, &f, dt, lag, angular);
+            return track_thrust(p, x, rot, &f, attitude, angular);
         }
         let h = Vector3::new(f[0], f[1], 0.0);
         let dir = if h.norm() >= SHED_HORIZONTAL {
@@ -584,12 +606,12 @@ impl Verifier {
         let need = (least * least - f[2] * f[2])
             .max(0.0)
             .sqrt()
-            .min(f[2] * tilt.tan());
+            .min(f[2] * self.tan_hard_tilt);
         f[0] = dir[0] * need;
         f[1] = dir[1] * need;
         let n_des = f.normalize();
         let sum_u = 4.0 * p.motor_min;
-        track_axis_lagged(p, x, &rot, &n_des, sum_u, dt, lag, angular)
+        track_axis(p, x, rot, &n_des, sum_u, attitude, angular)
     }
 
     /// The horizontal side (unit, world) a vehicle at `x` turns its thrust axis over: the side
@@ -769,6 +791,10 @@ impl Verifier {
         let w = rot * model::vel_body(x);
         let speed = w.norm();
         let rate = model::rate_body(x).norm();
+        // (Most states of a flight are too fast or turning: told before the tilt.)
+        if speed > REST_SPEED || rate > REST_RATE {
+            return None;
+        }
         // The tilt from the attitude that holds the vehicle still: level, or (under the robust
         // shield's disturbance estimate) leaning into the acceleration it holds against.
         let n: Vector3<f64> = rot.column(2).into();
@@ -819,6 +845,7 @@ impl Verifier {
         // state, or else at the manoeuvre's first command.
         let mut motors: Option<Input> = world.motors;
         let push_time = world.push_duration(x0);
+        let attitude = AttitudeLoop::new(env.dt, world.model.motor_time_constant);
         let mut closest = f64::INFINITY;
         for k in 0..=max_steps {
             // (`World::unsafe_state`, its clearance kept for the ranking of unsaved flights.)
@@ -845,7 +872,7 @@ impl Verifier {
             if k == max_steps {
                 break;
             }
-            let (u, next) = self.input(plan, p, world, &x);
+            let (u, next) = self.input_by(plan, p, world, &x, &attitude);
             plan = next;
             let pushed;
             let step_world = if world.push > 0.0 && (k as f64) * env.dt < push_time {
