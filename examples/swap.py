@@ -3,6 +3,7 @@ docs/airspace.md.
 
     python examples/swap.py [--vehicles 8,16,32] [--out results/airspace/swap.json]
     python examples/swap.py --env quadshield/Airspace-v0 --vehicles 16 --steps 600
+    python examples/swap.py --heading-frame [...]   (the MPC linearised at each vehicle's heading)
 
 One airspace of each of ``--vehicles`` on ``--env`` (``quadshield/Swap-v0`` unless given; seed 0,
 ``--steps`` steps, 400 unless given): per vehicle, its first episode only (a vehicle that
@@ -38,12 +39,17 @@ SHIELDS: dict[str, Any] = {
 
 
 def fly(
-    vehicles: int, shield: Any, steps: int = 400, seed: int = 0, env_id: str = "quadshield/Swap-v0"
+    vehicles: int,
+    shield: Any,
+    steps: int = 400,
+    seed: int = 0,
+    env_id: str = "quadshield/Swap-v0",
+    heading_frame: bool = False,
 ) -> dict[str, Any]:
     env = gym.make_vec(
         env_id, num_envs=vehicles, airspace_size=vehicles, shield=shield, max_steps=steps
     )
-    m = evaluation.fly(MPCPolicy(env), env, steps, seed=seed)
+    m = evaluation.fly(MPCPolicy(env, heading_frame=heading_frame), env, steps, seed=seed)
     return {
         "vehicles": vehicles,
         "collided": m["vehicle_collisions"],
@@ -57,11 +63,17 @@ def main() -> None:
     ap.add_argument("--vehicles", default="8,16,32", help="airspace sizes, comma-separated")
     ap.add_argument("--env", default="quadshield/Swap-v0", help="the scenario's id")
     ap.add_argument("--steps", type=int, default=400, help="steps flown (the episode's length)")
+    ap.add_argument(
+        "--heading-frame",
+        action="store_true",
+        help="the MPC linearised at each vehicle's heading (MPC setting heading_frame)",
+    )
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
     result = {
         str(k): {
-            name: fly(k, shield, args.steps, env_id=args.env) for name, shield in SHIELDS.items()
+            name: fly(k, shield, args.steps, env_id=args.env, heading_frame=args.heading_frame)
+            for name, shield in SHIELDS.items()
         }
         for k in map(int, args.vehicles.split(","))
     }

@@ -207,6 +207,49 @@ fn hover_fallback(p: &QuadParams) -> Input {
     [p.hover_input().clamp(p.motor_min, p.motor_max); INPUT_DIM]
 }
 
+/// The error state of `x` and the targets `tg` in the frame turned by the vehicle's heading
+/// (its yaw ψ about the world's z): positions, velocities and the targets' tilts turned by −ψ,
+/// the attitude's roll and pitch those of the vehicle with its heading taken out, and its yaw
+/// error ψ itself (the reference's heading is 0) as the attitude's z: the hover linearisation
+/// holds at any heading.
+fn in_heading_frame(
+    x: &State,
+    mut tg: super::targets::Targets,
+) -> (super::linear::VecX, super::targets::Targets) {
+    use super::linear::eidx;
+    let sign = if x[3] < 0.0 { -1.0 } else { 1.0 };
+    let n = (x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]).sqrt();
+    let inv = if n > 0.0 { sign / n } else { 0.0 };
+    let (qw, qx, qy, qz) = (x[3] * inv, x[4] * inv, x[5] * inv, x[6] * inv);
+    let psi = (2.0 * (qw * qz + qx * qy)).atan2(1.0 - 2.0 * (qy * qy + qz * qz));
+    let (s, c) = psi.sin_cos();
+    let (hs, hc) = (0.5 * psi).sin_cos();
+    // q' = q_z(−ψ) ⊗ q, q_z(−ψ) = (cos ψ/2, 0, 0, −sin ψ/2).
+    let (aw, az) = (hc, -hs);
+    let vx = aw * qx - az * qy;
+    let vy = aw * qy + az * qx;
+    let turn = |v: &mut [f64]| {
+        let (a, b) = (v[0], v[1]);
+        v[0] = c * a + s * b;
+        v[1] = -s * a + c * b;
+    };
+    let mut e0 = error_state(x);
+    turn(&mut e0.as_mut_slice()[eidx::POS..eidx::POS + 2]);
+    e0[eidx::ATT] = vx;
+    e0[eidx::ATT + 1] = vy;
+    e0[eidx::ATT + 2] = hs;
+    for v in tg.x.iter_mut() {
+        turn(&mut v.as_mut_slice()[eidx::POS..eidx::POS + 2]);
+        turn(&mut v.as_mut_slice()[eidx::VEL..eidx::VEL + 2]);
+        // The level-flight tilt (φx, φy) = (−a_y, a_x)/2g: (φy, −φx) turns as the acceleration.
+        let mut a = [v[eidx::ATT + 1], -v[eidx::ATT]];
+        turn(&mut a);
+        v[eidx::ATT + 1] = a[0];
+        v[eidx::ATT] = -a[1];
+    }
+    (e0, tg)
+}
+
 /// Solves for one vehicle (the unconstrained optimum first when the settings allow and
 /// `force_clarabel` is false, else or then Clarabel) and applies the fallback.
 #[allow(clippy::too_many_arguments)]
@@ -231,8 +274,17 @@ pub(crate) fn solve_one(
             used_clarabel: false,
         };
     }
-    let e0 = error_state(x);
-    let tg = targets(settings.mode, w.horizon, p, t, dt, reference, avoid);
+    let (e0, tg) = if settings.heading_frame {
+        in_heading_frame(
+            x,
+            targets(settings.mode, w.horizon, p, t, dt, reference, avoid),
+        )
+    } else {
+        (
+            error_state(x),
+            targets(settings.mode, w.horizon, p, t, dt, reference, avoid),
+        )
+    };
     if settings.unconstrained_first && !force_clarabel {
         let QpSolver { lq_u, lq_x, .. } = solver;
         riccati::solve(
@@ -556,6 +608,58 @@ mod tests {
             assert_eq!(a.input.map(f64::to_bits), b.input.map(f64::to_bits));
             assert_eq!(a, b);
         }
+    }
+
+    /// Flies `settings` on the model for 10 s from a hover turned `yaw` (rad) about z, 1 m in x
+    /// and y off a held point: the distance to it at the end and the yaw left (rad).
+    fn from_a_turned_hover(settings: &MpcSettings, yaw: f64) -> (f64, f64) {
+        from_a_turned_hover_for(settings, yaw, 200)
+    }
+
+    /// [`from_a_turned_hover`] for `steps` control periods of 0.05 s.
+    fn from_a_turned_hover_for(settings: &MpcSettings, yaw: f64, steps: usize) -> (f64, f64) {
+        let p = QuadParams::default();
+        let dt = 0.05;
+        let mut c = MpcController::new(settings.clone(), &p, dt).unwrap();
+        let goal = [0.0, 0.0, 2.0];
+        let hold = crate::scenario::Leg {
+            from: goal,
+            to: goal,
+            duration: 1.0,
+        };
+        let mut x = state_at_rest([1.0, 1.0, 2.0]);
+        x[3] = (0.5 * yaw).cos();
+        x[6] = (0.5 * yaw).sin();
+        for k in 0..steps {
+            let o = c.solve(&x, &p, k as f64 * dt, &hold, &Avoid::NONE).unwrap();
+            x = crate::model::step(&p, &x, &o.input, dt, 1);
+        }
+        let d = (0..3).map(|i| (x[i] - goal[i]).powi(2)).sum::<f64>().sqrt();
+        let yaw_left =
+            (2.0 * (x[3] * x[6] + x[4] * x[5])).atan2(1.0 - 2.0 * (x[5] * x[5] + x[6] * x[6]));
+        (d, yaw_left)
+    }
+
+    #[test]
+    fn in_the_heading_frame_a_vehicle_turned_far_in_yaw_is_still_tracked() {
+        let heading = MpcSettings {
+            heading_frame: true,
+            ..MpcSettings::preview()
+        };
+        for yaw in [0.0, 0.5, 1.6, 2.6] {
+            let (d, left) = from_a_turned_hover(&heading, yaw);
+            assert!(
+                d < 0.01 && left.abs() < 0.05,
+                "yaw {yaw}: {d} m off, yaw {left} left"
+            );
+        }
+        // Turned 150°, the hover linearisation at yaw 0 first flies away from the point (its
+        // roll and pitch move the vehicle the wrong way until the yaw is back); in the heading
+        // frame it is there within 1.5 s.
+        let start = 2f64.sqrt();
+        let (plain, _) = from_a_turned_hover_for(&MpcSettings::preview(), 2.6, 30);
+        let (turned, _) = from_a_turned_hover_for(&heading, 2.6, 30);
+        assert!(plain > start && turned < 0.1, "{plain} m, {turned} m");
     }
 
     #[test]

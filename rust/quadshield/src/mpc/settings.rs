@@ -96,6 +96,8 @@ settings! {
         unconstrained_first: bool = true;
         /// Clearance (m) of the detour: stage targets closer than this to an obstacle (its radius and the vehicle's grown by it) are moved out to that distance, across the reference's path, on the side of the obstacle's centre away from the target (where the path runs through the centre: away from the path's centre of curvature, else up); None: the targets ignore the obstacles.
         detour: Option<f64> = None, range = Range::NonNegative;
+        /// Linearise at the vehicle's heading: positions, velocities and targets turned by its yaw about the world's z, the yaw error to the reference's heading (0) regulated, so that a vehicle turned far in yaw (as corrections in a crowded airspace turn it) is still tracked; false: the hover linearisation at yaw 0 (the paper's).
+        heading_frame: bool = false;
     }
 }
 
@@ -117,6 +119,7 @@ impl MpcSettings {
             tolerance: 1e-10,
             unconstrained_first: true,
             detour: None,
+            heading_frame: false,
         }
     }
 
