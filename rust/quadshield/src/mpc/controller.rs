@@ -217,10 +217,11 @@ fn in_heading_frame(
     mut tg: super::targets::Targets,
 ) -> (super::linear::VecX, super::targets::Targets) {
     use super::linear::eidx;
-    let sign = if x[3] < 0.0 { -1.0 } else { 1.0 };
-    let n = (x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]).sqrt();
-    let inv = if n > 0.0 { sign / n } else { 0.0 };
-    let (qw, qx, qy, qz) = (x[3] * inv, x[4] * inv, x[5] * inv, x[6] * inv);
+    let mut e0 = error_state(x);
+    // The unit quaternion with a non-negative scalar part, whose vector part is the error
+    // state's attitude.
+    let (qx, qy, qz) = (e0[eidx::ATT], e0[eidx::ATT + 1], e0[eidx::ATT + 2]);
+    let qw = (1.0 - (qx * qx + qy * qy + qz * qz)).max(0.0).sqrt();
     let psi = (2.0 * (qw * qz + qx * qy)).atan2(1.0 - 2.0 * (qy * qy + qz * qz));
     let (s, c) = psi.sin_cos();
     let (hs, hc) = (0.5 * psi).sin_cos();
@@ -233,7 +234,6 @@ fn in_heading_frame(
         v[0] = c * a + s * b;
         v[1] = -s * a + c * b;
     };
-    let mut e0 = error_state(x);
     turn(&mut e0.as_mut_slice()[eidx::POS..eidx::POS + 2]);
     e0[eidx::ATT] = vx;
     e0[eidx::ATT + 1] = vy;
@@ -274,16 +274,11 @@ pub(crate) fn solve_one(
             used_clarabel: false,
         };
     }
+    let tg = targets(settings.mode, w.horizon, p, t, dt, reference, avoid);
     let (e0, tg) = if settings.heading_frame {
-        in_heading_frame(
-            x,
-            targets(settings.mode, w.horizon, p, t, dt, reference, avoid),
-        )
+        in_heading_frame(x, tg)
     } else {
-        (
-            error_state(x),
-            targets(settings.mode, w.horizon, p, t, dt, reference, avoid),
-        )
+        (error_state(x), tg)
     };
     if settings.unconstrained_first && !force_clarabel {
         let QpSolver { lq_u, lq_x, .. } = solver;
