@@ -86,6 +86,27 @@ def test_behind_the_shield_the_mpc_swap_has_no_collision_and_blind_to_the_others
     assert collided({"vehicles": False, "verify_vehicles": False})[0] == vehicles
 
 
+def test_one_pairwise_row_lets_the_heading_frame_mpc_through_the_swap_of_16():
+    # The measured case of docs/airspace_shield.md: with one pairwise row per vehicle (not 8) the
+    # MPC in its heading frame brings all 16 to their goals without a contact; with 8 the rows
+    # jam the crowd. A bad count names the setting.
+    def flown(rows):
+        env = _swap(16, airspace_size=16, autoreset_mode=DISABLED, shield={"vehicle_rows": rows})
+        obs, _ = env.reset(seed=0)
+        policy = MPCPolicy(env, heading_frame=True)
+        hit = np.zeros(16, bool)
+        for _ in range(400):
+            obs, _r, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            hit |= info["vehicle_collision"]
+        arrived = np.linalg.norm(obs[:, :3], axis=1) < 0.2
+        return int(hit.sum()), int(arrived.sum())
+
+    assert flown(1) == (0, 16)
+    assert flown(8)[1] < 16
+    with pytest.raises(ValueError, match="shield.vehicle_rows"):
+        _swap(16, airspace_size=16, shield={"vehicle_rows": 0})
+
+
 def test_alone_the_info_has_no_airspace_columns():
     env = gym.make_vec("quadshield/CircleTrack-v0", num_envs=2)
     env.reset(seed=0)

@@ -19,7 +19,7 @@ use crate::schema::Settings;
 use crate::settings::{Autoreset, EnvSettings};
 use crate::shield::{
     first_meeting, Apart, Fallback, Flight, Neighbour, Plan, Shield, ShieldMemory, ShieldReport,
-    ShieldSettings, ShieldStatus, Verifier, World, PAIR_CANDIDATES, PAIR_ROWS,
+    ShieldSettings, ShieldStatus, Verifier, World, PAIR_CANDIDATES,
 };
 
 /// One vehicle of a batch.
@@ -846,7 +846,7 @@ fn goal_free(settings: &EnvSettings, vehicles: &[Vehicle], i: usize, g: &[f64; 3
 }
 
 /// The other vehicles each vehicle's shield keeps apart from (its pairwise rows): of its
-/// [`PAIR_CANDIDATES`] nearest in its airspace, the [`PAIR_ROWS`] most urgent, by the state its
+/// [`PAIR_CANDIDATES`] nearest in its airspace, the `vehicle_rows` most urgent, by the state its
 /// shield sees, each as its own shield sees itself (observed unless `privileged`). A vehicle whose episode ended (it is reset this step
 /// or waits for its reset) is no one's and has none.
 struct Pairs {
@@ -884,7 +884,7 @@ impl PairsOf<'_> {
 
 impl Pairs {
     fn of(settings: &EnvSettings, shield: &Shield, vehicles: &[Vehicle], k: usize) -> Pairs {
-        let m = PAIR_ROWS.min(k - 1);
+        let m = shield.settings().vehicle_rows.min(k - 1);
         let candidates = PAIR_CANDIDATES.min(k - 1);
         let n = vehicles.len();
         // The pair's ψ = ḣ + p h on the rows' barrier (p the slow pole of the sphere gains):

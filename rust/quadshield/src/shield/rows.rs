@@ -29,11 +29,9 @@ use crate::simd::multiversion;
 /// Spheres whose rows are computed together (SIMD lanes).
 const SPHERE_LANES: usize = 4;
 
-/// Other vehicles of a shared airspace that get a pairwise row in a vehicle's QP: the most
-/// urgent this many of its [`PAIR_CANDIDATES`] nearest (the least `ψ = ḣ + p h`: a vehicle
-/// closing fast from afar before a still one beside).
-pub const PAIR_ROWS: usize = 8;
-/// The nearest vehicles of the airspace among which a vehicle's [`PAIR_ROWS`] are chosen.
+/// The nearest vehicles of the airspace among which the other vehicles that get a pairwise row
+/// in a vehicle's QP are chosen: the most urgent `ShieldSettings::vehicle_rows` of them (the
+/// least `ψ = ḣ + p h`: a vehicle closing fast from afar before a still one beside).
 pub const PAIR_CANDIDATES: usize = 24;
 
 /// The minimum and the maximum of `a · u` over the motor box `lo ≤ u_k ≤ lo + span` (exact).

@@ -56,10 +56,12 @@ settings! {
         walls: bool = true;
         /// Margin (m) of the ceiling and the walls.
         arena_margin: f64 = 0.1, range = Range::Finite;
-        /// In a shared airspace (`airspace_size` > 1): a pairwise barrier row for each of the 8 most urgent of the 24 nearest other vehicles, each vehicle taking half of each pair's condition.
+        /// In a shared airspace (`airspace_size` > 1): a pairwise barrier row for each of the `vehicle_rows` most urgent of the 24 nearest other vehicles, each vehicle taking half of each pair's condition.
         vehicles: bool = true;
         /// Margin (m) kept between two vehicles' surfaces by the pairwise rows.
         vehicle_margin: f64 = 0.05, range = Range::NonNegative;
+        /// The pairwise rows per vehicle: its most urgent neighbours (of the 24 nearest) that get one (fewer rows jam a crowd less: `docs/airspace_shield.md`).
+        vehicle_rows: usize = 8, range = Range::Count { lo: 1, hi: super::rows::PAIR_CANDIDATES };
         /// In a shared airspace on the nominal plant, with `verify`: an input is accepted only if its saving flight meets none of the other vehicles' committed flights, and of two accepted inputs whose flights meet the later vehicle's is refused (the airspace-wide verification, `docs/shield.md`); off: each vehicle is verified against its world alone.
         verify_vehicles: bool = true;
         /// Tilt limit θ_max (rad) of the thrust axis from the vertical; None disables it.
