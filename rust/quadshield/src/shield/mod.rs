@@ -48,7 +48,7 @@ pub use problem::{ShieldQp, RELAXED_DIM};
 pub use report::{ShieldReport, ShieldStatus};
 #[cfg(feature = "testing")]
 pub use rows::RowBuilder;
-pub use rows::PAIR_CANDIDATES;
+pub use settings::PAIR_CANDIDATES;
 pub use settings::{Gains, InfeasibleMode, ShieldSettings, ShieldSolver};
 pub use verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
 pub use world::{Neighbour, World};

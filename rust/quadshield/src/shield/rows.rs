@@ -29,11 +29,6 @@ use crate::simd::multiversion;
 /// Spheres whose rows are computed together (SIMD lanes).
 const SPHERE_LANES: usize = 4;
 
-/// The nearest vehicles of the airspace among which the other vehicles that get a pairwise row
-/// in a vehicle's QP are chosen: the most urgent `ShieldSettings::vehicle_rows` of them (the
-/// least `ψ = ḣ + p h`: a vehicle closing fast from afar before a still one beside).
-pub const PAIR_CANDIDATES: usize = 24;
-
 /// The minimum and the maximum of `a · u` over the motor box `lo ≤ u_k ≤ lo + span` (exact).
 #[inline(always)]
 fn box_range(lo: f64, span: f64, a: &[f64; INPUT_DIM]) -> (f64, f64) {

@@ -5,6 +5,11 @@
 use crate::error::{Error, Result};
 use crate::schema::{choice, settings, Range, Settings, SettingsCheck, Value};
 
+/// The nearest vehicles of the airspace among which the other vehicles that get a pairwise row
+/// in a vehicle's QP are chosen: the most urgent [`ShieldSettings::vehicle_rows`] of them (the
+/// least `ψ = ḣ + p h`: a vehicle closing fast from afar before a still one beside).
+pub const PAIR_CANDIDATES: usize = 24;
+
 choice! {
     /// Which solver the shield uses for its QP.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,7 +66,7 @@ settings! {
         /// Margin (m) kept between two vehicles' surfaces by the pairwise rows.
         vehicle_margin: f64 = 0.05, range = Range::NonNegative;
         /// The pairwise rows per vehicle: its most urgent neighbours (of the 24 nearest) that get one (fewer rows jam a crowd less: `docs/airspace_shield.md`).
-        vehicle_rows: usize = 8, range = Range::Count { lo: 1, hi: super::rows::PAIR_CANDIDATES };
+        vehicle_rows: usize = 8, range = Range::Count { lo: 1, hi: PAIR_CANDIDATES };
         /// In a shared airspace on the nominal plant, with `verify`: an input is accepted only if its saving flight meets none of the other vehicles' committed flights, and of two accepted inputs whose flights meet the later vehicle's is refused (the airspace-wide verification, `docs/shield.md`); off: each vehicle is verified against its world alone.
         verify_vehicles: bool = true;
         /// Tilt limit θ_max (rad) of the thrust axis from the vertical; None disables it.
