@@ -1238,6 +1238,7 @@ fn advance_apart(
                 if v.needs_reset {
                     continue;
                 }
+                // [`Vehicle::known`], borrowed field by field: the commit writes the memory.
                 let (p, x) = if privileged {
                     (&v.params, &v.state)
                 } else {
@@ -1423,11 +1424,7 @@ fn advance_apart(
                     let gi = start + i;
                     if fallback[gi].is_some() && !refused[gi] {
                         let plan = v[i].shield_memory.saved_by.expect("accepted: saved");
-                        let p = if privileged {
-                            v[i].params
-                        } else {
-                            v[i].base_params
-                        };
+                        let p = *v[i].known(privileged).0;
                         kept[i] = Some((v[i].state, plan, p));
                     }
                 }
@@ -1548,6 +1545,7 @@ fn refuse_step(
 ) -> Input {
     let modes = &ctx.settings.action;
     let nominal = &v.base_params;
+    // [`Vehicle::known`], borrowed field by field: the refusal writes the vehicle's memory.
     let (p_ctrl, x_ctrl) = if ctx.settings.privileged {
         (&v.params, &v.state)
     } else {
