@@ -8,6 +8,9 @@ if ! cargo fmt --version >/dev/null 2>&1 || ! cargo clippy --version >/dev/null 
   # The lint needs them; rustup installs them where it can reach its servers.
   rustup component add rustfmt clippy || echo "setup: install rustfmt and clippy for the lint" >&2
 fi
+# No pip cache unless one is asked for: the wheels (PyTorch's CUDA libraries among them, 4 GiB)
+# would sit on disk beside their installed copies.
+export PIP_NO_CACHE_DIR=${PIP_NO_CACHE_DIR:-1}
 PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv

@@ -10,10 +10,14 @@ cargo test --workspace --release --exclude quadshield-py
 # latest. Only the `ray` extra's requirements are installed there (installing the project would
 # compile the Rust extension again); the extension is the one setup.sh's editable install built
 # into python/quadshield/, found through PYTHONPATH. The Gymnasium-facing tests run there too, so
-# both Gymnasium versions are tested. QUADSHIELD_NO_RAY=1 skips this step.
+# both Gymnasium versions are tested. PyTorch (4.4 GiB with its CUDA libraries) is hard-linked
+# from .venv rather than installed twice (scripts/share_packages.py). QUADSHIELD_NO_RAY=1 skips
+# this step.
+export PIP_NO_CACHE_DIR=${PIP_NO_CACHE_DIR:-1}
 if [ "${QUADSHIELD_NO_RAY:-0}" != 1 ]; then
   if [ ! -x .venv-ray/bin/python ]; then
     "${PYTHON:-python3}" -m venv .venv-ray
+    .venv/bin/python scripts/share_packages.py .venv-ray torch
   fi
   mapfile -t ray_reqs < <(.venv/bin/python scripts/extra_requirements.py ray)
   .venv-ray/bin/python -m pip install -q "${ray_reqs[@]}" "pytest>=8"
