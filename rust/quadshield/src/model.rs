@@ -170,7 +170,7 @@ pub fn rk4_step(p: &QuadParams, x: &State, u: &Input, h: f64) -> State {
 }
 
 /// Advances one control period `dt` under zero-order hold, split into `substeps` RK4 steps.
-#[inline]
+#[inline(always)]
 pub fn step(p: &QuadParams, x: &State, u: &Input, dt: f64, substeps: usize) -> State {
     step_lanes_portable([p], [x], &[*u], dt, substeps)[0]
 }
@@ -259,7 +259,7 @@ impl Forcing {
 
 /// One forced step of one vehicle: `x` with its motors in state `motors` (input units) under
 /// the command `u` held over `dt` (see [`step_lanes_forced`]). Returns the state and the motors.
-#[inline]
+#[inline(always)]
 pub fn step_forced(
     p: &QuadParams,
     x: &State,

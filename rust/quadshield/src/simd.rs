@@ -1,7 +1,8 @@
 //! The one AVX2 dispatch of the engine.
 //!
-//! The hot loops (the RK4 step of four vehicles, the shield's row build, the dense QP solver) are
-//! written once, as `#[inline(always)]` portable code laid out for SIMD lanes. [`multiversion!`]
+//! The hot loops (the RK4 step of four vehicles, the shield's row build, the dense QP solver,
+//! the verification's rollout with the model steps and manoeuvre inputs it inlines) are written
+//! once, as `#[inline(always)]` portable code laid out for SIMD lanes. [`multiversion!`]
 //! compiles such a function a second time with AVX2 enabled and picks the build at run time
 //! (`is_x86_feature_detected!`, cached by the standard library). No fused multiply-add is ever
 //! formed (Rust does not contract floating-point expressions and FMA is not enabled), so both

@@ -22,6 +22,7 @@ pub(crate) fn clip_input(p: &QuadParams, u: &Input) -> Input {
 /// Motor inputs that produce the collective `sum_u` (input units) and the body torques `tau`,
 /// giving roll and pitch priority over the collective and the collective over yaw when the
 /// motor limits bind. Always within the limits.
+#[inline(always)]
 pub fn mix(p: &QuadParams, sum_u: f64, tau: &Vector3<f64>) -> Input {
     let lk = p.arm_length * p.k_thrust;
     let (lo, hi) = (p.motor_min, p.motor_max);
@@ -94,7 +95,7 @@ pub(crate) fn specific_thrust(
 
 /// [`specific_thrust`] with the tangent of the tilt limit given (a rollout asks it at every
 /// step of one limit).
-#[inline]
+#[inline(always)]
 pub(crate) fn specific_thrust_within(
     p: &QuadParams,
     acc_des: &Vector3<f64>,
@@ -113,6 +114,7 @@ pub(crate) fn specific_thrust_within(
 
 /// The body torques that give the body angular acceleration `alpha` at body rate `w` (Euler's
 /// equation: `J α + ω × J ω`).
+#[inline(always)]
 pub(crate) fn torques_for(p: &QuadParams, w: &Vector3<f64>, alpha: &Vector3<f64>) -> Vector3<f64> {
     let j = Vector3::from(p.inertia);
     j.component_mul(alpha) + w.cross(&j.component_mul(w))
@@ -174,7 +176,7 @@ impl AttitudeLoop {
 /// Motor inputs that give the specific thrust `f` (m/s², world): the thrust axis turned toward
 /// it by the attitude loop `attitude`, the collective its projection on
 /// the current axis; `rot` is `x`'s rotation.
-#[inline]
+#[inline(always)]
 pub(crate) fn track_thrust(
     p: &QuadParams,
     x: &State,
@@ -195,7 +197,7 @@ pub(crate) fn track_thrust(
 /// Motor inputs that turn the thrust axis toward the unit vector `n_des` (world) by the
 /// attitude loop `attitude`, no yaw rate, at the collective `sum_u`
 /// (input units, as far as the torques leave room for it); `rot` is `x`'s rotation.
-#[inline]
+#[inline(always)]
 pub(crate) fn track_axis(
     p: &QuadParams,
     x: &State,

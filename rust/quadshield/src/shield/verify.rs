@@ -26,11 +26,12 @@
 //! reported `unavoidable` an open-loop search still saves is counted by the avoidability oracle
 //! (`crate::testing::oracle`, `... -- oracle`).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use crate::error::Error;
 use crate::model::{self, Input, State};
 use crate::params::QuadParams;
+use crate::simd::multiversion;
 use crate::tracking::{
     mix, specific_thrust, specific_thrust_within, torques_for, track_axis, track_thrust,
     AttitudeLoop,
@@ -207,6 +208,24 @@ pub struct ShieldMemory {
     /// rest in (centre and radius, m), which its committed flight keeps while it stays there
     /// (`super::flight`).
     pub rest_ball: Option<[f64; 4]>,
+}
+
+/// A state's rotation (body to world) and world velocity (m/s): what a rollout's rest test and
+/// its manoeuvre's inputs both read, computed once per step.
+struct Motion {
+    rot: Matrix3<f64>,
+    w: Vector3<f64>,
+}
+
+impl Motion {
+    #[inline]
+    fn of(x: &State) -> Self {
+        let rot = model::rotation(x);
+        Motion {
+            w: rot * model::vel_body(x),
+            rot,
+        }
+    }
 }
 
 /// How a rollout of a manoeuvre ended.
@@ -428,7 +447,7 @@ impl Verifier {
     /// The clearances of the position `r` to every constraint (m), each with the unit direction
     /// that increases it: spheres (vehicle radius included), the ground, the ceiling, the walls;
     /// each less the world's margin (the robust shield's).
-    #[inline]
+    #[inline(always)]
     fn clearances(world: &World<'_>, r: &Vector3<f64>, mut f: impl FnMut(f64, Vector3<f64>)) {
         let e = world.env;
         let m = world.margin;
@@ -472,22 +491,23 @@ impl Verifier {
     /// after this state (its stage, for the next one).
     pub fn input(&self, plan: Plan, p: &QuadParams, world: &World<'_>, x: &State) -> (Input, Plan) {
         let attitude = AttitudeLoop::new(world.env.dt, world.model.motor_time_constant);
-        self.input_by(plan, p, world, x, &attitude)
+        self.input_by(plan, p, world, x, &Motion::of(x), &attitude)
     }
 
-    /// [`Verifier::input`] with the attitude loop of the world's control period and motor lag
-    /// given (a rollout's, computed once).
-    #[inline]
+    /// [`Verifier::input`] with `x`'s motion and the attitude loop of the world's control period
+    /// and motor lag given (a rollout's, computed once).
+    #[inline(always)]
     fn input_by(
         &self,
         plan: Plan,
         p: &QuadParams,
         world: &World<'_>,
         x: &State,
+        motion: &Motion,
         attitude: &AttitudeLoop,
     ) -> (Input, Plan) {
-        let rot = model::rotation(x);
-        let w = rot * model::vel_body(x);
+        let Motion { rot, w } = motion;
+        let (rot, w) = (*rot, *w);
         let r = model::position(x);
         let plan = plan.at(&w);
         let angular = Vector3::from(world.model.angular);
@@ -765,7 +785,13 @@ impl Verifier {
     /// distance.
     /// (A hard manoeuvre settles there: the rest speed is below `HARD_SPEED` (0.25 m/s).)
     pub fn at_rest(&self, m: Manoeuvre, world: &World<'_>, x: &State) -> bool {
-        let Some(need) = Self::rest_drift(world, x) else {
+        self.at_rest_moving(m, world, x, &Motion::of(x))
+    }
+
+    /// [`Verifier::at_rest`] with `x`'s motion given.
+    #[inline(always)]
+    fn at_rest_moving(&self, m: Manoeuvre, world: &World<'_>, x: &State, motion: &Motion) -> bool {
+        let Some(need) = Self::rest_drift(world, x, motion) else {
             return false;
         };
         let need = need + REST_CLEARANCE;
@@ -783,12 +809,12 @@ impl Verifier {
         clear
     }
 
-    /// The drift bound [`Verifier::tail`] (m) of `x` if it is slow, nearly level and nearly
-    /// still enough to be at rest (the rest set without its clearances), else `None`.
-    #[inline]
-    fn rest_drift(world: &World<'_>, x: &State) -> Option<f64> {
-        let rot = model::rotation(x);
-        let w = rot * model::vel_body(x);
+    /// The drift bound [`Verifier::tail`] (m) of `x`, of motion `motion`, if it is slow, nearly
+    /// level and nearly still enough to be at rest (the rest set without its clearances), else
+    /// `None`.
+    #[inline(always)]
+    fn rest_drift(world: &World<'_>, x: &State, motion: &Motion) -> Option<f64> {
+        let Motion { rot, w } = motion;
         let speed = w.norm();
         let rate = model::rate_body(x).norm();
         // (Most states of a flight are too fast or turning: told before the tilt.)
@@ -824,11 +850,24 @@ impl Verifier {
         self.rollout_recorded(plan, p, world, x0, &mut NoRecord)
     }
 
-    /// Flies `plan` from `x0` on the model until rest, the first unsafe state or the horizon,
-    /// each position flown (the start's, each step's, the last) and the drift bound at rest
-    /// written into `record`.
-    #[inline]
-    fn rollout_recorded<R: Record>(
+    multiversion! {
+        /// Flies `plan` from `x0` on the model until rest, the first unsafe state or the
+        /// horizon, each position flown (the start's, each step's, the last) and the drift bound
+        /// at rest written into `record`. Where the processor has AVX2 the same code, its model
+        /// steps and manoeuvre inputs inlined, is compiled for it (bit-identical flights;
+        /// [`crate::simd`]).
+        fn rollout_recorded / rollout_recorded_avx2 [R: Record] (
+            self: &Self,
+            plan: Plan,
+            p: &QuadParams,
+            world: &World<'_>,
+            x0: &State,
+            record: &mut R,
+        ) -> Rollout => rollout_recorded_portable
+    }
+
+    #[inline(always)]
+    fn rollout_recorded_portable<R: Record>(
         &self,
         plan: Plan,
         p: &QuadParams,
@@ -860,8 +899,9 @@ impl Verifier {
                     closest,
                 };
             }
-            if self.at_rest(plan.manoeuvre, world, &x) {
-                record.rest(Self::rest_drift(world, &x).unwrap_or(0.0) + REST_CLEARANCE);
+            let motion = Motion::of(&x);
+            if self.at_rest_moving(plan.manoeuvre, world, &x, &motion) {
+                record.rest(Self::rest_drift(world, &x, &motion).unwrap_or(0.0) + REST_CLEARANCE);
                 return Rollout {
                     saved: true,
                     steps: k,
@@ -872,7 +912,7 @@ impl Verifier {
             if k == max_steps {
                 break;
             }
-            let (u, next) = self.input_by(plan, p, world, &x, &attitude);
+            let (u, next) = self.input_by(plan, p, world, &x, &motion, &attitude);
             plan = next;
             let pushed;
             let step_world = if world.push > 0.0 && (k as f64) * env.dt < push_time {
@@ -1030,7 +1070,7 @@ impl Verifier {
 }
 
 /// What a rollout writes down of its flight.
-trait Record {
+pub(crate) trait Record {
     fn clear(&mut self);
     fn position(&mut self, x: &State);
     fn rest(&mut self, drift: f64);
@@ -1180,5 +1220,95 @@ mod tests {
         println!("nearest saved at 0.4 m/s (unpushed, scaled, whole): {slow:?}");
         assert!(slow[0] < slow[1] && slow[1] < slow[2], "{slow:?}");
         assert_eq!(d(&scaled, 1.5), d(&whole, 1.5));
+    }
+
+    /// Every position a rollout writes down and its rest drift, as bits.
+    #[derive(Default, PartialEq, Debug)]
+    struct Bits(Vec<u64>);
+
+    impl Record for Bits {
+        fn clear(&mut self) {
+            self.0.clear();
+        }
+        fn position(&mut self, x: &State) {
+            self.0.extend(x.iter().map(|v| v.to_bits()));
+        }
+        fn rest(&mut self, drift: f64) {
+            self.0.push(drift.to_bits());
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_rollouts_avx2_build_flies_the_portable_ones_bits() {
+        use crate::model::Forcing;
+        use crate::rng::Rng;
+        use crate::scenario::Sphere;
+        if !crate::simd::has_avx2() {
+            return;
+        }
+        let p = QuadParams::default();
+        let env = EnvSettings::default();
+        let v = Verifier::new(&ShieldSettings::default());
+        let mut rng = Rng::new(11);
+        let (mut a, mut b) = (Bits::default(), Bits::default());
+        let mut flown = 0;
+        for case in 0..600 {
+            let spheres: Vec<Sphere> = (0..case % 6)
+                .map(|_| Sphere {
+                    center: [
+                        rng.range(-3.0, 3.0),
+                        rng.range(-3.0, 3.0),
+                        rng.range(0.5, 4.0),
+                    ],
+                    radius: rng.range(0.2, 0.8),
+                })
+                .collect();
+            let mut world = World::of(&env, &spheres);
+            if case % 2 == 1 {
+                // The robust shield's model: lagged motors, drag, a disturbance estimate, the
+                // push and the margin.
+                world.model = Forcing {
+                    drag: [0.3, 0.3, 0.1],
+                    accel: [
+                        rng.range(-1.0, 1.0),
+                        rng.range(-1.0, 1.0),
+                        rng.range(-1.0, 1.0),
+                    ],
+                    angular: [rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), 0.0],
+                    motor_time_constant: 0.03,
+                    ..Forcing::NONE
+                };
+                world.motors = Some(std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max)));
+                world.push = 2.9;
+                world.margin = 0.3;
+            }
+            let mut x = model::state_at_rest([
+                rng.range(-3.0, 3.0),
+                rng.range(-3.0, 3.0),
+                rng.range(0.3, 5.5),
+            ]);
+            for v in &mut x[3..] {
+                *v += rng.range(-1.5, 1.5);
+            }
+            model::normalize_quaternion(&mut x);
+            for m in Manoeuvre::ALL {
+                let plan = Plan::start(m);
+                let r = v.rollout_recorded_portable(plan, &p, &world, &x, &mut a);
+                // SAFETY: AVX2 checked above.
+                let s = unsafe { v.rollout_recorded_avx2(plan, &p, &world, &x, &mut b) };
+                assert_eq!(
+                    (r.saved, r.steps, r.unsafe_at),
+                    (s.saved, s.steps, s.unsafe_at)
+                );
+                assert_eq!(r.closest.to_bits(), s.closest.to_bits());
+                assert_eq!(a, b, "case {case}, {m:?}");
+                flown += r.steps;
+            }
+        }
+        assert!(
+            flown > 20_000,
+            "{flown} steps flown: the flights are to be long enough to tell"
+        );
     }
 }

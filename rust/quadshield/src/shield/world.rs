@@ -174,7 +174,7 @@ impl<'a> World<'a> {
 
     /// One control period of the shield's model from motors in state `motors`: the engine's
     /// model, plus the world's forcing when it has one. Returns the state and the motors.
-    #[inline]
+    #[inline(always)]
     pub fn model_step_motors(
         &self,
         p: &QuadParams,
@@ -218,7 +218,7 @@ impl<'a> World<'a> {
     /// spheres (vehicle radius included), the ceiling and the walls less the margin, the ground
     /// without it; negative where the state is unsafe (for a state that has not diverged: a
     /// finite one).
-    #[inline]
+    #[inline(always)]
     pub fn clearance(&self, x: &State) -> f64 {
         let m = self.margin;
         let e = self.env;
