@@ -72,6 +72,18 @@ cases = [
         {},
         20,
     ),
+    (
+        "robust shield, random, realistic preset, 8 spheres, N=1024",
+        1024,
+        {
+            "obstacle_field": {"count_min": 8, "count_max": 8},
+            "start_position": [1.0, 0.0, 2.0],
+            "start_noise": 0.3,
+            "disturbance": "realistic",
+        },
+        {},
+        6,
+    ),
     # Shared airspaces as `quadshield bench airspace` flies them (hover thrust, random roll and
     # pitch rates), unshielded, on one thread and on two.
     ("airspace K=1024, unshielded, 1 thread", 4096, settings_of(1024), None, 40, 1),
