@@ -5,7 +5,7 @@ docs/airspace.md from fresh runs and prints each beside the documented value.
     python scripts/claims.py --out runs/claims --sweep         # and the 10-seed sweep (hours here)
     python scripts/claims.py --out runs/claims --baselines     # and PPO, PPO-Lagrangian unshielded
     python scripts/claims.py --out runs/claims --realistic     # and 5 seeds under the preset
-    python scripts/claims.py --out runs/claims --airspace      # and PPO on the swap of 8
+    python scripts/claims.py --out runs/claims --airspace      # and PPO on the swap and random goals
     python scripts/claims.py --out runs/claims --reuse         # read finished runs in --out
 
 Run it, and update the docs, whenever the shield, the env defaults or the training defaults
@@ -113,6 +113,14 @@ CLAIMS = [
           lambda r: _ev(r, "airspace", "vehicle_collisions")),
     Claim("airspace: swap contact steps in training", "docs/airspace.md", "0 vehicle-contact steps in 6 M",
           0, 0, "airspace", lambda r: float(r["training_safety"]["unsafe_steps"])),
+    Claim("airspace: random goals arrived", "docs/airspace.md", "**16 of 16 arrived**, no contact", 16, 0,
+          "goals", lambda r: _ev(r, "airspace", "arrived")),
+    Claim("airspace: random goals contacts in evaluation", "docs/airspace.md",
+          "**16 of 16 arrived**, no contact", 0, 0, "goals",
+          lambda r: _ev(r, "airspace", "vehicle_collisions")),
+    Claim("airspace: random goals contact steps in training", "docs/airspace.md",
+          "0 vehicle-contact steps and no step `unavoidable` in 6 M", 0, 0, "goals",
+          lambda r: float(r["training_safety"]["unsafe_steps"])),
 ]  # fmt: skip
 
 #: The flag that runs each source besides the default run and the traps.
@@ -122,6 +130,7 @@ FLAGS = {
     "lag_off": "baselines",
     "realistic": "realistic",
     "airspace": "airspace",
+    "goals": "airspace",
 }
 
 
@@ -174,7 +183,9 @@ def main() -> int:
     ap.add_argument(
         "--realistic", action="store_true", help="also 5 seeds under the realistic preset"
     )
-    ap.add_argument("--airspace", action="store_true", help="also PPO on the swap of 8")
+    ap.add_argument(
+        "--airspace", action="store_true", help="also PPO on the swap of 8 and random goals of 16"
+    )
     ap.add_argument("--reuse", action="store_true", help="read finished runs in --out")
     args = ap.parse_args()
     out = Path(args.out)
@@ -193,6 +204,7 @@ def main() -> int:
         sources["realistic"] = realistic_runs(out, args.reuse)
     if args.airspace:
         sources["airspace"] = train_run(out, args.reuse, "swap", ["--env", "swap"])
+        sources["goals"] = train_run(out, args.reuse, "goals", ["--env", "airspace"])
     print("| claim | quoted in | documented | measured | holds |\n|---|---|---:|---:|---|")
     failed = 0
     for c in CLAIMS:

@@ -102,9 +102,36 @@ def test_one_pairwise_row_lets_the_heading_frame_mpc_through_the_swap_of_16():
         return int(hit.sum()), int(arrived.sum())
 
     assert flown(1) == (0, 16)
+    assert flown(None) == flown(1)  # the default behind the airspace-wide verification
     assert flown(8)[1] < 16
     with pytest.raises(ValueError, match="shield.vehicle_rows"):
         _swap(16, airspace_size=16, shield={"vehicle_rows": 0})
+    with pytest.raises(TypeError, match="shield.vehicle_rows.*integer or None"):
+        _swap(16, airspace_size=16, shield={"vehicle_rows": 1.5})
+
+
+def test_without_the_airspace_wide_verification_the_default_is_eight_rows():
+    # verify_vehicles=False: the rows are all that steers the vehicles apart, so the default
+    # gives each eight (one lets the MPC's swap of 16 meet; docs/airspace_shield.md).
+    def hits(rows):
+        shield = {"verify_vehicles": False, "vehicle_rows": rows}
+        env = _swap(
+            16,
+            airspace_size=16,
+            autoreset_mode=DISABLED,
+            terminate_on_collision=False,
+            shield=shield,
+        )
+        obs, _ = env.reset(seed=0)
+        policy = MPCPolicy(env)
+        hit = np.zeros(16, bool)
+        for _ in range(400):
+            obs, _r, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            hit |= info["vehicle_collision"]
+        return int(hit.sum())
+
+    assert hits(None) == hits(8)
+    assert hits(1) > hits(8)
 
 
 def test_alone_the_info_has_no_airspace_columns():

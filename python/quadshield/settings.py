@@ -225,8 +225,8 @@ if TYPE_CHECKING:
         """In a shared airspace (`airspace_size` > 1): a pairwise barrier row for each of the `vehicle_rows` most urgent of the 24 nearest other vehicles, each vehicle taking half of each pair's condition."""
         vehicle_margin: float = 0.05
         """Margin (m) kept between two vehicles' surfaces by the pairwise rows."""
-        vehicle_rows: int = 8
-        """The pairwise rows per vehicle: its most urgent neighbours (of the 24 nearest) that get one (fewer rows jam a crowd less: `docs/airspace_shield.md`)."""
+        vehicle_rows: int | None = None
+        """The pairwise rows per vehicle: its most urgent neighbours (of the 24 nearest) that get one. None: 1 behind the airspace-wide verification (which keeps the vehicles apart; more rows jam a crowd), 8 without it (the robust shield, `verify_vehicles=False`: the rows are then all that steers them apart); `docs/airspace_shield.md`."""
         verify_vehicles: bool = True
         """In a shared airspace on the nominal plant, with `verify`: an input is accepted only if its saving flight meets none of the other vehicles' committed flights, and of two accepted inputs whose flights meet the later vehicle's is refused (the airspace-wide verification, `docs/shield.md`); off: each vehicle is verified against its world alone."""
         tilt_max: float | None = 0.5235987755982988

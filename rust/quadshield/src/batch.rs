@@ -480,14 +480,14 @@ impl Batch {
         let mut moving = vec![false; n];
         let mut separation = vec![f64::INFINITY; n];
         let mut run = || {
-            let pairs = ctx
-                .shield
-                .filter(|s| s.settings().vehicles)
-                .map(|s| Pairs::of(settings, s, vehicles, k));
             let apart = ctx.shield.filter(|s| {
                 let s = s.settings();
                 s.verify && s.verify_vehicles && !settings.disturbance.is_active()
             });
+            let pairs = ctx
+                .shield
+                .filter(|s| s.settings().vehicles)
+                .map(|s| Pairs::of(settings, s, vehicles, k, apart.is_some()));
             let finals = if let Some(shield) = apart {
                 Some(advance_apart(
                     &ctx,
@@ -883,8 +883,14 @@ impl PairsOf<'_> {
 }
 
 impl Pairs {
-    fn of(settings: &EnvSettings, shield: &Shield, vehicles: &[Vehicle], k: usize) -> Pairs {
-        let m = shield.settings().vehicle_rows.min(k - 1);
+    fn of(
+        settings: &EnvSettings,
+        shield: &Shield,
+        vehicles: &[Vehicle],
+        k: usize,
+        apart: bool,
+    ) -> Pairs {
+        let m = shield.settings().rows_per_vehicle(apart).min(k - 1);
         let candidates = PAIR_CANDIDATES.min(k - 1);
         let n = vehicles.len();
         // The pair's ψ = ḣ + p h on the rows' barrier (p the slow pole of the sphere gains):

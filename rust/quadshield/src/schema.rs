@@ -470,6 +470,36 @@ impl Setting for Option<f64> {
     }
 }
 
+impl Setting for Option<usize> {
+    fn py_type() -> String {
+        "int | None".into()
+    }
+    fn to_value(&self) -> Value {
+        match self {
+            Some(v) => v.to_value(),
+            None => Value::Null,
+        }
+    }
+    fn read(&mut self, key: &str, v: &Value) -> Result<()> {
+        *self = match v {
+            Value::Null => None,
+            Value::Int(_) => {
+                let mut n = 0usize;
+                n.read(key, v)?;
+                Some(n)
+            }
+            _ => return Err(type_error(key, "a non-negative integer or None", v)),
+        };
+        Ok(())
+    }
+    fn check(&self, key: &str, range: &Range) -> Result<()> {
+        match self {
+            Some(v) => range.check_count(key, *v),
+            None => Ok(()),
+        }
+    }
+}
+
 /// The declared settings structs: what `settings!` implements.
 pub trait Settings: SettingsCheck + Sized + Clone + Default {
     /// The name of the struct's dict in the documentation and the stubs (`"shield"`).

@@ -65,8 +65,8 @@ settings! {
         vehicles: bool = true;
         /// Margin (m) kept between two vehicles' surfaces by the pairwise rows.
         vehicle_margin: f64 = 0.05, range = Range::NonNegative;
-        /// The pairwise rows per vehicle: its most urgent neighbours (of the 24 nearest) that get one (fewer rows jam a crowd less: `docs/airspace_shield.md`).
-        vehicle_rows: usize = 8, range = Range::Count { lo: 1, hi: PAIR_CANDIDATES };
+        /// The pairwise rows per vehicle: its most urgent neighbours (of the 24 nearest) that get one. None: 1 behind the airspace-wide verification (which keeps the vehicles apart; more rows jam a crowd), 8 without it (the robust shield, `verify_vehicles=False`: the rows are then all that steers them apart); `docs/airspace_shield.md`.
+        vehicle_rows: Option<usize> = None, range = Range::Count { lo: 1, hi: PAIR_CANDIDATES };
         /// In a shared airspace on the nominal plant, with `verify`: an input is accepted only if its saving flight meets none of the other vehicles' committed flights, and of two accepted inputs whose flights meet the later vehicle's is refused (the airspace-wide verification, `docs/shield.md`); off: each vehicle is verified against its world alone.
         verify_vehicles: bool = true;
         /// Tilt limit θ_max (rad) of the thrust axis from the vertical; None disables it.
@@ -138,7 +138,19 @@ settings! {
 
 impl SettingsCheck for ShieldSettings {}
 
+/// The pairwise rows per vehicle where `vehicle_rows` is None, behind the airspace-wide
+/// verification and without it (measured: `docs/airspace_shield.md`).
+pub const DEFAULT_VEHICLE_ROWS: (usize, usize) = (1, 8);
+
 impl ShieldSettings {
+    /// The pairwise rows each vehicle's QP gets (`vehicle_rows`, or its default), `apart`: whether
+    /// the airspace-wide verification runs.
+    pub fn rows_per_vehicle(&self, apart: bool) -> usize {
+        let (verified, alone) = DEFAULT_VEHICLE_ROWS;
+        self.vehicle_rows
+            .unwrap_or(if apart { verified } else { alone })
+    }
+
     /// The paper's shield: the exact ECBF on the spheres only, K = [1.65, 1.65], no margin, no
     /// look-ahead, no ground, arena, pairwise, tilt or rate rows, no verification.
     pub fn paper() -> Self {
