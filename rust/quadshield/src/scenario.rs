@@ -16,6 +16,27 @@ pub struct Sphere {
 }
 
 impl Sphere {
+    /// `count` spheres drawn from `rng` for the unit tests: centres in ±3 m horizontally and
+    /// `z` (m) vertically, radii in `radius` (m).
+    #[cfg(test)]
+    pub(crate) fn draw(
+        rng: &mut crate::rng::Rng,
+        count: usize,
+        z: (f64, f64),
+        radius: (f64, f64),
+    ) -> Vec<Sphere> {
+        (0..count)
+            .map(|_| Sphere {
+                center: [
+                    rng.range(-3.0, 3.0),
+                    rng.range(-3.0, 3.0),
+                    rng.range(z.0, z.1),
+                ],
+                radius: rng.range(radius.0, radius.1),
+            })
+            .collect()
+    }
+
     /// Checks the centre (finite) and the radius (> 0); errors name `name.center[i]` or
     /// `name.radius`.
     pub fn validate(&self, name: &str) -> Result<()> {

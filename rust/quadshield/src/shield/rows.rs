@@ -658,16 +658,7 @@ mod tests {
         let mut rng = Rng::new(8);
         let (mut a, mut b) = (ShieldQp::new(), ShieldQp::new());
         for case in 0..2000 {
-            let spheres: Vec<Sphere> = (0..case % 10)
-                .map(|_| Sphere {
-                    center: [
-                        rng.range(-3.0, 3.0),
-                        rng.range(-3.0, 3.0),
-                        rng.range(0.0, 4.0),
-                    ],
-                    radius: rng.range(0.1, 1.0),
-                })
-                .collect();
+            let spheres = Sphere::draw(&mut rng, case % 10, (0.0, 4.0), (0.1, 1.0));
             let world = World::of(&settings, &spheres);
             let mut x = [0.0; crate::model::STATE_DIM];
             x.iter_mut().for_each(|v| *v = rng.range(-2.0, 2.0));

@@ -1254,16 +1254,7 @@ mod tests {
         let (mut a, mut b) = (Bits::default(), Bits::default());
         let mut flown = 0;
         for case in 0..600 {
-            let spheres: Vec<Sphere> = (0..case % 6)
-                .map(|_| Sphere {
-                    center: [
-                        rng.range(-3.0, 3.0),
-                        rng.range(-3.0, 3.0),
-                        rng.range(0.5, 4.0),
-                    ],
-                    radius: rng.range(0.2, 0.8),
-                })
-                .collect();
+            let spheres = Sphere::draw(&mut rng, case % 6, (0.5, 4.0), (0.2, 0.8));
             let mut world = World::of(&env, &spheres);
             if case % 2 == 1 {
                 // The robust shield's model: lagged motors, drag, a disturbance estimate, the
