@@ -212,6 +212,7 @@ pub struct ShieldMemory {
 
 /// A state's rotation (body to world) and world velocity (m/s): what a rollout's rest test and
 /// its manoeuvre's inputs both read, computed once per step.
+#[derive(Clone, Copy)]
 struct Motion {
     rot: Matrix3<f64>,
     w: Vector3<f64>,
@@ -506,8 +507,7 @@ impl Verifier {
         motion: &Motion,
         attitude: &AttitudeLoop,
     ) -> (Input, Plan) {
-        let Motion { rot, w } = motion;
-        let (rot, w) = (*rot, *w);
+        let Motion { rot, w } = *motion;
         let r = model::position(x);
         let plan = plan.at(&w);
         let angular = Vector3::from(world.model.angular);
@@ -785,16 +785,21 @@ impl Verifier {
     /// distance.
     /// (A hard manoeuvre settles there: the rest speed is below `HARD_SPEED` (0.25 m/s).)
     pub fn at_rest(&self, m: Manoeuvre, world: &World<'_>, x: &State) -> bool {
-        self.at_rest_moving(m, world, x, &Motion::of(x))
+        self.rest_reached(m, world, x, &Motion::of(x)).is_some()
     }
 
-    /// [`Verifier::at_rest`] with `x`'s motion given.
+    /// [`Verifier::at_rest`] with `x`'s motion given: the drift bound at rest
+    /// ([`Verifier::rest_drift`]), or `None` where `x` is not at rest.
     #[inline(always)]
-    fn at_rest_moving(&self, m: Manoeuvre, world: &World<'_>, x: &State, motion: &Motion) -> bool {
-        let Some(need) = Self::rest_drift(world, x, motion) else {
-            return false;
-        };
-        let need = need + REST_CLEARANCE;
+    fn rest_reached(
+        &self,
+        m: Manoeuvre,
+        world: &World<'_>,
+        x: &State,
+        motion: &Motion,
+    ) -> Option<f64> {
+        let drift = Self::rest_drift(world, x, motion)?;
+        let need = drift + REST_CLEARANCE;
         // The escape moves away until `escape_distance`, approached from below: it rests
         // beyond half of it (at the whole of it, it could approach rest forever).
         let escape = if m == Manoeuvre::Escape {
@@ -806,7 +811,7 @@ impl Verifier {
         Self::clearances(world, &model::position(x), |d, _| {
             clear &= d >= need && d >= escape;
         });
-        clear
+        clear.then_some(drift)
     }
 
     /// The drift bound [`Verifier::tail`] (m) of `x`, of motion `motion`, if it is slow, nearly
@@ -900,8 +905,8 @@ impl Verifier {
                 };
             }
             let motion = Motion::of(&x);
-            if self.at_rest_moving(plan.manoeuvre, world, &x, &motion) {
-                record.rest(Self::rest_drift(world, &x, &motion).unwrap_or(0.0) + REST_CLEARANCE);
+            if let Some(drift) = self.rest_reached(plan.manoeuvre, world, &x, &motion) {
+                record.rest(drift + REST_CLEARANCE);
                 return Rollout {
                     saved: true,
                     steps: k,
