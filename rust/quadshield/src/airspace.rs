@@ -49,19 +49,30 @@ pub fn separations(positions: &[[f64; 3]], radius: f64, out: &mut [f64]) {
         return;
     }
     let grid = Grid::new(positions, None);
+    // The queries in the grid's order (neighbouring vehicles one after another: their cells are
+    // in the cache), then each written to its vehicle; a non-finite position has no neighbour.
+    let mut by_cell = BY_CELL.with(|b| b.take());
+    by_cell.clear();
+    by_cell.resize(grid.order.len(), 0.0);
     let query = |from: usize, out: &mut [f64]| {
-        for (i, o) in (from..).zip(out.iter_mut()) {
-            *o = grid.nearest(positions, i).sqrt() - 2.0 * radius;
+        for (k, o) in (from..).zip(out.iter_mut()) {
+            *o = grid.nearest(k).sqrt() - 2.0 * radius;
         }
     };
     // A large airspace's queries on every thread (each vehicle's is its own: the same bits).
-    if positions.len() >= PAR_QUERIES {
-        out.par_chunks_mut(PAR_QUERIES / 4)
+    if by_cell.len() >= PAR_QUERIES {
+        by_cell
+            .par_chunks_mut(PAR_QUERIES / 4)
             .enumerate()
             .for_each(|(c, out)| query(c * (PAR_QUERIES / 4), out));
     } else {
-        query(0, out);
+        query(0, &mut by_cell);
     }
+    out.fill(f64::INFINITY);
+    for (&i, &d) in grid.order.iter().zip(&by_cell) {
+        out[i] = d;
+    }
+    BY_CELL.with(|b| b.set(by_cell));
 }
 
 /// Airspaces of at least this many vehicles share their nearest-vehicle queries among the
@@ -164,6 +175,33 @@ struct Grid {
     sorted: Vec<[f64; 3]>,
 }
 
+/// The buffers of a [`Grid`], kept by each thread for its next grid.
+#[derive(Default)]
+struct Buffers {
+    start: Vec<usize>,
+    order: Vec<usize>,
+    sorted: Vec<[f64; 3]>,
+    /// Scratch of the build: each vehicle's bucket, and the next free place of each bucket.
+    keys: Vec<usize>,
+    fill: Vec<usize>,
+}
+
+thread_local! {
+    static SPARE: std::cell::Cell<Option<Buffers>> = const { std::cell::Cell::new(None) };
+    /// The queries' results of [`separations`] in the grid's order, kept for the next.
+    static BY_CELL: std::cell::Cell<Vec<f64>> = const { std::cell::Cell::new(Vec::new()) };
+}
+
+impl Drop for Grid {
+    fn drop(&mut self) {
+        let mut spare = SPARE.with(|s| s.take()).unwrap_or_default();
+        spare.start = std::mem::take(&mut self.start);
+        spare.order = std::mem::take(&mut self.order);
+        spare.sorted = std::mem::take(&mut self.sorted);
+        SPARE.with(|s| s.set(Some(spare)));
+    }
+}
+
 impl Grid {
     fn new(positions: &[[f64; 3]], h: Option<f64>) -> Grid {
         let mut lo = [f64::INFINITY; 3];
@@ -200,41 +238,51 @@ impl Grid {
         } else {
             (2 * n).next_power_of_two()
         };
+        // (The buffers of an earlier grid of this thread, reused: an airspace's grid is built
+        // every step, and fresh buffers of a large one cost page faults.)
+        let mut spare = SPARE.with(|s| s.take()).unwrap_or_default();
         let mut grid = Grid {
             origin,
             h,
             span: std::array::from_fn(|k| spans[k].min(i64::MAX as f64 / 4.0) as i64),
             dense,
             mask: buckets.next_power_of_two() as u64 - 1,
-            start: vec![0; buckets + 1],
-            order: Vec::with_capacity(n),
-            sorted: Vec::new(),
+            start: std::mem::take(&mut spare.start),
+            order: std::mem::take(&mut spare.order),
+            sorted: std::mem::take(&mut spare.sorted),
         };
-        let keys: Vec<Option<usize>> = positions
-            .iter()
-            .map(|p| {
-                if finite(p) {
-                    grid.bucket(&grid.cell(p))
-                } else {
-                    None
-                }
-            })
-            .collect();
-        for b in keys.iter().flatten() {
+        grid.start.clear();
+        grid.start.resize(buckets + 1, 0);
+        // The bucket of each vehicle (`usize::MAX`: not finite, in no bucket).
+        let keys = &mut spare.keys;
+        keys.clear();
+        keys.extend(positions.iter().map(|p| {
+            if finite(p) {
+                grid.bucket(&grid.cell(p)).unwrap_or(usize::MAX)
+            } else {
+                usize::MAX
+            }
+        }));
+        for &b in keys.iter().filter(|&&b| b != usize::MAX) {
             grid.start[b + 1] += 1;
         }
         for b in 0..buckets {
             grid.start[b + 1] += grid.start[b];
         }
-        let mut fill = grid.start.clone();
+        let fill = &mut spare.fill;
+        fill.clear();
+        fill.extend_from_slice(&grid.start);
+        grid.order.clear();
         grid.order.resize(grid.start[buckets], 0);
-        for (i, b) in keys.iter().enumerate() {
-            if let Some(b) = b {
-                grid.order[fill[*b]] = i;
-                fill[*b] += 1;
+        for (i, &b) in keys.iter().enumerate() {
+            if b != usize::MAX {
+                grid.order[fill[b]] = i;
+                fill[b] += 1;
             }
         }
-        grid.sorted = grid.order.iter().map(|&i| positions[i]).collect();
+        grid.sorted.clear();
+        grid.sorted.extend(grid.order.iter().map(|&i| positions[i]));
+        SPARE.with(|s| s.set(Some(spare)));
         grid
     }
 
@@ -267,24 +315,29 @@ impl Grid {
         }
     }
 
-    /// The least squared distance from vehicle `i` to another vehicle: rings of cells about its
+    /// The least squared distance from the `k`-th vehicle in the grid's order to another vehicle:
+    /// rings of cells about its
     /// own, until the best found is no farther than every cell not yet searched (a cell `r + 1`
     /// rings out is at least `r·h` away), or the rings cover the whole box.
-    fn nearest(&self, positions: &[[f64; 3]], i: usize) -> f64 {
-        let p = &positions[i];
-        if !finite(p) {
-            return f64::INFINITY;
-        }
+    fn nearest(&self, k: usize) -> f64 {
+        let p = &self.sorted[k];
         let c = self.cell(p);
         let mut best = f64::INFINITY;
         // (Every position here is finite: the least squared distance is the same in any order.)
         let scan = |best: &mut f64, lo: usize, hi: usize| {
-            for (q, &j) in self.sorted[lo..hi].iter().zip(&self.order[lo..hi]) {
-                let d = if j == i { f64::INFINITY } else { dist2(p, q) };
-                if d < *best {
-                    *best = d;
-                }
+            let mut b = *best;
+            let (before, after) = if lo <= k && k < hi {
+                (lo..k, k + 1..hi)
+            } else {
+                (lo..hi, hi..hi)
+            };
+            for q in &self.sorted[before] {
+                b = b.min(dist2(p, q));
             }
+            for q in &self.sorted[after] {
+                b = b.min(dist2(p, q));
+            }
+            *best = b;
         };
         let mut first = 0;
         if self.dense {

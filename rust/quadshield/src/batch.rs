@@ -141,6 +141,17 @@ pub struct Batch {
     /// committed flights of this one where nothing they depend on changed (derived: a restored
     /// batch flies them again, with the same result).
     flights: Vec<Option<CachedFlight>>,
+    /// The airspace step's per-vehicle buffers, kept between steps (derived).
+    scratch: Scratch,
+}
+
+/// Per-vehicle buffers of [`Batch::step`] in shared airspaces: rebuilt every step, kept so that
+/// a large batch does not allocate (and fault in) them again each step.
+#[derive(Default)]
+struct Scratch {
+    moving: Vec<bool>,
+    separation: Vec<f64>,
+    held: Vec<[f64; 3]>,
 }
 
 /// An accepted flight kept for the next step, with what it was flown from.
@@ -253,6 +264,7 @@ impl Batch {
             pool,
             shield,
             flights: Vec::new(),
+            scratch: Scratch::default(),
         })
     }
 
@@ -477,8 +489,18 @@ impl Batch {
         let settings = &self.settings;
         let vehicles = &mut self.vehicles;
         let cache = &mut self.flights;
-        let mut moving = vec![false; n];
-        let mut separation = vec![f64::INFINITY; n];
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let Scratch {
+            moving,
+            separation,
+            held: held_at,
+        } = &mut scratch;
+        moving.clear();
+        moving.resize(n, false);
+        separation.clear();
+        separation.resize(n, f64::INFINITY);
+        held_at.clear();
+        held_at.resize(n, [0.0; 3]);
         let mut run = || {
             let apart = ctx.shield.filter(|s| {
                 let s = s.settings();
@@ -496,7 +518,7 @@ impl Batch {
                     actions,
                     obs,
                     reports,
-                    &mut moving,
+                    moving,
                     pairs.as_ref(),
                     k,
                     cache,
@@ -536,10 +558,12 @@ impl Batch {
             vehicles
                 .par_chunks(k)
                 .zip(separation.par_chunks_mut(k))
-                .for_each(|(v, s)| {
-                    let p: Vec<[f64; 3]> =
-                        v.iter().map(|v| held(settings, ctx.autoreset, v)).collect();
-                    crate::airspace::separations(&p, settings.vehicle_radius, s);
+                .zip(held_at.par_chunks_mut(k))
+                .for_each(|((v, s), p)| {
+                    for (p, v) in p.iter_mut().zip(v) {
+                        *p = held(settings, ctx.autoreset, v);
+                    }
+                    crate::airspace::separations(p, settings.vehicle_radius, s);
                 });
             vehicles
                 .par_chunks_mut(PAR_CHUNK)
@@ -628,6 +652,7 @@ impl Batch {
             Some(pool) => pool.install(run),
             None => run(),
         }
+        self.scratch = scratch;
         Ok(())
     }
 
