@@ -86,20 +86,26 @@ def test_behind_the_shield_the_mpc_swap_has_no_collision_and_blind_to_the_others
     assert collided({"vehicles": False, "verify_vehicles": False})[0] == vehicles
 
 
+def _mpc_swap(k: int, shield: dict, heading_frame: bool = False) -> tuple[int, int]:
+    """One airspace of the swap of `k` flown 400 steps by the MPC behind `shield`, without an
+    autoreset: (vehicles in a collision, vehicles within 0.2 m of their goal at the end)."""
+    env = _swap(k, airspace_size=k, autoreset_mode=DISABLED, shield=shield)
+    obs, _ = env.reset(seed=0)
+    policy = MPCPolicy(env, heading_frame=heading_frame)
+    hit = np.zeros(k, bool)
+    for _ in range(400):
+        obs, _r, terminated, truncated, info = env.step(policy.predict(obs)[0])
+        hit |= info["vehicle_collision"]
+    arrived = np.linalg.norm(obs[:, :3], axis=1) < 0.2
+    return int(hit.sum()), int(arrived.sum())
+
+
 def test_one_pairwise_row_lets_the_heading_frame_mpc_through_the_swap_of_16():
     # The measured case of docs/airspace_shield.md: with one pairwise row per vehicle (not 8) the
     # MPC in its heading frame brings all 16 to their goals without a contact; with 8 the rows
     # jam the crowd. A bad count names the setting.
     def flown(rows):
-        env = _swap(16, airspace_size=16, autoreset_mode=DISABLED, shield={"vehicle_rows": rows})
-        obs, _ = env.reset(seed=0)
-        policy = MPCPolicy(env, heading_frame=True)
-        hit = np.zeros(16, bool)
-        for _ in range(400):
-            obs, _r, terminated, truncated, info = env.step(policy.predict(obs)[0])
-            hit |= info["vehicle_collision"]
-        arrived = np.linalg.norm(obs[:, :3], axis=1) < 0.2
-        return int(hit.sum()), int(arrived.sum())
+        return _mpc_swap(16, {"vehicle_rows": rows}, heading_frame=True)
 
     assert flown(1) == (0, 16)
     assert flown(None) == flown(1)  # the default behind the airspace-wide verification
@@ -108,6 +114,21 @@ def test_one_pairwise_row_lets_the_heading_frame_mpc_through_the_swap_of_16():
         _swap(16, airspace_size=16, shield={"vehicle_rows": 0})
     with pytest.raises(TypeError, match="shield.vehicle_rows.*integer or None"):
         _swap(16, airspace_size=16, shield={"vehicle_rows": 1.5})
+
+
+def test_blends_let_more_of_the_mpcs_swap_of_8_through_and_a_bad_count_names_the_setting():
+    # The measured case of docs/airspace_shield.md: the MPC (hover frame) behind the default
+    # shield brings 5 of 8 to their goals, with two blends 7; neither meets another vehicle.
+    def flown(blend):
+        return _mpc_swap(8, {"blend": blend})
+
+    assert flown(0) == (0, 5)
+    assert flown(2) == (0, 7)
+    for bad in (-1, 9):
+        with pytest.raises(ValueError, match="shield.blend"):
+            _swap(8, airspace_size=8, shield={"blend": bad})
+    with pytest.raises(TypeError, match="shield.blend"):
+        _swap(8, airspace_size=8, shield={"blend": 1.5})
 
 
 def test_without_the_airspace_wide_verification_the_default_is_eight_rows():
@@ -407,3 +428,28 @@ def test_the_random_airspace_example_counts_contacts_and_flags():
     assert bare["vehicle_steps"] >= 5000 and bare["contacts"] > 0 and bare["flagged"] == 0
     assert 0 <= shielded["flagged"] <= shielded["contacts"] < bare["contacts"]
     assert shielded["ground_contacts"] == 0 and shielded["out_of_bounds"] == 0
+
+
+def test_the_swap_example_flies_turned_circles_and_names_a_bad_shield():
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "swap.py"
+    spec = importlib.util.spec_from_file_location("swap_example", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    turned = example.fly(4, False, steps=40, phase=0.3)
+    assert turned["phase"] == 0.3 and turned["vehicles"] == 4
+    # (What it sets: vehicle 0 starts at the phase's angle on the 3 m circle.)
+    env = gym.make_vec("quadshield/Swap-v0", num_envs=4, airspace_size=4, swap={"phase": 0.3})
+    start = env.core.reference(0.0, 0)[0]
+    assert np.allclose(start[:2], [3 * np.cos(0.3), 3 * np.sin(0.3)])
+    assert "phase" not in example.fly(4, False, steps=40)
+    bad = subprocess.run(
+        [sys.executable, str(path), "--shields", "shield,nope", "--vehicles", "4"],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "--shields" in bad.stderr and "nope" in bad.stderr

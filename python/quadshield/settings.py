@@ -263,6 +263,8 @@ if TYPE_CHECKING:
         """Clearance (m) below which the escape manoeuvre moves away from a constraint."""
         escape_speed: float = 1.0
         """Speed (m/s) of the escape manoeuvre away from close constraints."""
+        blend: int = 0
+        """When the verification refuses the QP's input, the inputs 1/2, 1/4, … of the way from the backup's input toward it are tried first (`blend` of them) and the first whose successor is saved flies (status `backup`), so that a vehicle held at a margin makes what progress a verified input allows; 0: the backup's input (measured in crowds, not adopted: `docs/airspace_shield.md`)."""
         estimate_gain: float = 0.2
         """Robust shield (under disturbance only): weight of each step's prediction error in the disturbance estimate, an acceleration its model adds (0: no estimate)."""
         estimate_max: float = 5.0

@@ -608,6 +608,14 @@ fn behind_the_airspace_verification_no_two_saved_vehicles_meet() {
         u > 0,
         "the crowd is dense enough to meet: {c} contact steps"
     );
+    // With blends (a refused input's nearest saved blend toward it) the claim holds too.
+    let blending = ShieldSettings {
+        blend: 2,
+        ..ShieldSettings::default()
+    };
+    let (c, u, unavoidable, _) = crowd(blending, (2, 32), 300, Some(1));
+    println!("with blends: {c} contact steps, {u} unflagged");
+    assert_eq!((u, unavoidable), (0, 0), "{c} contact steps");
     let (c, u, _, one) = crowd(ShieldSettings::default(), (3, 100), 60, Some(1));
     println!("airspaces of 100: {c} contact steps, {u} unflagged");
     assert_eq!(u, 0, "{c} contact steps");

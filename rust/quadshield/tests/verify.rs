@@ -120,10 +120,14 @@ fn from_rest_the_manoeuvres_drift_less_than_the_tail_bound() {
 #[test]
 fn a_saved_vehicle_stays_safe_whatever_the_nominal() {
     // Constant, square-wave and random nominal actions among spheres, in a small arena, at
-    // several control periods: every state the filter leads to is safe and saved.
+    // several control periods, without blends and with: every state the filter leads to is
+    // safe and saved.
     let mut rng = Rng::new(5);
     let mut flown = 0;
-    for dt in [0.02, 0.05, 0.1] {
+    for (dt, blend) in [0.02, 0.05, 0.1]
+        .into_iter()
+        .flat_map(|dt| [(dt, 0), (dt, 2)])
+    {
         let mut s = testing::mid_air(testing::field(4, 8));
         s.dt = dt;
         s.arena_half_width = 3.0;
@@ -134,7 +138,10 @@ fn a_saved_vehicle_stays_safe_whatever_the_nominal() {
             &seeds,
             Autoreset::NextStep,
             None,
-            Some(ShieldSettings::default()),
+            Some(ShieldSettings {
+                blend,
+                ..ShieldSettings::default()
+            }),
         );
         let mut acts = vec![0f32; 64 * 4];
         let constant: Vec<f32> = (0..64 * 4).map(|_| rng.range(-1.0, 1.0) as f32).collect();
@@ -170,7 +177,7 @@ fn a_saved_vehicle_stays_safe_whatever_the_nominal() {
             }
         }
     }
-    assert!(flown > 70_000);
+    assert!(flown > 140_000);
     let _ = (STATE_DIM, ShieldMemory::default());
 }
 
@@ -353,4 +360,77 @@ fn at_random_settings_of_the_envelope_a_saved_vehicle_is_never_unsafe_unwarned()
     }
     println!("{flown} vehicle-steps over 16 draws of the envelope: {events} unsafe events, {warned_events} warned");
     assert!(flown > 20_000);
+}
+
+/// `blend`: where the verification refuses the QP's input, the input flown is the backup's, as
+/// without it, or one of the inputs 1/2, 1/4, 1/8 of the way from the backup's toward the QP's,
+/// whose successor is saved; among random nominals near a sphere some refusals fly one.
+#[test]
+fn a_blend_flies_a_saved_input_between_the_backups_and_the_qps() {
+    use nalgebra::Vector3;
+    use quadshield::shield::Verdict;
+    let s = EnvSettings {
+        obstacles: Obstacles::Fixed(vec![]),
+        ..EnvSettings::default()
+    };
+    let spheres = [Sphere {
+        center: [0.0, 0.0, 2.5],
+        radius: 0.5,
+    }];
+    let world = World::of(&s, &spheres);
+    let p = s.params;
+    let shield = |blend, verify| {
+        Shield::new(ShieldSettings {
+            blend,
+            verify,
+            ..ShieldSettings::default()
+        })
+        .unwrap()
+    };
+    let (plain, blending, qp) = (shield(0, true), shield(3, true), shield(0, false));
+    let v = *plain.verifier().unwrap();
+    let saved = |x: &State| matches!(v.saving(&p, &world, x, None), Verdict::Saved { .. });
+    let mut rng = Rng::new(11);
+    let (mut refused, mut blended) = (0, 0);
+    for _ in 0..10_000 {
+        // A start 1–2.5 m from the sphere's centre, mostly flying at it.
+        let dir = unit(&mut rng);
+        let centre = Vector3::new(0.0, 0.0, 2.5);
+        let r = centre + dir * rng.range(1.0, 2.5);
+        let w = -dir * rng.range(0.0, 4.0) + unit(&mut rng) * 0.5;
+        let om = unit(&mut rng) * rng.range(0.0, 1.0);
+        let tilt = rng.range(0.0, 0.4);
+        let x = state(&mut rng, r, w, om, tilt);
+        if !saved(&x) {
+            continue;
+        }
+        let u_nom: Input = std::array::from_fn(|_| rng.range(p.motor_min, p.motor_max));
+        let (backup, report) = plain.filter(&p, &world, &x, &u_nom, &mut ShieldMemory::default());
+        if report.status != ShieldStatus::Backup {
+            continue;
+        }
+        refused += 1;
+        let (answer, _) = qp.filter(&p, &world, &x, &u_nom, &mut ShieldMemory::default());
+        let mut memory = ShieldMemory::default();
+        let (b, report) = blending.filter(&p, &world, &x, &u_nom, &mut memory);
+        assert_eq!(report.status, ShieldStatus::Backup);
+        assert!(memory.saved_by.is_some());
+        if b == backup {
+            continue;
+        }
+        blended += 1;
+        let on_segment = [0.5, 0.25, 0.125]
+            .into_iter()
+            .any(|alpha| (0..4).all(|k| b[k] == backup[k] + alpha * (answer[k] - backup[k])));
+        assert!(on_segment, "{b:?} is no blend of {backup:?} and {answer:?}");
+        assert!(
+            saved(&model::step(&p, &x, &b, s.dt, s.substeps)),
+            "{x:?} {b:?}"
+        );
+    }
+    println!("{refused} refusals, {blended} flew a blend");
+    assert!(
+        refused > 100 && blended > 10,
+        "{refused} refusals, {blended} blends"
+    );
 }

@@ -545,6 +545,7 @@ impl Shield {
                     &mut report,
                     checks,
                     apart,
+                    s.blend,
                 )
             } else {
                 u
@@ -663,8 +664,9 @@ impl<'a> Robustness<'a> {
 
 /// The verification of the QP's input `u` at state `x` (see [`super::verify`]): `u` if the state
 /// it leads to is saved by a backup manoeuvre, else the first input of the manoeuvre that saves
-/// `x` (status `Backup`), else, when none saves `x`, of the one that stays safe the longest
-/// (status `Unavoidable`). Updates the vehicle's memory. The robust shield's checks: an input
+/// `x` (status `Backup`) — or, with `blends`, the first of the inputs 1/2, 1/4, … of the way from
+/// it toward `u` whose successor is saved (status `Backup` too) — else, when none saves `x`, of
+/// the one that stays safe the longest (status `Unavoidable`). Updates the vehicle's memory. The robust shield's checks: an input
 /// that leads beyond the attitude it trusts its model in (`robust_tilt_max`, `robust_rate_max`)
 /// is refused unverified; with
 /// `reverify` a remembered manoeuvre is checked again at `x` before it flies; every state is
@@ -684,9 +686,10 @@ fn verified(
     report: &mut ShieldReport,
     checks: Robustness<'_>,
     mut apart: Option<&mut Apart<'_>>,
+    blends: usize,
 ) -> Input {
     let mut steps = 0;
-    let mut apart_steps = 0;
+    let mut checked_steps = 0;
     let vehicles = checks.vehicles;
     // (One or two vehicles: the believed one, or the ends of the mass interval.)
     let n = vehicles.len().clamp(1, 2);
@@ -703,27 +706,17 @@ fn verified(
         Some(m) => Ok(m),
         None => saving(world, &here, None).plan(),
     };
-    // The states (and the motors of the shield's model) the input leads to.
-    let mut next = [*x; 2];
-    let mut motors = u;
-    for (y, q) in next.iter_mut().zip(vehicles) {
-        (*y, motors) = world.model_step(q, x, &u);
-    }
-    // An input that leads beyond the attitude the robust shield trusts its model in is refused
-    // unverified.
-    let verdict = if let Some(a) = apart.as_deref_mut() {
-        // (The plain shield: one vehicle, no motor state.)
-        let verdict = v.saving_apart(p, world, &next[0], current.ok(), a.flight, &mut *a.meets);
-        apart_steps = verdict.steps();
-        verdict
-    } else if checks.trusts(&next[..n]) {
-        saving(&world.at_motors(motors), &next, current.ok())
-    } else {
-        Verdict::Unsaved {
-            best: Plan::start(Manoeuvre::Brake),
-            steps: 0,
-        }
-    };
+    let verdict = successor_verdict(
+        v,
+        p,
+        world,
+        x,
+        &u,
+        current.ok(),
+        &checks,
+        apart.as_deref_mut(),
+    );
+    checked_steps += verdict.steps();
     let (applied, saved_by) = match verdict {
         Verdict::Saved { by, .. } => {
             if let Some(a) = apart {
@@ -742,7 +735,38 @@ fn verified(
                 Ok(_) => {
                     let f = plain_refusal(v, p, world, x, current);
                     report.status = f.status;
-                    (f.input, f.saved_by)
+                    // The inputs between the backup's and the QP's, nearest the QP's first.
+                    let mut blended = None;
+                    let mut alpha = 1.0;
+                    for _ in 0..blends {
+                        alpha *= 0.5;
+                        let b: Input =
+                            std::array::from_fn(|k| f.input[k] + alpha * (u[k] - f.input[k]));
+                        let verdict = successor_verdict(
+                            v,
+                            p,
+                            world,
+                            x,
+                            &b,
+                            current.ok(),
+                            &checks,
+                            apart.as_deref_mut(),
+                        );
+                        checked_steps += verdict.steps();
+                        if let Verdict::Saved { by, .. } = verdict {
+                            blended = Some((b, by));
+                            break;
+                        }
+                    }
+                    match blended {
+                        Some((b, by)) => {
+                            if let Some(a) = apart {
+                                a.fallback = Some(f);
+                            }
+                            (b, Some(by))
+                        }
+                        None => (f.input, f.saved_by),
+                    }
                 }
                 // Where no manoeuvre saves the state under the robust shield's push, or keeps
                 // its margin, one that saves it from less flies: without the push, then from
@@ -798,8 +822,48 @@ fn verified(
     if let Some(plan) = saved_by {
         report.manoeuvre = Some(plan.manoeuvre);
     }
-    report.verify_steps = u32::try_from(steps + apart_steps).unwrap_or(u32::MAX);
+    report.verify_steps = u32::try_from(steps + checked_steps).unwrap_or(u32::MAX);
     applied
+}
+
+/// Whether input `u` at `x` leads to a saved state (the verification's check of an input): on
+/// the nominal plant among other vehicles (`apart`), saved by a flight that meets none of their
+/// committed flights (recorded into `apart.flight`); else saved on each of the robust checks'
+/// vehicles, an input leading beyond the attitude they trust refused unverified. `prefer`: the
+/// manoeuvre tried first.
+#[allow(clippy::too_many_arguments)]
+fn successor_verdict(
+    v: &Verifier,
+    p: &QuadParams,
+    world: &World<'_>,
+    x: &State,
+    u: &Input,
+    prefer: Option<Plan>,
+    checks: &Robustness<'_>,
+    apart: Option<&mut Apart<'_>>,
+) -> Verdict {
+    let vehicles = checks.vehicles;
+    // (One or two vehicles: the believed one, or the ends of the mass interval.)
+    let n = vehicles.len().clamp(1, 2);
+    // The states (and the motors of the shield's model) the input leads to.
+    let mut next = [*x; 2];
+    let mut motors = *u;
+    for (y, q) in next.iter_mut().zip(vehicles) {
+        (*y, motors) = world.model_step(q, x, u);
+    }
+    if let Some(a) = apart {
+        // (The plain shield: one vehicle, no motor state.)
+        v.saving_apart(p, world, &next[0], prefer, a.flight, &mut *a.meets)
+    } else if checks.trusts(&next[..n]) {
+        let starts: [(&QuadParams, State); 2] =
+            std::array::from_fn(|i| (&vehicles[i.min(n - 1)], next[i]));
+        v.saving_all(&starts[..n], &world.at_motors(motors), prefer)
+    } else {
+        Verdict::Unsaved {
+            best: Plan::start(Manoeuvre::Brake),
+            steps: 0,
+        }
+    }
 }
 
 /// What a vehicle flies when its input is refused (on the world as given, without the robust

@@ -107,6 +107,8 @@ settings! {
         escape_distance: f64 = 0.5, range = Range::NonNegative;
         /// Speed (m/s) of the escape manoeuvre away from close constraints.
         escape_speed: f64 = 1.0, range = Range::NonNegative;
+        /// When the verification refuses the QP's input, the inputs 1/2, 1/4, … of the way from the backup's input toward it are tried first (`blend` of them) and the first whose successor is saved flies (status `backup`), so that a vehicle held at a margin makes what progress a verified input allows; 0: the backup's input (measured in crowds, not adopted: `docs/airspace_shield.md`).
+        blend: usize = 0, range = Range::Count { lo: 0, hi: 8 };
         /// Robust shield (under disturbance only): weight of each step's prediction error in the disturbance estimate, an acceleration its model adds (0: no estimate).
         estimate_gain: f64 = 0.2, range = Range::closed(0.0, 1.0);
         /// Robust shield: largest norm (m/s²) of the disturbance estimate.
