@@ -316,9 +316,8 @@ impl Grid {
     }
 
     /// The least squared distance from the `k`-th vehicle in the grid's order to another vehicle:
-    /// rings of cells about its
-    /// own, until the best found is no farther than every cell not yet searched (a cell `r + 1`
-    /// rings out is at least `r·h` away), or the rings cover the whole box.
+    /// rings of cells about its own, until the best found is no farther than every cell not yet
+    /// searched (a cell `r + 1` rings out is at least `r·h` away), or the rings cover the box.
     fn nearest(&self, k: usize) -> f64 {
         let p = &self.sorted[k];
         let c = self.cell(p);

@@ -666,12 +666,11 @@ impl<'a> Robustness<'a> {
 /// it leads to is saved by a backup manoeuvre, else the first input of the manoeuvre that saves
 /// `x` (status `Backup`) — or, with `blends`, the first of the inputs 1/2, 1/4, … of the way from
 /// it toward `u` whose successor is saved (status `Backup` too) — else, when none saves `x`, of
-/// the one that stays safe the longest (status `Unavoidable`). Updates the vehicle's memory. The robust shield's checks: an input
-/// that leads beyond the attitude it trusts its model in (`robust_tilt_max`, `robust_rate_max`)
-/// is refused unverified; with
-/// `reverify` a remembered manoeuvre is checked again at `x` before it flies; every state is
-/// to be saved on each of `vehicles` (the ends of the mass interval while the estimate is young);
-/// where no manoeuvre saves `x` under the world's push and margin, the first that saves it
+/// the one that stays safe the longest (status `Unavoidable`). Updates the vehicle's memory. The
+/// robust shield's checks: an input that leads beyond the attitude it trusts its model in
+/// (`robust_tilt_max`, `robust_rate_max`) is refused unverified; with `reverify` a remembered
+/// manoeuvre is checked again at `x` before it flies; every state is to be saved on each of
+/// `vehicles` (the ends of the mass interval while the estimate is young); where no manoeuvre saves `x` under the world's push and margin, the first that saves it
 /// without the push flies, then one that saves it from the constraints themselves (status
 /// `Backup`); when none does, the one that stays safe the longest against the constraints
 /// themselves (status `Unavoidable`).
