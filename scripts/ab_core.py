@@ -1,6 +1,6 @@
 """Interleaved A/B timing of two builds of the engine through the bindings, in one process.
 
-    python scripts/ab_core.py --base OTHER/_core.abi3.so [--out ab.json]
+    python scripts/ab_core.py --base OTHER/_core.abi3.so [--out ab.json] [--only airspace]
 
 ``main`` is the installed ``quadshield._core``; ``base`` another build of it, for example the
 previous commit's: ``git worktree add ../base HEAD~1``, ``(cd ../base && maturin build --release
@@ -24,6 +24,7 @@ from quadshield.bench.airspace import settings_of
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--base", required=True, help="the other build's _core shared library")
 ap.add_argument("--out", default=None, help="write the figures as JSON")
+ap.add_argument("--only", default="", help="only the cases whose name contains this")
 args = ap.parse_args()
 spec = importlib.util.spec_from_file_location("quadshield_base._core", args.base)
 base_core = importlib.util.module_from_spec(spec)
@@ -37,8 +38,8 @@ def block(core, acts, calls):
     return (time.perf_counter() - t0) / calls
 
 
-def make(mod, n, settings, shield, threads=None):
-    b = mod.Batch(n, "paper", dict(settings), "next_step", threads, shield)
+def make(mod, n, settings, shield, threads=None, autoreset="next_step"):
+    b = mod.Batch(n, "paper", dict(settings), autoreset, threads, shield)
     b.reset(seeds=np.arange(n, dtype=np.uint64))
     return b
 
@@ -85,11 +86,22 @@ cases = [
         6,
     ),
     # Shared airspaces as `quadshield bench airspace` flies them (hover thrust, random roll and
-    # pitch rates), unshielded, on one thread and on two.
-    ("airspace K=1024, unshielded, 1 thread", 4096, settings_of(1024), None, 40, 1),
-    ("airspace K=4096, unshielded, 1 thread", 4096, settings_of(4096), None, 40, 1),
-    ("airspace K=1024, unshielded, 2 threads", 4096, settings_of(1024), None, 40, 2),
-    ("airspace K=4096, unshielded, 2 threads", 4096, settings_of(4096), None, 40, 2),
+    # pitch rates), unshielded, on one thread and on two, NEXT_STEP and (as the bench) SAME_STEP
+    # autoreset; K = 1 is the independent step.
+    *(
+        (
+            f"airspace K={k}, unshielded, {t} thread{'s' * (t > 1)}{m}",
+            4096,
+            settings_of(k),
+            None,
+            40,
+            t,
+            a,
+        )
+        for a, m in (("next_step", ""), ("same_step", ", same_step"))
+        for t in (1, 2)
+        for k in (1, 1024, 4096)
+    ),
 ]
 
 
@@ -105,6 +117,8 @@ def actions(name, n, calls):
 
 
 for name, n, settings, shield, calls, *threads in cases:
+    if args.only not in name:
+        continue
     acts = actions(name, n, calls)
     res = {"main": [], "base": []}
     for r in range(15):
