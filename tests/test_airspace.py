@@ -447,6 +447,14 @@ def test_the_swap_example_flies_turned_circles_and_names_a_bad_shield():
     start = env.core.reference(0.0, 0)[0]
     assert np.allclose(start[:2], [3 * np.cos(0.3), 3 * np.sin(0.3)])
     assert "phase" not in example.fly(4, False, steps=40)
+    # The swap of 4 jams for good in the heading frame: every vehicle is a miss, held in backup;
+    # the swap of 8 arrives, none missed.
+    jam = example.fly(4, True, heading_frame=True, misses=True)
+    assert jam["at_goal_without_collision"] == 0 and len(jam["misses"]) == 4
+    for miss in jam["misses"]:
+        assert miss["error_m"] >= 0.2 and miss["longest_backup_steps"] > 100
+        assert miss["last_100_statuses"]["backup"] > 50 and miss["speed_m_s"] < 0.1
+    assert example.fly(8, True, heading_frame=True, misses=True)["misses"] == []
     bad = subprocess.run(
         [sys.executable, str(path), "--shields", "shield,nope", "--vehicles", "4"],
         capture_output=True,
