@@ -21,7 +21,7 @@ With ``--misses`` each record also lists the vehicles that end off their goal (`
 far off, how fast, how far from the nearest other vehicle at the end, the lowest and highest
 altitude and the fastest speed of the episode, the longest run of steps the shield flew its
 backup (and the step it began) and the shield's statuses over the last 100 steps; the swap's
-diagnosis in docs/airspace_shield.md.
+diagnosis in docs/airspace.md.
 """
 
 from __future__ import annotations
