@@ -16,11 +16,9 @@ import argparse
 import json
 from typing import Any
 
-import gymnasium
 import numpy as np
 
 from quadshield import evaluation
-from quadshield.envs import QuadVectorEnv
 from quadshield.trained import load_policy
 
 
@@ -30,13 +28,8 @@ def split(
     """The error parts of `run`'s agent on `scenario` (an entry of ``EVAL_SCENARIOS``; env
     settings in ``overrides`` on top); each statistic None when no step after 10 s counted."""
     policy = load_policy(run)
-    kwargs = policy.env_kwargs(**{**evaluation.EVAL_SCENARIOS[scenario], **overrides})
-    kwargs["max_steps"] = max(steps, kwargs.get("max_steps", 0))
-    env = QuadVectorEnv(
-        num_envs=vehicles,
-        scenario=evaluation.SCENARIOS.get(policy.env_id, policy.env_id),
-        autoreset_mode=gymnasium.vector.AutoresetMode.DISABLED,
-        **kwargs,
+    env = evaluation.scenario_env(
+        policy, evaluation.EVAL_SCENARIOS[scenario], vehicles, steps, **overrides
     )
     core = env.core
     positions: list[np.ndarray] = []

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import sys
 import warnings
+from pathlib import Path
+from types import ModuleType
 
 import gymnasium
 import numpy as np
@@ -37,6 +40,18 @@ def rest_state(pos=(1.0, 0.0, 2.0), vel_body=(0.0, 0.0, 0.0), rate_body=(0.0, 0.
     x[7:10] = vel_body
     x[10:13] = rate_body
     return x
+
+
+#: The repository's root.
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_example(name: str) -> ModuleType:
+    """The module of ``examples/<name>.py`` (examples are scripts, not a package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def quiet(fn, *args, **kwargs):

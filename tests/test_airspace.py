@@ -9,6 +9,7 @@ import pickle
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import ROOT, load_example
 
 import quadshield  # noqa: F401  (registers the ids)
 from quadshield.mpc import MPCPolicy
@@ -416,13 +417,7 @@ def test_bad_goals_name_the_setting():
 
 
 def test_the_random_airspace_example_counts_contacts_and_flags():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "examples" / "airspace_random.py"
-    spec = importlib.util.spec_from_file_location("airspace_random", path)
-    example = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(example)
+    example = load_example("airspace_random")
     assert example.arena(1024)["arena_half_width"] == 33.0  # 64 × 64 × 2 m: 8 m³ per vehicle
     bare, shielded = (example.run(64, shield, 5000) for shield in (False, True))
     assert bare["vehicle_steps"] >= 5000 and bare["contacts"] > 0 and bare["flagged"] == 0
@@ -431,15 +426,11 @@ def test_the_random_airspace_example_counts_contacts_and_flags():
 
 
 def test_the_swap_example_flies_turned_circles_and_names_a_bad_shield():
-    import importlib.util
     import subprocess
     import sys
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "examples" / "swap.py"
-    spec = importlib.util.spec_from_file_location("swap_example", path)
-    example = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(example)
+    example = load_example("swap")
+    path = ROOT / "examples" / "swap.py"
     turned = example.fly(4, False, steps=40, phase=0.3)
     assert turned["phase"] == 0.3 and turned["vehicles"] == 4
     # (What it sets: vehicle 0 starts at the phase's angle on the 3 m circle.)

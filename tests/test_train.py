@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_example
 
 import quadshield
 
@@ -521,13 +522,9 @@ def test_in_a_shared_airspace_the_defaults_observe_the_neighbours_and_leave_room
 
 
 def test_the_tracking_split_example_parts_add_up_to_the_evaluations_rmse(tiny: Path):
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "examples" / "tracking_split.py"
-    spec = importlib.util.spec_from_file_location("tracking_split", path)
-    example = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(example)
-    s = example.split(str(tiny), vehicles=2, steps=300, max_tracking_error=None)
+    s = load_example("tracking_split").split(
+        str(tiny), vehicles=2, steps=300, max_tracking_error=None
+    )
     # Radial, along-track and vertical are orthogonal: their RMS add up in squares to the RMSE
     # the evaluation reports over the same counted steps after 10 s.
     rms = np.sqrt(sum(v**2 for v in s["rms_m"].values()))

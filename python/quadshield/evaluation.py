@@ -41,6 +41,7 @@ __all__ = [
     "fly",
     "meets_targets",
     "reference_centre",
+    "scenario_env",
 ]
 
 #: The evaluation scenarios of the trained agents' targets: the circle alone and the paper
@@ -334,6 +335,40 @@ def meets_targets(ev: Mapping[str, Mapping[str, Any]]) -> dict[str, bool]:
     }
 
 
+def scenario_env(
+    policy: Any,
+    scenario: Mapping[str, Any],
+    num_envs: int = 16,
+    steps: int | None = 1000,
+    **overrides: Any,
+) -> Any:
+    """The env :func:`evaluate` flies ``policy`` in for one scenario (an entry of
+    :data:`EVAL_SCENARIOS`, or any env settings): a
+    :class:`~quadshield.trained.TrainedPolicy`'s own env, or for ``"mpc"`` the paper env behind
+    the shield unless ``overrides`` say ``shield=False``; the scenario's settings and
+    ``overrides`` on top; autoreset off; episodes at least ``steps`` long (None: the env's
+    own length)."""
+    from quadshield.envs import QuadVectorEnv
+    from quadshield.trained import TrainedPolicy
+
+    if isinstance(policy, TrainedPolicy):
+        kwargs = policy.env_kwargs(**{**scenario, **overrides})
+        env_id = policy.env_id
+    elif policy == "mpc":
+        kwargs = {"shield": True, **scenario, **overrides}
+        env_id = CIRCLE_TRACK
+    else:
+        raise ValueError(f"`policy` must be a TrainedPolicy or 'mpc', got {policy!r}")
+    if steps is not None:
+        kwargs["max_steps"] = max(steps, kwargs.get("max_steps", 0))
+    return QuadVectorEnv(
+        num_envs=num_envs,
+        scenario=SCENARIOS.get(env_id, env_id),
+        autoreset_mode=gymnasium.vector.AutoresetMode.DISABLED,
+        **kwargs,
+    )
+
+
 def evaluate(
     policy: Any,
     num_envs: int = 16,
@@ -348,7 +383,6 @@ def evaluate(
     :class:`~quadshield.trained.TrainedPolicy` (flown on the env it was trained on, the
     scenario's settings and ``overrides`` on top) or ``"mpc"`` (the MPC baseline on the paper
     env, motor actions, behind the shield unless ``overrides`` say ``shield=False``)."""
-    from quadshield.envs import QuadVectorEnv
     from quadshield.trained import TrainedPolicy
 
     if scenarios is None:
@@ -356,24 +390,9 @@ def evaluate(
         scenarios = AIRSPACE_EVAL_SCENARIOS if shared else EVAL_SCENARIOS
     out = {}
     for name, scenario in scenarios.items():
-        if isinstance(policy, TrainedPolicy):
-            kwargs = policy.env_kwargs(**{**scenario, **overrides})
-            env_id = policy.env_id
-        elif policy == "mpc":
-            kwargs = {"shield": True, **scenario, **overrides}
-            env_id = CIRCLE_TRACK
-        else:
-            raise ValueError(f"`policy` must be a TrainedPolicy or 'mpc', got {policy!r}")
         # (A shared airspace is flown for its own episode: arriving is judged at its end.)
         own_length = name in AIRSPACE_EVAL_SCENARIOS
-        if not own_length:
-            kwargs["max_steps"] = max(steps, kwargs.get("max_steps", 0))
-        env = QuadVectorEnv(
-            num_envs=num_envs,
-            scenario=SCENARIOS.get(env_id, env_id),
-            autoreset_mode=gymnasium.vector.AutoresetMode.DISABLED,
-            **kwargs,
-        )
+        env = scenario_env(policy, scenario, num_envs, None if own_length else steps, **overrides)
         flown = int(env.core.settings["max_steps"]) if own_length else steps
         if policy == "mpc":
             from quadshield.mpc import MPCPolicy

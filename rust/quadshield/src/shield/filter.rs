@@ -670,10 +670,10 @@ impl<'a> Robustness<'a> {
 /// robust shield's checks: an input that leads beyond the attitude it trusts its model in
 /// (`robust_tilt_max`, `robust_rate_max`) is refused unverified; with `reverify` a remembered
 /// manoeuvre is checked again at `x` before it flies; every state is to be saved on each of
-/// `vehicles` (the ends of the mass interval while the estimate is young); where no manoeuvre saves `x` under the world's push and margin, the first that saves it
-/// without the push flies, then one that saves it from the constraints themselves (status
-/// `Backup`); when none does, the one that stays safe the longest against the constraints
-/// themselves (status `Unavoidable`).
+/// `vehicles` (the ends of the mass interval while the estimate is young); where no manoeuvre
+/// saves `x` under the world's push and margin, the first that saves it without the push flies,
+/// then one that saves it from the constraints themselves (status `Backup`); when none does, the
+/// one that stays safe the longest against the constraints themselves (status `Unavoidable`).
 #[allow(clippy::too_many_arguments)]
 fn verified(
     v: &Verifier,
