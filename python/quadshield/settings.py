@@ -265,6 +265,8 @@ if TYPE_CHECKING:
         """Speed (m/s) of the escape manoeuvre away from close constraints."""
         blend: int = 0
         """When the verification refuses the QP's input, the inputs 1/2, 1/4, … of the way from the backup's input toward it are tried first (`blend` of them) and the first whose successor is saved flies (status `backup`), so that a vehicle held at a margin makes what progress a verified input allows; 0: the backup's input (measured in crowds, not adopted: `docs/airspace_shield.md`)."""
+        escape_search: bool = True
+        """With `verify`, on the nominal plant, `airspace_size` 1: before reporting `unavoidable`, search for an open-loop input sequence that meets no unsafe state and ends in a state a manoeuvre saves (the escape search: once per stretch of unsaved states, at most about 0.1 s of one thread), and fly it (status `backup`) if one is found (`docs/oracle.md`)."""
         estimate_gain: float = 0.2
         """Robust shield (under disturbance only): weight of each step's prediction error in the disturbance estimate, an acceleration its model adds (0: no estimate)."""
         estimate_max: float = 5.0

@@ -45,7 +45,7 @@ use crate::rng::Rng;
 use crate::scenario::{Leg, Sphere, MAX_OBSTACLES};
 use crate::schema::{Settings, Value};
 use crate::settings::{Autoreset, EnvSettings};
-use crate::shield::{Estimates, Manoeuvre, Plan, ShieldMemory, ShieldSettings};
+use crate::shield::{Estimates, Manoeuvre, Plan, Script, ShieldMemory, ShieldSettings};
 
 /// The version of the encoding rules (see the [module documentation](self) for when it changes).
 pub const FORMAT_VERSION: u32 = 1;
@@ -456,6 +456,15 @@ record!(ShieldMemory {
     motors,
     estimates,
     rest_ball,
+    script,
+    searched,
+});
+record!(Script {
+    knots,
+    knot_steps,
+    steps,
+    flown,
+    then,
 });
 record!(Estimates {
     accel,

@@ -247,42 +247,63 @@ pub(crate) fn adversarial(vehicles: usize, steps: usize) {
 }
 
 /// The avoidability oracle over its family (`quadshield::testing::oracle::family`) at control
-/// periods 0.02, 0.05 and 0.1 s: per kind of start, the first `unavoidable` reports and how many
-/// of them the oracle saves (target 0).
+/// periods 0.02, 0.05 and 0.1 s, behind the default shield and behind it without its escape
+/// search: per kind of start, the first `unavoidable` reports and how many of them the oracle
+/// saves (target 0).
 pub(crate) fn oracle() {
+    use quadshield::shield::ShieldSettings;
     use quadshield::testing::adversarial::Start;
     use quadshield::testing::oracle::{avoid_report, family, OracleSettings};
     use rayon::prelude::*;
-    let t = Instant::now();
-    let (groups, reports) = family(&[0.02, 0.05, 0.1], 300, 150, 23);
-    let saved: Vec<bool> = reports
-        .par_iter()
-        .map(|r| avoid_report(&groups, r, &OracleSettings::default()).is_some())
-        .collect();
-    println!("| start | first `unavoidable` reports | the oracle saves |");
-    println!("|---|---:|---:|");
-    let kind = |s: &Start| match s {
-        Start::Approach { .. } => "approaching a sphere",
-        Start::Rising { .. } => "rising toward the ceiling",
-        _ => "at rest",
-    };
-    for name in [
-        "approaching a sphere",
-        "rising toward the ceiling",
-        "at rest",
-    ] {
-        let (n, k) = reports
-            .iter()
-            .zip(&saved)
-            .filter(|(r, _)| kind(&r.start) == name)
-            .fold((0, 0), |(n, k), (_, s)| (n + 1, k + *s as usize));
-        println!("| {name} | {n} | {k} |");
+    let shields = [
+        (
+            "the default shield (its manoeuvres, then its escape search)",
+            ShieldSettings::default(),
+        ),
+        (
+            "without the escape search (`escape_search=False`)",
+            ShieldSettings {
+                escape_search: false,
+                ..ShieldSettings::default()
+            },
+        ),
+    ];
+    for (title, shield) in shields {
+        let t = Instant::now();
+        let (groups, reports) = family(&[0.02, 0.05, 0.1], 300, 150, 23, shield);
+        let flown = t.elapsed().as_secs_f64();
+        let saved: Vec<bool> = reports
+            .par_iter()
+            .map(|r| avoid_report(&groups, r, &OracleSettings::default()).is_some())
+            .collect();
+        println!("## {title}");
+        println!("| start | first `unavoidable` reports | the oracle saves |");
+        println!("|---|---:|---:|");
+        let kind = |s: &Start| match s {
+            Start::Approach { .. } => "approaching a sphere",
+            Start::Rising { .. } => "rising toward the ceiling",
+            _ => "at rest",
+        };
+        for name in [
+            "approaching a sphere",
+            "rising toward the ceiling",
+            "at rest",
+        ] {
+            let (n, k) = reports
+                .iter()
+                .zip(&saved)
+                .filter(|(r, _)| kind(&r.start) == name)
+                .fold((0, 0), |(n, k), (_, s)| (n + 1, k + *s as usize));
+            println!("| {name} | {n} | {k} |");
+        }
+        println!(
+            "total: {} reports, the oracle saves {}, over {} groups; the family flown in {:.0} s, \
+             the oracle in {:.0} s",
+            reports.len(),
+            saved.iter().filter(|s| **s).count(),
+            groups.len(),
+            flown,
+            t.elapsed().as_secs_f64() - flown
+        );
     }
-    println!(
-        "total: {} reports, the oracle saves {}, over {} groups, in {:.0} s",
-        reports.len(),
-        saved.iter().filter(|s| **s).count(),
-        groups.len(),
-        t.elapsed().as_secs_f64()
-    );
 }

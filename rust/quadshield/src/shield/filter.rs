@@ -15,8 +15,9 @@ use super::flight::Flight;
 use super::problem::{RowClass, ShieldQp, SLACKS};
 use super::report::{ShieldReport, ShieldStatus};
 use super::rows::RowBuilder;
+use super::search::{self, SearchSettings};
 use super::settings::{InfeasibleMode, ShieldSettings};
-use super::verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
+use super::verify::{Manoeuvre, Plan, Script, ShieldMemory, Verdict, Verifier};
 use super::world::{MotorLag, Neighbour, World};
 
 /// The derived push of the robust shield's rollouts, per unit of thrust-noise share of g: each
@@ -316,7 +317,8 @@ impl Shield {
     /// are normalised), `actions` N × 4 normalised actions in [−1, 1] (clipped, see
     /// [`QuadParams::action_to_input`]). Writes the safe normalised actions into `safe` (N × 4),
     /// the corresponding motor inputs into `inputs` (N × 4) and one report per row. Rows are
-    /// independent (parallel for large N, same result).
+    /// independent (parallel for large N, same result), each verified from scratch, without the
+    /// escape search.
     #[allow(clippy::too_many_arguments)]
     pub fn filter_actions(
         &self,
@@ -378,8 +380,13 @@ impl Shield {
             state.copy_from_slice(x);
             model::normalize_quaternion(&mut state);
             let u_nom: Input = std::array::from_fn(|k| p.action_to_input(a[k]));
-            // Each row is a state of its own: nothing is known of it beforehand.
-            let (u, rep) = self.filter(p, world, &state, &u_nom, &mut ShieldMemory::default());
+            // Each row is a state of its own: nothing is known of it beforehand, and no escape
+            // is searched for (one is flown over steps this call does not see).
+            let mut memory = ShieldMemory {
+                searched: true,
+                ..ShieldMemory::default()
+            };
+            let (u, rep) = self.filter(p, world, &state, &u_nom, &mut memory);
             for k in 0..INPUT_DIM {
                 o[k] = p.input_to_action(u[k]).clamp(-1.0, 1.0);
                 i[k] = u[k];
@@ -546,6 +553,9 @@ impl Shield {
                     checks,
                     apart,
                     s.blend,
+                    s.escape_search
+                        && !world.env.disturbance.is_active()
+                        && world.env.airspace_size == 1,
                 )
             } else {
                 u
@@ -674,6 +684,9 @@ impl<'a> Robustness<'a> {
 /// saves `x` under the world's push and margin, the first that saves it without the push flies,
 /// then one that saves it from the constraints themselves (status `Backup`); when none does, the
 /// one that stays safe the longest against the constraints themselves (status `Unavoidable`).
+/// With `search` (the plain shield alone in its arena), where no manoeuvre saves `x`, an escape
+/// is searched for first ([`super::search`]) and flown (status `Backup`), then the QP's input
+/// where it is verified, else the escape's next.
 #[allow(clippy::too_many_arguments)]
 fn verified(
     v: &Verifier,
@@ -686,6 +699,7 @@ fn verified(
     checks: Robustness<'_>,
     mut apart: Option<&mut Apart<'_>>,
     blends: usize,
+    search: bool,
 ) -> Input {
     let mut steps = 0;
     let mut checked_steps = 0;
@@ -700,6 +714,19 @@ fn verified(
         verdict
     };
     let here = [*x; 2];
+    // Flying an escape the search found (below): the QP's input if its successor is saved, else
+    // the escape's next input (the rest of a flight verified to end saved).
+    if let Some(script) = memory.script.take() {
+        let verdict = successor_verdict(v, p, world, x, &u, None, &checks, None);
+        report.verify_steps = u32::try_from(verdict.steps()).unwrap_or(u32::MAX);
+        if let Verdict::Saved { by, .. } = verdict {
+            memory.saved_by = Some(by);
+            memory.searched = false;
+            report.manoeuvre = Some(by.manoeuvre);
+            return u;
+        }
+        return fly_escape(script, memory, report);
+    }
     // The manoeuvre that saves the current state: known from the step before, or looked for.
     let current = match memory.saved_by {
         Some(m) => Ok(m),
@@ -809,20 +836,51 @@ fn verified(
                     }
                 }
                 Err(_) => {
-                    let f = plain_refusal(v, p, world, x, current);
-                    report.status = f.status;
-                    report.manoeuvre = f.manoeuvre;
-                    (f.input, f.saved_by)
+                    // The last resort (nominal plant, one vehicle to an arena): an open-loop
+                    // escape to a saved state, searched once per stretch of unsaved states.
+                    let escape = (search && !memory.searched)
+                        .then(|| {
+                            SearchSettings::SHIELD.iter().find_map(|o| {
+                                let e = search::search(world.env, p, v, world, x, o, &mut steps);
+                                e.and_then(|e| e.script(o.knot_steps))
+                            })
+                        })
+                        .flatten();
+                    match escape {
+                        Some(script) => (fly_escape(script, memory, report), memory.saved_by),
+                        None => {
+                            memory.searched |= search;
+                            let f = plain_refusal(v, p, world, x, current);
+                            report.status = f.status;
+                            report.manoeuvre = f.manoeuvre;
+                            (f.input, f.saved_by)
+                        }
+                    }
                 }
             }
         }
     };
     memory.saved_by = saved_by;
+    if saved_by.is_some() {
+        memory.searched = false;
+    }
     if let Some(plan) = saved_by {
         report.manoeuvre = Some(plan.manoeuvre);
     }
     report.verify_steps = u32::try_from(steps + checked_steps).unwrap_or(u32::MAX);
     applied
+}
+
+/// One step of an escape in flight (status `backup`): its next input; the vehicle's memory then
+/// holds the rest of it, or once it is flown the manoeuvre that saves its end.
+fn fly_escape(script: Script, memory: &mut ShieldMemory, report: &mut ShieldReport) -> Input {
+    report.slacks = [0.0; SLACKS];
+    report.status = ShieldStatus::Backup;
+    let (input, rest) = script.next();
+    memory.script = rest;
+    memory.saved_by = rest.is_none().then_some(script.then);
+    report.manoeuvre = memory.saved_by.map(|plan| plan.manoeuvre);
+    input
 }
 
 /// Whether input `u` at `x` leads to a saved state (the verification's check of an input): on

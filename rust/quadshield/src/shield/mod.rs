@@ -26,8 +26,9 @@
 //!
 //! The parts, one per module: [`ShieldSettings`] (`settings`), [`World`] (`world`), the rows of
 //! one vehicle-step (`rows`), the QP and its relaxed twin (`problem`), the backup manoeuvres and
-//! the verification ([`Verifier`], `verify`), the [`Shield`] that puts them together (`filter`)
-//! and what it reports ([`ShieldReport`], `report`).
+//! the verification ([`Verifier`], `verify`), the escape search of its last resort (`search`),
+//! the [`Shield`] that puts them together (`filter`) and what it reports ([`ShieldReport`],
+//! `report`).
 
 mod estimate;
 mod filter;
@@ -35,6 +36,7 @@ mod flight;
 mod problem;
 mod report;
 mod rows;
+pub mod search;
 mod settings;
 mod verify;
 mod world;
@@ -50,5 +52,5 @@ pub use report::{ShieldReport, ShieldStatus};
 pub use rows::RowBuilder;
 pub use settings::PAIR_CANDIDATES;
 pub use settings::{Gains, InfeasibleMode, ShieldSettings, ShieldSolver};
-pub use verify::{Manoeuvre, Plan, ShieldMemory, Verdict, Verifier};
+pub use verify::{Manoeuvre, Plan, Script, ShieldMemory, Verdict, Verifier, SCRIPT_KNOTS};
 pub use world::{Neighbour, World};

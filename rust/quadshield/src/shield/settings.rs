@@ -109,6 +109,8 @@ settings! {
         escape_speed: f64 = 1.0, range = Range::NonNegative;
         /// When the verification refuses the QP's input, the inputs 1/2, 1/4, … of the way from the backup's input toward it are tried first (`blend` of them) and the first whose successor is saved flies (status `backup`), so that a vehicle held at a margin makes what progress a verified input allows; 0: the backup's input (measured in crowds, not adopted: `docs/airspace_shield.md`).
         blend: usize = 0, range = Range::Count { lo: 0, hi: 8 };
+        /// With `verify`, on the nominal plant, `airspace_size` 1: before reporting `unavoidable`, search for an open-loop input sequence that meets no unsafe state and ends in a state a manoeuvre saves (the escape search: once per stretch of unsaved states, at most about 0.1 s of one thread), and fly it (status `backup`) if one is found (`docs/oracle.md`).
+        escape_search: bool = true;
         /// Robust shield (under disturbance only): weight of each step's prediction error in the disturbance estimate, an acceleration its model adds (0: no estimate).
         estimate_gain: f64 = 0.2, range = Range::closed(0.0, 1.0);
         /// Robust shield: largest norm (m/s²) of the disturbance estimate.

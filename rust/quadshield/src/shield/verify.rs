@@ -190,8 +190,38 @@ impl Plan {
     }
 }
 
-/// What the shield remembers of one vehicle between its steps: the manoeuvre (in flight) known to
-/// save the current state, if any; for the robust shield its estimates, its prediction of the
+/// Knots of a [`Script`] at most (those of the shield's escape searches, `super::search`).
+pub const SCRIPT_KNOTS: usize = 12;
+
+/// An escape the shield is flying (in its memory of the vehicle): `steps` control steps, knot
+/// `i`'s input held for `knot_steps` of them, `flown` of them flown; then the manoeuvre `then`
+/// saves the state they reach.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Script {
+    /// The inputs, one per knot (the first `steps / knot_steps`).
+    pub knots: [Input; SCRIPT_KNOTS],
+    /// Control steps each knot's input is held.
+    pub knot_steps: usize,
+    /// Control steps of the whole escape.
+    pub steps: usize,
+    /// Control steps flown so far.
+    pub flown: usize,
+    /// The manoeuvre that saves the escape's end.
+    pub then: Plan,
+}
+
+impl Script {
+    /// The input of the next step, and the script after it (None once the escape is flown:
+    /// `then` saves the state reached).
+    pub fn next(mut self) -> (Input, Option<Script>) {
+        let u = self.knots[(self.flown / self.knot_steps.max(1)).min(SCRIPT_KNOTS - 1)];
+        self.flown += 1;
+        (u, (self.flown < self.steps).then_some(self))
+    }
+}
+
+/// What the shield remembers of one vehicle between its steps: the manoeuvre (in flight) or the
+/// escape known to save the current state, if any; for the robust shield its estimates, its prediction of the
 /// state it will see next and its model's motor state. Cleared at every reset.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ShieldMemory {
@@ -208,6 +238,12 @@ pub struct ShieldMemory {
     /// rest in (centre and radius, m), which its committed flight keeps while it stays there
     /// (`super::flight`).
     pub rest_ball: Option<[f64; 4]>,
+    /// The escape being flown, found by the escape search where no manoeuvre saved the state
+    /// (`ShieldSettings::escape_search`): it saves the current state.
+    pub script: Option<Script>,
+    /// The escape search found none since the vehicle was last saved (it is not searched again
+    /// until then).
+    pub searched: bool,
 }
 
 /// A state's rotation (body to world) and world velocity (m/s): what a rollout's rest test and
