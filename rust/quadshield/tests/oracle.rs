@@ -35,7 +35,7 @@ fn an_escape_replays_to_a_saved_state() {
     let world = World::of(&s, &[]);
     // 2 m below the ceiling at 2 m/s: the brake alone saves it, the search finds a way too.
     let x0 = rising(&s, 2.0, 2.0);
-    let e = avoid(&s, &p, &v, &world, &x0, &OracleSettings::default()).expect("an escape");
+    let e = avoid(&p, &v, &world, &x0, &OracleSettings::default(), &mut 0).expect("an escape");
     let mut x = x0;
     for u in &e.inputs {
         x = model::step(&p, &x, u, s.dt, s.substeps);
@@ -57,7 +57,7 @@ fn where_no_input_saves_the_oracle_finds_nothing() {
     let v = Verifier::new(&ShieldSettings::default());
     let world = World::of(&s, &[]);
     let x0 = rising(&s, 0.05, 5.0);
-    assert!(avoid(&s, &p, &v, &world, &x0, &OracleSettings::default()).is_none());
+    assert!(avoid(&p, &v, &world, &x0, &OracleSettings::default(), &mut 0).is_none());
 }
 
 /// Level, rising at 3 m/s, 0.9 m under the ceiling: the paper's motors cannot shed that speed
@@ -70,7 +70,7 @@ fn below_the_ceiling_a_tilted_brake_saves_what_level_braking_cannot() {
     let v = Verifier::new(&ShieldSettings::default());
     let world = World::of(&s, &[]);
     let x0 = rising(&s, 0.9, 3.0);
-    let e = avoid(&s, &p, &v, &world, &x0, &OracleSettings::default());
+    let e = avoid(&p, &v, &world, &x0, &OracleSettings::default(), &mut 0);
     println!(
         "oracle: {:?}",
         e.as_ref().map(|e| (e.inputs.len(), e.closest))
@@ -149,7 +149,7 @@ fn where_the_manoeuvres_give_up_the_shield_flies_the_escape_it_finds() {
             let found = adversarial::fly(&g, &cases, 120, off, 3)
                 .into_iter()
                 .filter_map(|o| o.first_unavoidable.map(|(_, x)| x))
-                .filter(|x| avoid(&g.settings, &g.settings.params, &v, &world, x, &o).is_some())
+                .filter(|x| avoid(&g.settings.params, &v, &world, x, &o, &mut 0).is_some())
                 .find(|x| {
                     first(x, off) == ShieldStatus::Unavoidable
                         && first(x, ShieldSettings::default()) == ShieldStatus::Backup

@@ -841,7 +841,7 @@ fn verified(
                     let escape = (search && !memory.searched)
                         .then(|| {
                             SearchSettings::SHIELD.iter().find_map(|o| {
-                                let e = search::search(world.env, p, v, world, x, o, &mut steps);
+                                let e = search::avoid(p, v, world, x, o, &mut steps);
                                 e.and_then(|e| e.script(o.knot_steps))
                             })
                         })

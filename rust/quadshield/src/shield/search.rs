@@ -138,22 +138,10 @@ impl Score {
     }
 }
 
-/// Searches for an [`Escape`] from `x0` for vehicle `p` in `world` (of settings `env`); `None`
-/// when the search finds none.
+/// Searches for an [`Escape`] from `x0` for vehicle `p` in `world` (on its settings' model);
+/// `None` when the search finds none. Adds to `steps` the model steps it flew (the sequences'
+/// and the verifier's).
 pub fn avoid(
-    env: &EnvSettings,
-    p: &QuadParams,
-    verifier: &Verifier,
-    world: &World<'_>,
-    x0: &State,
-    o: &SearchSettings,
-) -> Option<Escape> {
-    search(env, p, verifier, world, x0, o, &mut 0)
-}
-
-/// [`avoid`], adding to `steps` the model steps it flew (the sequences' and the verifier's).
-pub fn search(
-    env: &EnvSettings,
     p: &QuadParams,
     verifier: &Verifier,
     world: &World<'_>,
@@ -161,6 +149,7 @@ pub fn search(
     o: &SearchSettings,
     steps: &mut usize,
 ) -> Option<Escape> {
+    let env = world.env;
     let (k, n) = (o.knots, o.samples);
     let mut rng = Rng::new(o.seed);
     let mut mean = vec![[0.0f64; INPUT_DIM]; k];

@@ -77,5 +77,5 @@ pub fn avoid_report(groups: &[Group], r: &Report, o: &OracleSettings) -> Option<
     };
     let world = World::of(&g.settings, spheres);
     let v = Verifier::new(&ShieldSettings::default());
-    avoid(&g.settings, &g.settings.params, &v, &world, &r.state, o)
+    avoid(&g.settings.params, &v, &world, &r.state, o, &mut 0)
 }
