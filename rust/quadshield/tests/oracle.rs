@@ -116,7 +116,7 @@ fn fly_from(
 /// Where no manoeuvre saves the state and an escape exists, the shield flies the escape its
 /// search finds (status `backup`) instead of reporting `unavoidable`, and meets no unsafe state;
 /// without the search it reports `unavoidable`. A batch restored from a snapshot taken during
-/// the escape flies on the same to the last bit.
+/// the escape flies on the same to the last bit, and so do its copies on one thread and on two.
 #[test]
 fn where_the_manoeuvres_give_up_the_shield_flies_the_escape_it_finds() {
     let off = ShieldSettings {
@@ -180,6 +180,31 @@ fn where_the_manoeuvres_give_up_the_shield_flies_the_escape_it_finds() {
         b.step(&[hover; 4], &mut obs, &mut r, &mut fo).unwrap();
         assert_eq!(r[0], *want, "step {k} after the restore");
     }
+    // Copies of it in one batch (each searching on its own), on one thread and on two: the
+    // same bits.
+    let n = 300;
+    let fly_many = |threads: usize| {
+        let mut b = Batch::new(env.clone(), n, Autoreset::Disabled, Some(threads)).unwrap();
+        b.set_shield(Some(ShieldSettings::default())).unwrap();
+        let d = b.obs_dim();
+        let (mut obs, mut fo) = (vec![0f32; n * d], vec![0f32; n * d]);
+        let states: Vec<f64> = (0..n).flat_map(|_| x0).collect();
+        b.reset(Some(&vec![0; n]), Some(&states), None, &mut obs)
+            .unwrap();
+        let mut r = vec![StepReport::default(); n];
+        let mut out = vec![];
+        for _ in 0..20 {
+            b.step(&vec![hover; 4 * n], &mut obs, &mut r, &mut fo)
+                .unwrap();
+            out.push(r.clone());
+        }
+        let mut x = vec![0.0; n * 13];
+        b.write_states(&mut x);
+        (out, x)
+    };
+    let (one, two) = (fly_many(1), fly_many(2));
+    assert_eq!(one.0[0][0], with[0], "a copy flies as the vehicle alone");
+    assert!(one == two, "one thread and two differ");
 }
 
 // Of the family below, the first `unavoidable` reports the oracle saves, as measured behind the
