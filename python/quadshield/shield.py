@@ -112,7 +112,8 @@ class Shield:
         :data:`STATUS_NAMES`, ``barrier_min`` the smallest plain barrier value at the state) and
         ``applied_input`` (N × 4 motor inputs). For a single state the entries are scalars
         (``applied_input`` of shape (4,)). Each state is verified on its own (the shield keeps no
-        memory between calls): ``backup`` and ``unavoidable`` mean what they mean in an env.
+        memory between calls, so it flies no escape: ``escape_search`` acts in an env only);
+        ``backup`` and ``unavoidable`` otherwise mean what they mean in an env.
         """
         x = np.asarray(states, dtype=np.float64)
         a_in = np.asarray(actions)
