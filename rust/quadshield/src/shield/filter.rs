@@ -840,7 +840,7 @@ fn verified(
                     // escape to a saved state, searched once per stretch of unsaved states.
                     let escape = (search && !memory.searched)
                         .then(|| {
-                            SearchSettings::SHIELD.iter().find_map(|o| {
+                            SearchSettings::shield(world.env.dt).iter().find_map(|o| {
                                 let e = search::avoid(p, v, world, x, o, &mut steps);
                                 e.and_then(|e| e.script(o.knot_steps))
                             })

@@ -6,7 +6,7 @@
 //! nothing (the search is a sampler).
 //!
 //! Two users: the shield, as its last resort before `unavoidable` on the nominal plant
-//! ([`SearchSettings::SHIELD`]; the vehicle then flies the sequence, [`Script`]), and the
+//! ([`SearchSettings::shield`]; the vehicle then flies the sequence, a [`Script`]), and the
 //! avoidability oracle of the tests and benches (`testing::oracle`, a wider search with another
 //! seed), which counts the states the shield still gives up on that a search saves.
 //!
@@ -47,25 +47,29 @@ pub struct SearchSettings {
     pub budget: usize,
 }
 
+/// How long (s) each knot of the shield's searches holds its input (2 steps at the paper's
+/// 0.05 s, as the oracle's knots).
+pub const SHIELD_KNOT_TIME: f64 = 0.1;
+
 /// Model steps a search of the shield flies at most (about 50 ms of one thread here): a state
 /// far from rest at a short control period costs the verifier thousands at every knot.
 pub const SHIELD_BUDGET: usize = 200_000;
 
 impl SearchSettings {
-    /// The shield's own searches, tried in turn: the oracle's width, two other random streams,
-    /// each stopped after [`SHIELD_BUDGET`] model steps.
-    pub const SHIELD: [SearchSettings; 2] = [Self::shield(1), Self::shield(2)];
-
-    const fn shield(seed: u64) -> SearchSettings {
-        SearchSettings {
+    /// The shield's own searches at control period `dt` (s), tried in turn: the oracle's width
+    /// on two other random streams, each knot [`SHIELD_KNOT_TIME`] long whatever the period (so
+    /// an escape spans 1.2 s), each stopped after [`SHIELD_BUDGET`] model steps.
+    pub fn shield(dt: f64) -> [SearchSettings; 2] {
+        let knot_steps = ((SHIELD_KNOT_TIME / dt).round() as usize).max(1);
+        [1, 2].map(|seed| SearchSettings {
             knots: SCRIPT_KNOTS,
-            knot_steps: 2,
+            knot_steps,
             samples: 96,
             elites: 12,
             iterations: 10,
             seed,
             budget: SHIELD_BUDGET,
-        }
+        })
     }
 }
 
