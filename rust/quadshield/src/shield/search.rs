@@ -7,8 +7,9 @@
 //!
 //! Two users: the shield, as its last resort before `unavoidable` on the nominal plant
 //! ([`SearchSettings::shield`]; the vehicle then flies the sequence, a [`Script`]), and the
-//! avoidability oracle of the tests and benches (`testing::oracle`, a wider search with another
-//! seed), which counts the states the shield still gives up on that a search saves.
+//! avoidability oracle of the tests and benches (`testing::oracle`: the same width on its own
+//! random stream, without a budget), which counts the states the shield still gives up on that a
+//! search saves.
 //!
 //! A sequence is `knots` inputs, each held for `knot_steps` control steps, each input a point of
 //! the motor box `[motor_min, motor_max]⁴`. The search keeps a mean and a spread per knot and

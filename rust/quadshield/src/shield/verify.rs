@@ -221,8 +221,8 @@ impl Script {
 }
 
 /// What the shield remembers of one vehicle between its steps: the manoeuvre (in flight) or the
-/// escape known to save the current state, if any; for the robust shield its estimates, its prediction of the
-/// state it will see next and its model's motor state. Cleared at every reset.
+/// escape known to save the current state, if any; for the robust shield its estimates, its
+/// prediction of the state it will see next and its model's motor state. Cleared at every reset.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ShieldMemory {
     /// The plan that saves the vehicle's current state, as verified at the step before.

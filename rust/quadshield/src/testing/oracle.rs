@@ -1,10 +1,11 @@
 //! The avoidability oracle: is a state the shield reports `unavoidable` in fact avoidable?
 //!
 //! From the state of each first `unavoidable` report of a family of starts, the escape search
-//! of [`crate::shield::search`] at its default width and on its own random stream (the shield's
-//! last resort uses another): an escape it returns proves the state avoidable, so the report was
-//! the shield's incompleteness, not the physics. Finding none proves nothing (the search is a
-//! sampler). The bench and the tests count the states where it succeeds, with the target 0.
+//! of [`crate::shield::search`] at its default width, without a budget, on its own random stream
+//! (the shield's last resort uses two others): an escape it returns proves the state avoidable,
+//! so the report was the shield's incompleteness, not the physics. Finding none proves nothing
+//! (the search is a sampler). The bench and the tests count the states where it succeeds, with
+//! the target 0.
 
 use crate::model::State;
 use crate::rng::Rng;
