@@ -842,7 +842,7 @@ fn verified(
                         .then(|| {
                             SearchSettings::shield(world.env.dt).iter().find_map(|o| {
                                 let e = search::avoid(p, v, world, x, o, &mut steps);
-                                e.and_then(|e| e.script(o.knot_steps))
+                                e.and_then(|e| e.script())
                             })
                         })
                         .flatten();

@@ -95,6 +95,8 @@ impl Default for SearchSettings {
 pub struct Escape {
     /// The inputs, one per control step, up to the saved state.
     pub inputs: Vec<Input>,
+    /// Control steps each knot's input is held (the search's).
+    pub knot_steps: usize,
     /// The state they reach, which the verifier saves.
     pub end: State,
     /// The least clearance (m) to the world's constraints on the way.
@@ -104,10 +106,10 @@ pub struct Escape {
 }
 
 impl Escape {
-    /// The escape as a [`Script`] not yet flown, found by a search of `knot_steps` steps a knot;
-    /// None when it is longer than [`SCRIPT_KNOTS`] knots.
-    pub fn script(&self, knot_steps: usize) -> Option<Script> {
-        let k = knot_steps.max(1);
+    /// The escape as a [`Script`] not yet flown; None when it is longer than [`SCRIPT_KNOTS`]
+    /// knots.
+    pub fn script(&self) -> Option<Script> {
+        let k = self.knot_steps.max(1);
         if self.inputs.is_empty() || self.inputs.len() > SCRIPT_KNOTS * k {
             return None;
         }
@@ -249,6 +251,7 @@ fn fly(
                 score,
                 Some(Escape {
                     inputs: flown,
+                    knot_steps,
                     end: x,
                     closest,
                     saved_by: by,
