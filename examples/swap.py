@@ -5,6 +5,7 @@ docs/airspace.md.
     python examples/swap.py --env quadshield/Airspace-v0 --vehicles 16 --steps 600
     python examples/swap.py --heading-frame [...]   (the MPC linearised at each vehicle's heading)
     python examples/swap.py --phases 0,0.05,0.1,0.15,0.2 --shields shield   (the circle turned)
+    python examples/swap.py --radius 4 [...]   (the swap's circle 4 m across rather than 3)
 
 One airspace of each of ``--vehicles`` on ``--env`` (``quadshield/Swap-v0`` unless given; seed 0,
 ``--steps`` steps, 400 unless given): per vehicle, its first episode only (a vehicle that
@@ -17,6 +18,7 @@ pairwise rows) and "shield" (the default shield) — or those of ``--shields``, 
 ``vehicle_collisions``, ``arrived`` and ``min_separation``. With ``--phases`` (the swap only) each
 size and shield is flown once per phase of the circle (``swap.phase``, rad: the same swap turned,
 so that no pair lies on an axis by construction), a list of the records in the phases' order.
+``--radius`` sets the swap's circle (``swap.radius``: the goals of K vehicles are 2πR/K apart).
 With ``--misses`` each record also lists the vehicles that end off their goal (``misses``): how
 far off, how fast, how far from the nearest other vehicle at the end, the lowest and highest
 altitude and the fastest speed of the episode, the longest run of steps the shield flew its
@@ -59,8 +61,11 @@ def fly(
     heading_frame: bool = False,
     phase: float | None = None,
     misses: bool = False,
+    radius: float | None = None,
 ) -> dict[str, Any]:
-    extra = {} if phase is None else {"swap": {"phase": phase}}
+    swap = {"phase": phase, "radius": radius}
+    swap = {key: value for key, value in swap.items() if value is not None}
+    extra = {"swap": swap} if swap else {}
     env = gym.make_vec(
         env_id, num_envs=vehicles, airspace_size=vehicles, shield=shield, max_steps=steps, **extra
     )
@@ -86,6 +91,7 @@ def fly(
         "at_goal_without_collision": m["arrived"],
         "least_separation_m": m["min_separation"],
         **({} if phase is None else {"phase": phase}),
+        **({} if radius is None else {"radius": radius}),
         **({"misses": missed(trace, shield is not False)} if misses else {}),
     }
 
@@ -142,6 +148,9 @@ def main() -> None:
     ap.add_argument(
         "--misses", action="store_true", help="also what each vehicle off its goal did (docstring)"
     )
+    ap.add_argument(
+        "--radius", type=float, default=None, help="the swap's circle radius (m; preset: 3)"
+    )
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
     names = args.shields.split(",")
@@ -151,7 +160,12 @@ def main() -> None:
     phases = None if args.phases is None else [float(p) for p in args.phases.split(",")]
 
     def run(k: int, shield: Any) -> Any:
-        kw = {"env_id": args.env, "heading_frame": args.heading_frame, "misses": args.misses}
+        kw = {
+            "env_id": args.env,
+            "heading_frame": args.heading_frame,
+            "misses": args.misses,
+            "radius": args.radius,
+        }
         if phases is None:
             return fly(k, shield, args.steps, **kw)
         return [fly(k, shield, args.steps, phase=p, **kw) for p in phases]

@@ -438,6 +438,9 @@ def test_the_swap_example_flies_turned_circles_and_names_a_bad_shield():
     start = env.core.reference(0.0, 0)[0]
     assert np.allclose(start[:2], [3 * np.cos(0.3), 3 * np.sin(0.3)])
     assert "phase" not in example.fly(4, False, steps=40)
+    wide = example.fly(4, False, steps=40, phase=0.3, radius=4.0)
+    assert wide["radius"] == 4.0 and wide["phase"] == 0.3
+    assert wide["least_separation_m"] > turned["least_separation_m"]  # (farther apart: applied)
     # The swap of 4 jams for good in the heading frame: every vehicle is a miss, held in backup;
     # the swap of 8 arrives, none missed.
     jam = example.fly(4, True, heading_frame=True, misses=True)
