@@ -7,6 +7,7 @@ docs/airspace.md from fresh runs and prints each beside the documented value.
     python scripts/claims.py --out runs/claims --realistic     # and 5 seeds under the preset
     python scripts/claims.py --out runs/claims --airspace      # and PPO on the swap and random goals
     python scripts/claims.py --out runs/claims --reuse         # read finished runs in --out
+    python scripts/claims.py --out runs/claims --jobs 2 [...]  # two runs at once (2 cores: ~1.3x)
 
 Run it, and update the docs, whenever the shield, the env defaults or the training defaults
 change. Each claim names the file that quotes it and the text quoted there (a test checks that
@@ -22,6 +23,7 @@ import math
 import subprocess
 import sys
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -134,43 +136,60 @@ FLAGS = {
 }
 
 
-def _run(cmd: list[str]) -> None:
-    print("$", " ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True)
+def run_all(commands: dict[Path, list[str]], jobs: int) -> None:
+    """Runs each command (keyed by the folder it writes), `jobs` at a time; raises if one fails.
+    (The runs' results do not depend on how many run at once; their wall times do.)"""
+
+    def run(cmd: list[str]) -> None:
+        print("$", " ".join(cmd), flush=True)
+        subprocess.run(cmd, check=True)
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        for done in [pool.submit(run, cmd) for cmd in commands.values()]:
+            done.result()
 
 
-def train_run(out: Path, reuse: bool, name: str, args: list[str]) -> dict[str, Any]:
-    """`quadshield train ARGS` into OUT/NAME (read back if --reuse finds it finished)."""
-    folder = out / name
-    if not (reuse and (folder / "evaluation.json").exists()):
-        _run([sys.executable, "-m", "quadshield.cli", "train", "--out", str(folder), *args,
-              "--no-progress"])  # fmt: skip
+def _train(folder: Path, args: list[str]) -> list[str]:
+    return [sys.executable, "-m", "quadshield.cli", "train", "--out", str(folder), *args,
+            "--no-progress"]  # fmt: skip
+
+
+def _read_train(folder: Path) -> dict[str, Any]:
     return {
         key: json.loads((folder / f"{key}.json").read_text())
         for key in ("evaluation", "training_safety", "meta")
     }
 
 
-def traps_run(out: Path, reuse: bool) -> dict[str, Any]:
-    folder = out / "traps"
-    if not (reuse and (folder / "traps.json").exists()):
-        _run([sys.executable, str(ROOT / "examples" / "train_traps.py"), "--out", str(folder)])
-    return json.loads((folder / "traps.json").read_text())
+#: The `quadshield train` arguments of each training run, by the name of its folder.
+TRAIN_ARGS: dict[str, list[str]] = {
+    "default": [],
+    "ppo_off": ["--shield", "off"],
+    "lag_off": ["--shield", "off", "--algo", "ppo-lag"],
+    **{f"realistic_seed{k}": ["--disturbance", "realistic", "--seed", str(k)] for k in range(5)},
+    "swap": ["--env", "swap"],
+    "goals": ["--env", "airspace"],
+}
 
 
-def realistic_runs(out: Path, reuse: bool) -> dict[str, Any]:
-    args = ["--disturbance", "realistic", "--seed"]
-    return {
-        "runs": [train_run(out, reuse, f"realistic_seed{k}", [*args, str(k)]) for k in range(5)]
-    }
-
-
-def sweep_run(out: Path, reuse: bool) -> dict[str, Any]:
-    folder = out / "sweep"
-    if not (reuse and (folder / "results.json").exists()):
-        _run([sys.executable, "-m", "quadshield.cli", "sweep", "--out", str(folder), "--seeds", "10",
-              "--grid", '{"shield": [true]}', "--max-concurrent", "1", "--curve-points", "6"])  # fmt: skip
-    return {"rows": json.loads((folder / "results.json").read_text())}
+def plan(out: Path, wanted: list[str], jobs: int) -> dict[Path, list[str]]:
+    """The commands of the runs `wanted` (names of TRAIN_ARGS, "traps", "sweep") into `out`."""
+    commands: dict[Path, list[str]] = {}
+    for name in wanted:
+        folder = out / name
+        if name == "traps":
+            commands[folder / "traps.json"] = [
+                sys.executable, str(ROOT / "examples" / "train_traps.py"), "--out", str(folder)
+            ]  # fmt: skip
+        elif name == "sweep":
+            commands[folder / "results.json"] = [
+                sys.executable, "-m", "quadshield.cli", "sweep", "--out", str(folder),
+                "--seeds", "10", "--grid", '{"shield": [true]}', "--max-concurrent", str(jobs),
+                "--curve-points", "6",
+            ]  # fmt: skip
+        else:
+            commands[folder / "evaluation.json"] = _train(folder, TRAIN_ARGS[name])
+    return commands
 
 
 def main() -> int:
@@ -187,24 +206,34 @@ def main() -> int:
         "--airspace", action="store_true", help="also PPO on the swap of 8 and random goals of 16"
     )
     ap.add_argument("--reuse", action="store_true", help="read finished runs in --out")
+    ap.add_argument(
+        "--jobs", type=int, default=1, help="runs at once (default 1; the sweep's trials too)"
+    )
     args = ap.parse_args()
+    if args.jobs < 1:
+        ap.error(f"--jobs: expected a positive number of runs at once, got {args.jobs}")
     out = Path(args.out)
-    sources = {
-        "default": train_run(out, args.reuse, "default", []),
-        "traps": traps_run(out, args.reuse),
+    wanted = ["default", "traps"]
+    wanted += ["sweep"] * args.sweep + ["ppo_off", "lag_off"] * args.baselines
+    wanted += [f"realistic_seed{k}" for k in range(5)] * args.realistic
+    wanted += ["swap", "goals"] * args.airspace
+    commands = plan(out, wanted, args.jobs)
+    todo = {f: c for f, c in commands.items() if not (args.reuse and f.exists())}
+    # (The sweep after the others: it runs `--jobs` trials at once itself.)
+    sweep = {f: c for f, c in todo.items() if f.parent.name == "sweep"}
+    run_all({f: c for f, c in todo.items() if f not in sweep}, args.jobs)
+    run_all(sweep, 1)
+    sources: dict[str, Any] = {
+        "default": _read_train(out / "default"),
+        "traps": json.loads((out / "traps" / "traps.json").read_text()),
     }
     if args.sweep:
-        sources["sweep"] = sweep_run(out, args.reuse)
-    if args.baselines:
-        sources["ppo_off"] = train_run(out, args.reuse, "ppo_off", ["--shield", "off"])
-        sources["lag_off"] = train_run(
-            out, args.reuse, "lag_off", ["--shield", "off", "--algo", "ppo-lag"]
-        )
+        sources["sweep"] = {"rows": json.loads((out / "sweep" / "results.json").read_text())}
+    for name in ("ppo_off", "lag_off", "swap", "goals"):
+        if name in wanted:
+            sources["airspace" if name == "swap" else name] = _read_train(out / name)
     if args.realistic:
-        sources["realistic"] = realistic_runs(out, args.reuse)
-    if args.airspace:
-        sources["airspace"] = train_run(out, args.reuse, "swap", ["--env", "swap"])
-        sources["goals"] = train_run(out, args.reuse, "goals", ["--env", "airspace"])
+        sources["realistic"] = {"runs": [_read_train(out / f"realistic_seed{k}") for k in range(5)]}
     print("| claim | quoted in | documented | measured | holds |\n|---|---|---:|---:|---|")
     failed = 0
     for c in CLAIMS:

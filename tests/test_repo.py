@@ -7,6 +7,8 @@ import re
 import subprocess
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 #: What a file of the repo must not point to: documents that live beside it, not in it.
 OUTSIDE = re.compile(r"DESIGN\.md|\.\./shared|shared/seed|shared/DESIGN")
@@ -60,8 +62,7 @@ def test_the_readme_quick_start_runs():
     exec(compile(code, "README.md", "exec"), {})
 
 
-def test_every_learning_claim_is_quoted_where_it_says():
-    """scripts/claims.py re-measures each figure it lists; each is still quoted in its file."""
+def _claims_script():
     import importlib.util
     import sys
 
@@ -69,6 +70,12 @@ def test_every_learning_claim_is_quoted_where_it_says():
     claims = importlib.util.module_from_spec(spec)
     sys.modules["claims"] = claims
     spec.loader.exec_module(claims)
+    return claims
+
+
+def test_every_learning_claim_is_quoted_where_it_says():
+    """scripts/claims.py re-measures each figure it lists; each is still quoted in its file."""
+    claims = _claims_script()
     missing = [
         f"{c.doc}: {c.text!r}"
         for c in claims.CLAIMS
@@ -76,6 +83,40 @@ def test_every_learning_claim_is_quoted_where_it_says():
     ]
     assert not missing, missing
     assert len(claims.CLAIMS) >= 6
+
+
+def test_the_claims_script_plans_its_runs_and_runs_them_some_at_a_time(tmp_path):
+    import sys
+
+    claims = _claims_script()
+    plan = claims.plan(tmp_path, ["default", "traps", "realistic_seed3", "sweep"], jobs=2)
+    by_folder = {f.parent.name: cmd for f, cmd in plan.items()}
+    assert list(by_folder) == ["default", "traps", "realistic_seed3", "sweep"]
+    assert by_folder["realistic_seed3"][-5:] == [
+        "--disturbance", "realistic", "--seed", "3", "--no-progress"
+    ]  # fmt: skip
+    assert by_folder["sweep"][by_folder["sweep"].index("--max-concurrent") + 1] == "2"
+    # Two at once: each writes its file; a failing run is an error, not a skipped claim.
+    write = "import pathlib, sys; pathlib.Path(sys.argv[1]).write_text('done')"
+    files = {tmp_path / f"run{k}": [sys.executable, "-c", write, str(tmp_path / f"run{k}")]
+             for k in range(3)}  # fmt: skip
+    claims.run_all(files, jobs=2)
+    assert all(f.read_text() == "done" for f in files)
+    with pytest.raises(subprocess.CalledProcessError):
+        claims.run_all({tmp_path / "bad": [sys.executable, "-c", "raise SystemExit(3)"]}, jobs=2)
+    bad = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "claims.py"),
+            "--out",
+            str(tmp_path),
+            "--jobs",
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "--jobs" in bad.stderr
 
 
 def test_the_version_is_declared_once():
