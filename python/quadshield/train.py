@@ -94,7 +94,9 @@ NUM_ENVS = 32
 #: and the critic sees the way back, and after a 5 s warm-up (the climb from the ground) the
 #: episode ends, with the crash penalty, 1.2 m off the reference. The shield's correction is
 #: charged (1 per unit of normalised correction), so that the agent does not learn a flight that
-#: leans on it (a take-off the sphere's row corrects, which fails without the sphere).
+#: leans on it (a take-off the sphere's row corrects, which fails without the sphere). Each
+#: training start is offset by a Gaussian of 0.3 m per coordinate (the evaluation starts without
+#: it): from the one nominal start, seed 7 learnt a late climb that missed the circle target.
 TRAIN_SETTINGS: dict[str, Any] = {
     "action_mode": "ctbr",
     "obs_preview": 3,
@@ -104,6 +106,7 @@ TRAIN_SETTINGS: dict[str, Any] = {
     "tracking_warmup": 5.0,
     "max_tracking_error": 1.2,
     "intervention_weight": 1.0,
+    "start_noise": 0.3,
 }
 
 #: Added to :data:`TRAIN_SETTINGS` behind the shield where the env settings declare a
@@ -117,8 +120,13 @@ DISTURBED_TRAIN_SETTINGS: dict[str, Any] = {"obstacles": []}
 #: nearest vehicles observed, and room to leave the straight leg (an off-track end at 5 m, not
 #: 1.2 m). With the 1.2 m end the swap's vehicles, held by each other's rows in the middle, ended
 #: every episode off track; with these, seeds 0–2 learnt the swap of 8 (46 of 48 vehicles
-#: arrived; random goals of 16 not yet: docs/airspace.md).
-AIRSPACE_TRAIN_SETTINGS: dict[str, Any] = {"obs_neighbours": 3, "max_tracking_error": 5.0}
+#: arrived; random goals of 16 not yet: docs/airspace.md). The swap's starts are its task: no
+#: start offset.
+AIRSPACE_TRAIN_SETTINGS: dict[str, Any] = {
+    "obs_neighbours": 3,
+    "max_tracking_error": 5.0,
+    "start_noise": 0.0,
+}
 
 
 def train_settings(
