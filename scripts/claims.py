@@ -163,9 +163,10 @@ def _read_train(folder: Path) -> dict[str, Any]:
 
 #: The `quadshield train` arguments of each training run, by the name of its folder.
 TRAIN_ARGS: dict[str, list[str]] = {
-    "default": [],
-    "ppo_off": ["--shield", "off"],
-    "lag_off": ["--shield", "off", "--algo", "ppo-lag"],
+    # Seed 0 of each with its curve (docs/training.md's figure; the curve changes no result).
+    "default": ["--eval-every", "1000000"],
+    "ppo_off": ["--shield", "off", "--eval-every", "1000000"],
+    "lag_off": ["--shield", "off", "--algo", "ppo-lag", "--eval-every", "1000000"],
     **{f"realistic_seed{k}": ["--disturbance", "realistic", "--seed", str(k)] for k in range(5)},
     "swap": ["--env", "swap"],
     "goals": ["--env", "airspace"],

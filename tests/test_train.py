@@ -33,7 +33,13 @@ def test_behind_the_shield_under_a_disturbance_the_training_env_has_no_sphere_un
     }
     for disturbance in ("realistic", {"wind_speed": 1.0}):
         kw = train.train_settings({"disturbance": disturbance})
-        assert kw == {**train.TRAIN_SETTINGS, "obstacles": [], "disturbance": disturbance}
+        # Nor the start offset, measured on the nominal plant only.
+        assert kw == {
+            **train.TRAIN_SETTINGS,
+            "start_noise": 0.0,
+            "obstacles": [],
+            "disturbance": disturbance,
+        }
     sphere = [((0.0, 1.0, 2.0), 0.5)]
     kw = train.train_settings({"disturbance": "realistic", "obstacles": sphere})
     assert kw["obstacles"] == sphere
@@ -42,7 +48,8 @@ def test_behind_the_shield_under_a_disturbance_the_training_env_has_no_sphere_un
     }
     # Without the shield there is no robust margin to grow the sphere: it stays.
     unshielded = train.train_settings({"disturbance": "realistic"}, shield=False)
-    assert unshielded == {**train.TRAIN_SETTINGS, "disturbance": "realistic"}
+    assert unshielded == {**train.TRAIN_SETTINGS, "start_noise": 0.0, "disturbance": "realistic"}
+    assert nominal["start_noise"] == 0.3
 
 
 def test_the_paper_evaluation_has_the_sphere_whatever_the_agent_trained_among():

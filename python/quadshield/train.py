@@ -63,6 +63,7 @@ __all__ = [
     "TRAIN_SETTINGS",
     "AIRSPACE_TRAIN_SETTINGS",
     "DISTURBED_TRAIN_SETTINGS",
+    "DISTURBED_START_SETTINGS",
     "CHECKPOINT",
     "SafetyCounter",
     "TrainedPolicy",
@@ -116,6 +117,11 @@ TRAIN_SETTINGS: dict[str, Any] = {
 #: warm-up (docs/mismatch.md). The evaluation's paper scenario still has the sphere.
 DISTURBED_TRAIN_SETTINGS: dict[str, Any] = {"obstacles": []}
 
+#: Added to :data:`TRAIN_SETTINGS` where the env settings declare a disturbance, with the shield or
+#: without: the training start offset is measured on the nominal plant only, so under a
+#: disturbance training starts as before it (docs/mismatch.md's figures).
+DISTURBED_START_SETTINGS: dict[str, Any] = {"start_noise": 0.0}
+
 #: Added to :data:`TRAIN_SETTINGS` in a shared airspace (the swap, random goals): the three
 #: nearest vehicles observed, and room to leave the straight leg (an off-track end at 5 m, not
 #: 1.2 m). With the 1.2 m end the swap's vehicles, held by each other's rows in the middle, ended
@@ -137,15 +143,17 @@ def train_settings(
 ) -> dict[str, Any]:
     """The env keywords a run on ``env_id`` trains with: ``env_settings`` over
     :data:`TRAIN_SETTINGS`, and behind the shield over :data:`DISTURBED_TRAIN_SETTINGS` where they
-    declare a ``disturbance`` other than ``"none"``, and on the swap and random goals over
+    declare a ``disturbance`` other than ``"none"`` (and over :data:`DISTURBED_START_SETTINGS`
+    there with the shield or without), and on the swap and random goals over
     :data:`AIRSPACE_TRAIN_SETTINGS`; with ``defaults=False``, ``env_settings`` alone."""
     if not defaults:
         return dict(env_settings)
-    disturbed = shield and env_settings.get("disturbance", "none") not in ("none", None, {})
+    disturbed = env_settings.get("disturbance", "none") not in ("none", None, {})
     shared = _ENV_IDS.get(env_id, env_id) in SHARED_AIRSPACE_IDS
     return {
         **TRAIN_SETTINGS,
-        **(DISTURBED_TRAIN_SETTINGS if disturbed else {}),
+        **(DISTURBED_START_SETTINGS if disturbed else {}),
+        **(DISTURBED_TRAIN_SETTINGS if disturbed and shield else {}),
         **(AIRSPACE_TRAIN_SETTINGS if shared else {}),
         **env_settings,
     }
