@@ -58,7 +58,7 @@ def test_a_brief_default_run_leaves_the_ground(tmp_path: Path):
         hyperparameters={"learning_rate": "lin_0.0003_0.0002"},
     )
     policy = train.load_policy(tmp_path)
-    kwargs = policy.env_kwargs(obstacles=[], max_tracking_error=None)
+    kwargs = policy.env_kwargs(obstacles=[], max_tracking_error=None, start_noise=0.0)
     env = QuadVectorEnv(
         num_envs=1,
         scenario="paper",
