@@ -94,7 +94,7 @@ CLAIMS = [
           100, 0, "traps", _trap("ground", "steps")),
     Claim("trap: sphere ends", "docs/training.md", "sphere | current | 581 | off track", 581, 0,
           "traps", _trap("sphere", "steps")),
-    Claim("sweep: mean circle RMSE", "docs/training.md", "0.0223 ± 0.0089", 0.0223, 0.0089,
+    Claim("sweep: mean circle RMSE", "docs/training.md", "0.0156 ± 0.0034", 0.0156, 0.0034,
           "sweep", _sweep_mean("circle_tracking_rmse_after_10s")),
     Claim("sweep: unsafe training steps", "docs/training.md", "0 unsafe training steps on every seed", 0, 0,
           "sweep", _sweep_max("train_unsafe_steps_per_1000")),

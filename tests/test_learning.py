@@ -48,7 +48,7 @@ def test_a_brief_default_run_leaves_the_ground(tmp_path: Path):
     """The first third of the default run (2 M steps, the default learning-rate schedule's first
     third): the agent flies at the circle's altitude, not at a margin. A trapped agent (the ground
     margin at 0.05 m, the ceiling at 6 m) fails both checks. At 2 M steps of the default run,
-    seeds 0-2 of the sweep in docs/training.md flew the circle at 0.046-0.133 m."""
+    the 10 seeds of the sweep in docs/training.md flew the circle at 0.032-0.070 m."""
     train.train(
         tmp_path,
         timesteps=2_000_000,
